@@ -1,0 +1,101 @@
+cmake_minimum_required(VERSION 3.25)
+project(ccmkit VERSION 0.1.0 LANGUAGES CXX
+        DESCRIPTION "Control contraction metrics, iLQG and Robust MPPI for nonlinear tracking control")
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
+include(GNUInstallDirs)
+include(CheckLanguage)
+
+# ---- Options -------------------------------------------------------------------------------
+# CCMKIT_GPU_ONLY: build only what needs Eigen + CUDA + Catch2 (systems, ilqg, ccm-online, rmppi
+# and their tests). This is the configuration used on the GPU machine, where Ipopt, NLopt and Ceres
+# cannot be installed.
+option(CCMKIT_GPU_ONLY "Build only the parts that need Eigen, CUDA and Catch2" OFF)
+option(CCMKIT_BUILD_TESTS "Build the Catch2 unit tests" ON)
+option(CCMKIT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
+option(CCMKIT_BUILD_NOTEBOOKS "Build the comparison programs in notebooks_cpp/" ON)
+option(CCMKIT_SANITIZE "Build host code with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+
+check_language(CUDA)
+if(CMAKE_CUDA_COMPILER)
+  set(_ccmkit_cuda_default ON)
+else()
+  set(_ccmkit_cuda_default OFF)
+endif()
+option(CCMKIT_ENABLE_CUDA "Build the CUDA targets (default ON when nvcc is found)" ${_ccmkit_cuda_default})
+
+if(CCMKIT_ENABLE_CUDA)
+  if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
+    # Hopper (H100/H200) is the development GPU; override on the command line for others.
+    set(CMAKE_CUDA_ARCHITECTURES 90)
+  endif()
+  enable_language(CUDA)
+  # CMake 3.25's NVIDIA module stops at C++17; nvcc >= 12 accepts -std=c++20, so the CUDA20
+  # dialect is declared here (later CMake versions do the same themselves).
+  if(NOT DEFINED CMAKE_CUDA20_STANDARD_COMPILE_OPTION)
+    set(CMAKE_CUDA20_STANDARD_COMPILE_OPTION "-std=c++20")
+    set(CMAKE_CUDA20_EXTENSION_COMPILE_OPTION "-std=c++20")
+  endif()
+  set(CMAKE_CUDA_STANDARD 20)
+  set(CMAKE_CUDA_STANDARD_REQUIRED ON)
+  find_package(CUDAToolkit REQUIRED)
+endif()
+
+# ---- Dependencies --------------------------------------------------------------------------
+# CCMKIT_EIGEN_INCLUDE_DIR / CCMKIT_CATCH2_INCLUDE_DIR let a build use carried header copies
+# (the GPU machine has no package manager).
+set(CCMKIT_EIGEN_INCLUDE_DIR "" CACHE PATH "Eigen headers (leave empty to use find_package)")
+if(CCMKIT_EIGEN_INCLUDE_DIR)
+  add_library(Eigen3::Eigen INTERFACE IMPORTED)
+  set_target_properties(Eigen3::Eigen PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${CCMKIT_EIGEN_INCLUDE_DIR}")
+else()
+  find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+endif()
+
+# nlohmann-json is header-only; the GPU machine may use a carried copy (CCMKIT_JSON_INCLUDE_DIR).
+set(CCMKIT_JSON_INCLUDE_DIR "" CACHE PATH "Directory holding nlohmann/json.hpp (empty: find_package)")
+if(CCMKIT_JSON_INCLUDE_DIR)
+  add_library(nlohmann_json::nlohmann_json INTERFACE IMPORTED)
+  set_target_properties(nlohmann_json::nlohmann_json PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${CCMKIT_JSON_INCLUDE_DIR}")
+else()
+  find_package(nlohmann_json 3.10 REQUIRED)
+endif()
+
+include(CcmkitModule)
+include(CcmkitWarnings)
+
+# ---- Modules -------------------------------------------------------------------------------
+add_subdirectory(systems)
+add_subdirectory(ilqg)
+add_subdirectory(ccm)
+add_subdirectory(rmppi)
+if(NOT CCMKIT_GPU_ONLY)
+  add_subdirectory(offline)
+  if(CCMKIT_BUILD_NOTEBOOKS)
+    add_subdirectory(notebooks_cpp)
+  endif()
+endif()
+
+if(CCMKIT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(tests)
+endif()
+
+# ---- Install and package config ------------------------------------------------------------
+include(CMakePackageConfigHelpers)
+install(EXPORT ccmkitTargets NAMESPACE ccmkit:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccmkit)
+configure_package_config_file(cmake/ccmkitConfig.cmake.in
+  ${CMAKE_CURRENT_BINARY_DIR}/ccmkitConfig.cmake
+  INSTALL_DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccmkit)
+write_basic_package_version_file(${CMAKE_CURRENT_BINARY_DIR}/ccmkitConfigVersion.cmake
+  COMPATIBILITY SameMinorVersion)
+install(FILES ${CMAKE_CURRENT_BINARY_DIR}/ccmkitConfig.cmake ${CMAKE_CURRENT_BINARY_DIR}/ccmkitConfigVersion.cmake
+  DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccmkit)

@@ -1,0 +1,1 @@
+# ccmkit::ccm: filled in by its issue.

@@ -1,0 +1,1 @@
+# ccmkit::ilqg: filled in by its issue.

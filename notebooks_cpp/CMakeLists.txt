@@ -1,0 +1,1 @@
+# Comparison programs: filled in by the comparison-programs issue.

@@ -1,0 +1,1 @@
+# ccmkit::offline: filled in by its issue.

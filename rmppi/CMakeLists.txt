@@ -1,0 +1,1 @@
+# ccmkit::rmppi: filled in by its issue.
