@@ -69,6 +69,14 @@ else()
   find_package(nlohmann_json 3.10 REQUIRED)
 endif()
 
+if(CCMKIT_BUILD_BENCHMARKS)
+  find_package(benchmark QUIET)
+  if(NOT benchmark_FOUND)
+    message(STATUS "Google Benchmark not found: benchmarks are not built")
+    set(CCMKIT_BUILD_BENCHMARKS OFF)
+  endif()
+endif()
+
 include(CcmkitModule)
 include(CcmkitWarnings)
 
