@@ -1,6 +1,7 @@
 #pragma once
 // Umbrella header for ccmkit::systems.
 #include "ccmkit/systems/config.hpp"
+#include "ccmkit/systems/discrete_model.hpp"
 #include "ccmkit/systems/discretization.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/feedback.hpp"
