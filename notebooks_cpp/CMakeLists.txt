@@ -1,1 +1,21 @@
-# Comparison programs: filled in by the comparison-programs issue.
+# Comparison programs. Each program is a library function run_<name>(settings, out_dir) plus a thin
+# command-line main; ccmkit_main_job runs all of them with their embedded defaults and writes an index.
+find_package(CLI11 REQUIRED)
+
+add_library(ccmkit_notebook_common STATIC common/report.cpp)
+target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
+ccmkit_target_warnings(ccmkit_notebook_common)
+
+# iLQG tracking demonstration (PVTOL): nominal trajectory by iLQG, closed loop with the tracking gains.
+add_library(ccmkit_ilqg_tracking_lib STATIC ilqg_tracking/ilqg_tracking.cpp)
+target_include_directories(ccmkit_ilqg_tracking_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ccmkit_ilqg_tracking_lib PUBLIC ccmkit::ilqg ccmkit_notebook_common)
+ccmkit_target_warnings(ccmkit_ilqg_tracking_lib)
+add_executable(ccmkit_ilqg_tracking ilqg_tracking/main.cpp)
+target_link_libraries(ccmkit_ilqg_tracking PRIVATE ccmkit_ilqg_tracking_lib CLI11::CLI11)
+ccmkit_target_warnings(ccmkit_ilqg_tracking)
+
+add_executable(ccmkit_main_job main_job.cpp)
+target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib CLI11::CLI11)
+ccmkit_target_warnings(ccmkit_main_job)

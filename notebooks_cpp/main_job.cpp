@@ -1,0 +1,40 @@
+// ccmkit_main_job: runs every comparison program with its embedded defaults into one output folder
+// and writes index.md linking their reports and figures.
+#include <CLI/CLI.hpp>
+#include <filesystem>
+#include <iostream>
+
+#include "ilqg_tracking/ilqg_tracking.hpp"
+#include "report.hpp"
+
+int main(int argc, char** argv) {
+  std::string out = "out";
+  CLI::App app{"ccmkit main job: all comparison programs with default settings"};
+  app.add_option("--out", out, "output folder")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  namespace nb = ccmkit::notebooks;
+  std::vector<nb::ProgramSummary> results;
+  bool ok = true;
+  try {
+    std::cerr << "[main job] 1/1 ilqg_tracking\n";
+    results.push_back(nb::run_ilqg_tracking({}, std::filesystem::path(out) / "ilqg_tracking"));
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_main_job: " << e.what() << "\n";
+    return 2;
+  }
+  nb::MarkdownReport index("ccmkit main job");
+  index.paragraph("Each section links a program's own report (CSV, PNG and settings are next to it).");
+  for (const auto& r : results) {
+    ok = ok && r.ok;
+    index.heading(r.name);
+    std::string lines;
+    for (const auto& h : r.headlines) lines += "- " + h + "\n";
+    index.paragraph(lines + "\n[report](" + std::filesystem::relative(r.report, out).string() + ")");
+  }
+  index.write(std::filesystem::path(out) / "index.md");
+  std::cout << "ccmkit main job summary\n";
+  for (const auto& r : results)
+    for (const auto& h : r.headlines) std::cout << "  [" << r.name << "] " << h << "\n";
+  std::cout << "index: " << (std::filesystem::path(out) / "index.md").string() << "\n";
+  return ok ? 0 : 1;
+}
