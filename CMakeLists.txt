@@ -69,6 +69,9 @@ else()
   find_package(nlohmann_json 3.10 REQUIRED)
 endif()
 
+# std::thread (CPU back ends, certifier); found here so every module sees Threads::Threads.
+find_package(Threads REQUIRED)
+
 if(CCMKIT_BUILD_BENCHMARKS)
   find_package(benchmark QUIET)
   if(NOT benchmark_FOUND)
@@ -99,6 +102,10 @@ endif()
 
 # ---- Install and package config ------------------------------------------------------------
 include(CMakePackageConfigHelpers)
+# Dependencies the exported targets may name (see cmake/ccmkitConfig.cmake.in).
+if(TARGET ccmkit_offline)
+  set(CCMKIT_CONFIG_NEEDS_IPOPT ON)
+endif()
 install(EXPORT ccmkitTargets NAMESPACE ccmkit:: DESTINATION ${CMAKE_INSTALL_LIBDIR}/cmake/ccmkit)
 configure_package_config_file(cmake/ccmkitConfig.cmake.in
   ${CMAKE_CURRENT_BINARY_DIR}/ccmkitConfig.cmake
