@@ -1,1 +1,17 @@
-# ccmkit::offline: filled in by its issue.
+# ccmkit::offline: CCM synthesis as a nonlinear program (Ipopt), dense certification, and the
+# `ccmkit` command line. Host only (never part of CCMKIT_GPU_ONLY builds).
+find_package(PkgConfig REQUIRED)
+pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
+find_package(CLI11 REQUIRED)
+find_package(Threads REQUIRED)
+
+ccmkit_add_module(offline
+  SOURCES
+    src/polynomial_basis.cpp
+    src/dual_metric.cpp
+    src/system_model.cpp
+    src/ccm_nlp.cpp
+    src/certifier.cpp
+    src/synthesis.cpp
+  DEPS ccmkit::systems Eigen3::Eigen
+  PRIVATE_DEPS PkgConfig::IPOPT Threads::Threads)

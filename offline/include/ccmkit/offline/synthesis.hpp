@@ -1,0 +1,79 @@
+#pragma once
+// Offline CCM synthesis: Ipopt NLP on a sample set + dense certification + exchange loop + outer
+// bisection over lambda. See src/ccm_nlp.cpp for the NLP and REFERENCE.md sec. 2 for the conditions.
+//
+// Conventions: lambda is the contraction rate [1/s] in C1 (the "2 lambda W" term), eps the margin
+// (C1 matrix <= -eps I), w_lower fixed (default 1, C1 is homogeneous in W) and w_upper minimised,
+// so w_upper / w_lower is the condition-number bound. The Killing condition (C2) holds by
+// structure: the metric may depend only on unactuated states (checked, B is constant).
+
+#include <Eigen/Core>
+#include <string>
+#include <vector>
+
+#include "ccmkit/offline/certifier.hpp"
+#include "ccmkit/offline/dual_metric.hpp"
+#include "ccmkit/offline/system_model.hpp"
+
+namespace ccmkit::offline {
+
+struct SynthesisSettings {
+  std::vector<int> metric_states;   // states W depends on (must be unactuated); required unless degree = 0
+  int degree = 2;                   // total degree of W's monomials, 0..8
+  bool rho_form = false;            // also find rho(x) for the rho-form condition (integral law)
+  int rho_degree = 2;               // total degree of rho's monomials (rho_form only)
+  Eigen::VectorXd region_lower;     // box the certificate is for (required, raw coordinates)
+  Eigen::VectorXd region_upper;
+  double lambda = 0.0;              // > 0: fixed rate; 0: bisection in [lambda_min, lambda_max]
+  double lambda_min = 0.1;
+  double lambda_max = 2.0;
+  int bisection_steps = 5;          // after lambda_min has been certified
+  double condition_cap = 1000.0;    // w_upper / w_lower may not exceed this
+  double eps = 0.01;                // certified margin on the condition matrix
+  double w_lower = 1.0;
+  double nlp_eps_factor = 3.0;      // the NLP imposes eps * factor at the samples (room between samples)
+  double nlp_w_lower_factor = 1.02; // and W >= w_lower * factor
+  double regularization = 1e-4;     // weight of |coefficients|^2 in the objective (scaled basis)
+  int initial_grid = 5;             // initial C1 samples: this many per relevant state (tensor grid, vertices included)
+  int bound_grid = 7;               // W-bound samples: this many per metric state
+  int max_exchange_rounds = 8;      // NLP solves per lambda
+  int violators_per_round = 40;     // worst dense violators (of each kind) added after a failed check
+  int ipopt_max_iterations = 400;
+  CertifySettings certify;          // the dense check used inside the exchange loop
+  int verbosity = 1;                // 0 silent, 1 progress on stderr, 2 also Ipopt output
+};
+
+struct SynthesisResult {
+  bool certified = false;       // a lambda was certified on the dense set
+  std::string message;          // why not, when !certified
+  DualMetric metric;            // scaled basis (see polynomial_basis.hpp); use raw_* below for files
+  double lambda = 0.0;
+  double eps = 0.0;
+  double w_lower = 1.0;
+  double w_upper = 0.0;         // max eigenvalue of W on the dense set (rounded up)
+  Eigen::VectorXd region_lower, region_upper;
+  CertificateResult certificate;  // dense check of the returned metric with these bounds
+  int nlp_solves = 0;
+  int c1_samples = 0;
+  int bound_samples = 0;
+  double seconds = 0.0;
+};
+
+/// Throws std::invalid_argument for bad settings (degree out of range, actuated metric state,
+/// region not matching nx, lambda range empty, ...). Infeasibility is reported in the result.
+SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& settings);
+
+/// Host evaluation of the condition matrix of a DualMetric (scaled basis) for the NLP's own sample
+/// checks. The certificate written to files comes from verify (ccm's conditions), not from this.
+PointEvaluator make_point_evaluator(const SystemModel& model, const DualMetric& metric, double lambda, bool rho_form);
+
+/// States on which the condition matrix can depend for a metric in `metric_states`: those that
+/// change A(x), and those that change f_v for a metric state v, plus the metric states.
+std::vector<int> relevant_states(const SystemModel& model, const std::vector<int>& metric_states,
+                                 const Eigen::VectorXd& lower, const Eigen::VectorXd& upper);
+
+/// Coefficients in raw coordinates: W_i_raw = W_i / prod_v scale_v^{e_iv} (same monomial order).
+std::vector<Eigen::MatrixXd> raw_coefficients(const DualMetric& metric);
+std::vector<double> raw_rho_coefficients(const DualMetric& metric);
+
+}  // namespace ccmkit::offline

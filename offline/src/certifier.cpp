@@ -1,0 +1,185 @@
+#include "ccmkit/offline/certifier.hpp"
+
+#include <algorithm>
+#include <cmath>
+#include <iostream>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <thread>
+
+namespace ccmkit::offline {
+namespace {
+
+constexpr int kPrimes[16] = {2, 3, 5, 7, 11, 13, 17, 19, 23, 29, 31, 37, 41, 43, 47, 53};
+
+void validate_box(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper) {
+  if (lower.size() == 0 || lower.size() != upper.size())
+    throw std::invalid_argument("certify: box lower has " + std::to_string(lower.size()) + " entries, upper " +
+                                std::to_string(upper.size()) + "; expected equal and > 0");
+  if (lower.size() > 16) throw std::invalid_argument("certify: dimension " + std::to_string(lower.size()) + " > 16");
+  for (Eigen::Index i = 0; i < lower.size(); ++i)
+    if (!std::isfinite(lower(i)) || !std::isfinite(upper(i)) || !(lower(i) < upper(i)))
+      throw std::invalid_argument("certify: box dimension " + std::to_string(i) + " is [" + std::to_string(lower(i)) +
+                                  ", " + std::to_string(upper(i)) + "], expected finite lower < upper");
+}
+
+// Keeps the k smallest-margin points (max-heap on margin).
+struct WorstList {
+  std::size_t k = 0;
+  std::vector<ScoredPoint> heap;
+  void offer(double margin, const Eigen::VectorXd& x) {
+    auto cmp = [](const ScoredPoint& a, const ScoredPoint& b) { return a.margin < b.margin; };
+    if (heap.size() < k) {
+      heap.push_back({margin, x});
+      std::push_heap(heap.begin(), heap.end(), cmp);
+    } else if (k > 0 && margin < heap.front().margin) {
+      std::pop_heap(heap.begin(), heap.end(), cmp);
+      heap.back() = {margin, x};
+      std::push_heap(heap.begin(), heap.end(), cmp);
+    }
+  }
+};
+
+struct Partial {
+  double worst = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd worst_point;
+  double cond = std::numeric_limits<double>::infinity();
+  double lo = std::numeric_limits<double>::infinity();
+  double hi = std::numeric_limits<double>::infinity();
+  double wmin = std::numeric_limits<double>::infinity();
+  double wmax = -std::numeric_limits<double>::infinity();
+  WorstList wc, wb;
+  long count = 0;
+};
+
+}  // namespace
+
+Eigen::VectorXd halton_point(long index, int dim) {
+  if (index < 1 || dim < 1 || dim > 16)
+    throw std::invalid_argument("halton_point: index " + std::to_string(index) + ", dim " + std::to_string(dim) +
+                                ", expected index >= 1 and 1 <= dim <= 16");
+  Eigen::VectorXd p(dim);
+  for (int d = 0; d < dim; ++d) {
+    const long b = kPrimes[d];
+    double f = 1.0, r = 0.0;
+    long i = index;
+    while (i > 0) {
+      f /= static_cast<double>(b);
+      r += f * static_cast<double>(i % b);
+      i /= b;
+    }
+    p(d) = r;
+  }
+  return p;
+}
+
+std::vector<Eigen::VectorXd> dense_points(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                                          const CertifySettings& s) {
+  validate_box(lower, upper);
+  const int n = static_cast<int>(lower.size());
+  std::vector<Eigen::VectorXd> pts;
+  const Eigen::VectorXd centre = 0.5 * (lower + upper);
+  // Tensor grid.
+  std::vector<int> dims = s.grid_dims;
+  if (dims.empty())
+    for (int i = 0; i < n; ++i) dims.push_back(i);
+  for (int d : dims)
+    if (d < 0 || d >= n) throw std::invalid_argument("certify: grid dimension " + std::to_string(d) + " out of range");
+  if (s.grid_budget > 0 && !dims.empty()) {
+    int g = 2;
+    while (std::pow(static_cast<double>(g + 1), static_cast<double>(dims.size())) <= static_cast<double>(s.grid_budget)) ++g;
+    long total = 1;
+    for (std::size_t i = 0; i < dims.size(); ++i) total *= g;
+    for (long idx = 0; idx < total; ++idx) {
+      Eigen::VectorXd x = centre;
+      long rem = idx;
+      for (int d : dims) {
+        const long k = rem % g;
+        rem /= g;
+        x(d) = lower(d) + (upper(d) - lower(d)) * static_cast<double>(k) / static_cast<double>(g - 1);
+      }
+      pts.push_back(x);
+    }
+  }
+  // Halton points (skipping the first few, which cluster at the origin of [0,1)^n).
+  for (long i = 0; i < s.quasi_random_points; ++i)
+    pts.push_back(lower + (upper - lower).cwiseProduct(halton_point(i + 20, n)));
+  if (s.vertices) {
+    for (long v = 0; v < (1L << n); ++v) {
+      Eigen::VectorXd x(n);
+      for (int d = 0; d < n; ++d) x(d) = ((v >> d) & 1) ? upper(d) : lower(d);
+      pts.push_back(x);
+    }
+  }
+  return pts;
+}
+
+CertificateResult certify_region(const PointEvaluator& eval, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
+                                 double eps, double w_lower, double w_upper, const CertifySettings& s) {
+  if (!(eps >= 0.0)) throw std::invalid_argument("certify: eps = " + std::to_string(eps) + ", expected >= 0");
+  const std::vector<Eigen::VectorXd> pts = dense_points(lower, upper, s);
+  const int nthreads = std::max(1, s.threads);
+  std::vector<Partial> parts(static_cast<std::size_t>(nthreads));
+  const std::size_t total = pts.size();
+  auto work = [&](int t) {
+    Partial& p = parts[static_cast<std::size_t>(t)];
+    p.wc.k = p.wb.k = static_cast<std::size_t>(std::max(0, s.keep_worst));
+    for (std::size_t i = static_cast<std::size_t>(t); i < total; i += static_cast<std::size_t>(nthreads)) {
+      const PointConditions c = eval(pts[i]);
+      // NaN-safe: a non-finite evaluation counts as a violation.
+      const double mc = std::isfinite(c.condition_max_eig) ? -eps - c.condition_max_eig : -1e300;
+      const double ml = std::isfinite(c.w_min_eig) ? c.w_min_eig - w_lower : -1e300;
+      const double mu = std::isfinite(c.w_max_eig) ? w_upper - c.w_max_eig : -1e300;
+      const double m = std::min({mc, ml, mu});
+      if (m < p.worst) {
+        p.worst = m;
+        p.worst_point = pts[i];
+      }
+      p.cond = std::min(p.cond, mc);
+      p.lo = std::min(p.lo, ml);
+      p.hi = std::min(p.hi, mu);
+      p.wmin = std::min(p.wmin, c.w_min_eig);
+      p.wmax = std::max(p.wmax, c.w_max_eig);
+      p.wc.offer(mc, pts[i]);
+      p.wb.offer(std::min(ml, mu), pts[i]);
+      ++p.count;
+      if (s.progress && t == 0 && (p.count % 20000) == 0)
+        std::cerr << "  certify: " << p.count * nthreads << " / " << total << " points\r" << std::flush;
+    }
+  };
+  std::vector<std::thread> threads;
+  for (int t = 1; t < nthreads; ++t) threads.emplace_back(work, t);
+  work(0);
+  for (auto& th : threads) th.join();
+  if (s.progress) std::cerr << "  certify: " << total << " / " << total << " points\n";
+
+  CertificateResult r;
+  r.worst_margin = std::numeric_limits<double>::infinity();
+  r.worst_condition_margin = r.worst_lower_margin = r.worst_upper_margin = std::numeric_limits<double>::infinity();
+  r.w_min = std::numeric_limits<double>::infinity();
+  r.w_max = -std::numeric_limits<double>::infinity();
+  for (auto& p : parts) {
+    r.points_checked += p.count;
+    if (p.count > 0 && p.worst < r.worst_margin) {
+      r.worst_margin = p.worst;
+      r.worst_point = p.worst_point;
+    }
+    r.worst_condition_margin = std::min(r.worst_condition_margin, p.cond);
+    r.worst_lower_margin = std::min(r.worst_lower_margin, p.lo);
+    r.worst_upper_margin = std::min(r.worst_upper_margin, p.hi);
+    r.w_min = std::min(r.w_min, p.wmin);
+    r.w_max = std::max(r.w_max, p.wmax);
+    r.worst_condition.insert(r.worst_condition.end(), p.wc.heap.begin(), p.wc.heap.end());
+    r.worst_bounds.insert(r.worst_bounds.end(), p.wb.heap.begin(), p.wb.heap.end());
+  }
+  auto asc = [](const ScoredPoint& a, const ScoredPoint& b) { return a.margin < b.margin; };
+  std::sort(r.worst_condition.begin(), r.worst_condition.end(), asc);
+  std::sort(r.worst_bounds.begin(), r.worst_bounds.end(), asc);
+  const auto k = static_cast<std::size_t>(std::max(0, s.keep_worst));
+  if (r.worst_condition.size() > k) r.worst_condition.resize(k);
+  if (r.worst_bounds.size() > k) r.worst_bounds.resize(k);
+  return r;
+}
+
+}  // namespace ccmkit::offline

@@ -1,0 +1,385 @@
+#include "ccmkit/offline/synthesis.hpp"
+
+#include <Eigen/Dense>
+#include <algorithm>
+#include <chrono>
+#include <cmath>
+#include <iostream>
+#include <random>
+#include <stdexcept>
+#include <string>
+
+#include "ccm_nlp.hpp"
+
+namespace ccmkit::offline {
+namespace {
+
+using detail::tri_index;
+using detail::tri_size;
+
+std::string vec_str(const Eigen::VectorXd& v) {
+  std::string s = "(";
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(v(i));
+  return s + ")";
+}
+
+// Symmetric unit E_ab (a >= b): e_a e_b^T + e_b e_a^T, or e_a e_a^T on the diagonal.
+Eigen::MatrixXd sym_unit(int n, int a, int b) {
+  Eigen::MatrixXd e = Eigen::MatrixXd::Zero(n, n);
+  e(a, b) = 1.0;
+  e(b, a) = 1.0;
+  return e;
+}
+
+// The condition matrix as a linear map of [c; rho] at x, negated and packed (G in ccm_nlp.hpp).
+Eigen::MatrixXd condition_map(const SystemModel& model, const MonomialBasis& basis, const MonomialBasis* rho_basis,
+                              double lambda, const Eigen::VectorXd& x) {
+  const int n = model.nx;
+  const int tn = tri_size(n);
+  const bool rho_form = rho_basis != nullptr;
+  const int msz = rho_form ? n : model.nx - model.nu;
+  const int n_coef = basis.size() * tn;
+  const int n_rho = rho_form ? rho_basis->size() : 0;
+  Eigen::MatrixXd G(tri_size(msz), n_coef + n_rho);
+  const Eigen::VectorXd f = model.f(x);
+  const Eigen::MatrixXd A = model.A(x);
+  Eigen::VectorXd mono;
+  Eigen::MatrixXd grad;
+  basis.values_and_gradients(x, mono, grad);
+  const Eigen::VectorXd dfm = grad * f;
+  auto pack_neg = [&](const Eigen::MatrixXd& c, int col) {
+    for (int r = 0; r < msz; ++r)
+      for (int s = 0; s <= r; ++s) G(tri_index(r, s), col) = -c(r, s);
+  };
+  for (int i = 0; i < basis.size(); ++i)
+    for (int a = 0; a < n; ++a)
+      for (int b = 0; b <= a; ++b) {
+        const Eigen::MatrixXd E = sym_unit(n, a, b);
+        const Eigen::MatrixXd full = (-dfm(i) + 2.0 * lambda * mono(i)) * E + mono(i) * (A * E + E * A.transpose());
+        const int col = i * tn + tri_index(a, b);
+        if (rho_form)
+          pack_neg(full, col);
+        else
+          pack_neg(model.B_perp.transpose() * full * model.B_perp, col);
+      }
+  if (rho_form) {
+    Eigen::VectorXd rm;
+    rho_basis->values(x, rm);
+    const Eigen::MatrixXd BBt = model.B * model.B.transpose();
+    for (int j = 0; j < n_rho; ++j) pack_neg(-rm(j) * BBt, n_coef + j);
+  }
+  // Exact zeros keep the Jacobian sparse; round-off-level entries are dropped too.
+  const double tiny = 1e-14 * std::max(1.0, G.cwiseAbs().maxCoeff());
+  G = G.unaryExpr([tiny](double v) { return std::abs(v) < tiny ? 0.0 : v; });
+  return G;
+}
+
+DualMetric metric_from_vector(const MonomialBasis& basis, const MonomialBasis* rho_basis, const Eigen::VectorXd& z,
+                              int nx) {
+  DualMetric m;
+  m.basis = basis;
+  const int tn = tri_size(nx);
+  for (int i = 0; i < basis.size(); ++i) {
+    Eigen::MatrixXd c(nx, nx);
+    for (int a = 0; a < nx; ++a)
+      for (int b = 0; b <= a; ++b) c(a, b) = c(b, a) = z(i * tn + tri_index(a, b));
+    m.coefficients.push_back(c);
+  }
+  if (rho_basis != nullptr) {
+    m.rho_basis = *rho_basis;
+    for (int j = 0; j < rho_basis->size(); ++j) m.rho_coefficients.push_back(z(basis.size() * tn + j));
+  }
+  return m;
+}
+
+// Greedy choice of up to `count` violators (margin < 0), separated by `sep` in box-normalised
+// infinity norm from each other and from the existing samples.
+void add_violators(const std::vector<ScoredPoint>& worst, int count, double sep, const Eigen::VectorXd& lo,
+                   const Eigen::VectorXd& hi, const std::vector<int>& proj, std::vector<Eigen::VectorXd>& samples) {
+  auto norm_dist = [&](const Eigen::VectorXd& a, const Eigen::VectorXd& b) {
+    double d = 0.0;
+    for (int j : proj) d = std::max(d, std::abs(a(j) - b(j)) / (hi(j) - lo(j)));
+    return d;
+  };
+  int added = 0;
+  const std::size_t existing = samples.size();
+  for (const auto& p : worst) {
+    if (p.margin >= 0.0 || added >= count) break;
+    bool far = true;
+    for (std::size_t i = 0; i < samples.size() && far; ++i) {
+      const double s = i < existing ? 1e-6 : sep;  // never duplicate an existing sample
+      far = norm_dist(samples[i], p.x) > s;
+    }
+    if (far) {
+      samples.push_back(p.x);
+      ++added;
+    }
+  }
+}
+
+std::vector<Eigen::VectorXd> tensor_grid(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
+                                         const std::vector<int>& dims, int per_dim) {
+  const Eigen::VectorXd centre = 0.5 * (lo + hi);
+  std::vector<Eigen::VectorXd> pts;
+  long total = 1;
+  for (std::size_t i = 0; i < dims.size(); ++i) total *= per_dim;
+  for (long idx = 0; idx < total; ++idx) {
+    Eigen::VectorXd x = centre;
+    long rem = idx;
+    for (int d : dims) {
+      const long k = rem % per_dim;
+      rem /= per_dim;
+      x(d) = per_dim == 1 ? centre(d)
+                          : lo(d) + (hi(d) - lo(d)) * static_cast<double>(k) / static_cast<double>(per_dim - 1);
+    }
+    pts.push_back(x);
+  }
+  return pts;
+}
+
+void validate(const SystemModel& model, const SynthesisSettings& s) {
+  const int n = model.nx;
+  if (s.degree < 0 || s.degree > 8)
+    throw std::invalid_argument("synthesize: degree = " + std::to_string(s.degree) + ", expected 0..8");
+  if (s.rho_form && (s.rho_degree < 0 || s.rho_degree > 8))
+    throw std::invalid_argument("synthesize: rho_degree = " + std::to_string(s.rho_degree) + ", expected 0..8");
+  if (s.region_lower.size() != n || s.region_upper.size() != n)
+    throw std::invalid_argument("synthesize: region has " + std::to_string(s.region_lower.size()) + "/" +
+                                std::to_string(s.region_upper.size()) + " entries, expected nx = " + std::to_string(n));
+  for (int i = 0; i < n; ++i)
+    if (!std::isfinite(s.region_lower(i)) || !std::isfinite(s.region_upper(i)) || !(s.region_lower(i) < s.region_upper(i)))
+      throw std::invalid_argument("synthesize: region dimension " + std::to_string(i) + " is [" +
+                                  std::to_string(s.region_lower(i)) + ", " + std::to_string(s.region_upper(i)) +
+                                  "], expected finite lower < upper");
+  const auto act = model.actuated_states();
+  for (int v : s.metric_states) {
+    if (v < 0 || v >= n)
+      throw std::invalid_argument("synthesize: metric state " + std::to_string(v) + " out of range 0.." +
+                                  std::to_string(n - 1));
+    if (std::find(act.begin(), act.end(), v) != act.end())
+      throw std::invalid_argument("synthesize: metric state " + std::to_string(v) +
+                                  " is actuated; W must not depend on it (Killing condition by structure)");
+  }
+  if (s.degree > 0 && s.metric_states.empty())
+    throw std::invalid_argument("synthesize: degree " + std::to_string(s.degree) + " needs at least one metric state");
+  if (s.lambda < 0.0 || !std::isfinite(s.lambda))
+    throw std::invalid_argument("synthesize: lambda = " + std::to_string(s.lambda) + ", expected > 0 (or 0 for bisection)");
+  if (s.lambda == 0.0 && !(0.0 < s.lambda_min && s.lambda_min < s.lambda_max))
+    throw std::invalid_argument("synthesize: lambda range [" + std::to_string(s.lambda_min) + ", " +
+                                std::to_string(s.lambda_max) + "], expected 0 < min < max");
+  if (!(s.eps >= 0.0)) throw std::invalid_argument("synthesize: eps = " + std::to_string(s.eps) + ", expected >= 0");
+  if (!(s.w_lower > 0.0)) throw std::invalid_argument("synthesize: w_lower = " + std::to_string(s.w_lower) + ", expected > 0");
+  if (!(s.condition_cap > 1.0))
+    throw std::invalid_argument("synthesize: condition_cap = " + std::to_string(s.condition_cap) + ", expected > 1");
+  if (s.initial_grid < 1 || s.bound_grid < 1)
+    throw std::invalid_argument("synthesize: initial_grid/bound_grid must be >= 1");
+}
+
+}  // namespace
+
+std::vector<int> relevant_states(const SystemModel& model, const std::vector<int>& metric_states,
+                                 const Eigen::VectorXd& lower, const Eigen::VectorXd& upper) {
+  std::mt19937 rng(12345);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  std::vector<int> out;
+  for (int j = 0; j < model.nx; ++j) {
+    bool rel = std::find(metric_states.begin(), metric_states.end(), j) != metric_states.end();
+    for (int t = 0; t < 8 && !rel; ++t) {
+      Eigen::VectorXd x(model.nx);
+      for (int i = 0; i < model.nx; ++i) x(i) = lower(i) + (upper(i) - lower(i)) * u01(rng);
+      Eigen::VectorXd y = x;
+      y(j) = lower(j) + (upper(j) - lower(j)) * u01(rng);
+      if ((model.A(x) - model.A(y)).cwiseAbs().maxCoeff() > 0.0) rel = true;
+      const Eigen::VectorXd fx = model.f(x), fy = model.f(y);
+      for (int v : metric_states)
+        if (fx(v) != fy(v)) rel = true;
+    }
+    if (rel) out.push_back(j);
+  }
+  return out;
+}
+
+PointEvaluator make_point_evaluator(const SystemModel& model, const DualMetric& metric, double lambda, bool rho_form) {
+  return [model, metric, lambda, rho_form](const Eigen::VectorXd& x) {
+    Eigen::MatrixXd W, dW;
+    metric.W_and_directional_derivative(x, model.f(x), W, dW);
+    const Eigen::MatrixXd A = model.A(x);
+    Eigen::MatrixXd C = -dW + A * W + W * A.transpose() + 2.0 * lambda * W;
+    if (rho_form)
+      C -= metric.rho(x) * model.B * model.B.transpose();
+    else
+      C = model.B_perp.transpose() * C * model.B_perp;
+    PointConditions pc;
+    pc.condition_max_eig = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(C, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
+    const Eigen::VectorXd we = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(W, Eigen::EigenvaluesOnly).eigenvalues();
+    pc.w_min_eig = we.minCoeff();
+    pc.w_max_eig = we.maxCoeff();
+    return pc;
+  };
+}
+
+std::vector<Eigen::MatrixXd> raw_coefficients(const DualMetric& metric) {
+  std::vector<Eigen::MatrixXd> out;
+  const auto& ex = metric.basis.exponents();
+  for (std::size_t i = 0; i < metric.coefficients.size(); ++i) {
+    double f = 1.0;
+    for (std::size_t v = 0; v < metric.basis.vars().size(); ++v) f *= std::pow(metric.basis.scale()[v], ex[i][v]);
+    out.push_back(metric.coefficients[i] / f);
+  }
+  return out;
+}
+
+std::vector<double> raw_rho_coefficients(const DualMetric& metric) {
+  std::vector<double> out;
+  const auto& ex = metric.rho_basis.exponents();
+  for (std::size_t i = 0; i < metric.rho_coefficients.size(); ++i) {
+    double f = 1.0;
+    for (std::size_t v = 0; v < metric.rho_basis.vars().size(); ++v) f *= std::pow(metric.rho_basis.scale()[v], ex[i][v]);
+    out.push_back(metric.rho_coefficients[i] / f);
+  }
+  return out;
+}
+
+SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s) {
+  validate(model, s);
+  const auto t0 = std::chrono::steady_clock::now();
+  const int n = model.nx;
+  const int tn = tri_size(n);
+  const Eigen::VectorXd& lo = s.region_lower;
+  const Eigen::VectorXd& hi = s.region_upper;
+
+  std::vector<double> scale;
+  for (int v : s.metric_states) scale.push_back(std::max({std::abs(lo(v)), std::abs(hi(v)), 1e-12}));
+  const MonomialBasis basis(n, s.metric_states, s.metric_states.empty() ? 0 : s.degree, scale);
+  MonomialBasis rho_basis_storage;
+  if (s.rho_form) rho_basis_storage = MonomialBasis(n, s.metric_states, s.metric_states.empty() ? 0 : s.rho_degree, scale);
+  const MonomialBasis* rho_basis = s.rho_form ? &rho_basis_storage : nullptr;
+  const int n_coef = basis.size() * tn;
+  const int n_rho = s.rho_form ? rho_basis_storage.size() : 0;
+
+  const std::vector<int> rel = relevant_states(model, s.metric_states, lo, hi);
+  std::vector<Eigen::VectorXd> c1_samples = tensor_grid(lo, hi, rel, s.initial_grid);
+  std::vector<Eigen::VectorXd> bound_samples = tensor_grid(lo, hi, s.metric_states, s.bound_grid);
+  CertifySettings cert = s.certify;
+  cert.grid_dims = rel;
+  if (cert.grid_dims.empty()) cert.grid_budget = 1;
+
+  // Initial guess: W = 2 w_lower I (constant monomial first in the basis).
+  Eigen::VectorXd coefs = Eigen::VectorXd::Zero(n_coef + n_rho);
+  for (int a = 0; a < n; ++a) coefs(tri_index(a, a)) = 2.0 * s.w_lower;
+  if (s.rho_form) coefs(n_coef) = 1.0;
+
+  SynthesisResult best;
+  best.region_lower = lo;
+  best.region_upper = hi;
+  best.eps = s.eps;
+  best.w_lower = s.w_lower;
+  int solves = 0;
+
+  // Exchange loop at one lambda. Returns true when the dense check passes; fills `out`.
+  auto attempt = [&](double lambda, Eigen::VectorXd& warm, SynthesisResult& out) -> bool {
+    for (int round = 0; round < s.max_exchange_rounds; ++round) {
+      detail::NlpData d;
+      d.nx = n;
+      d.m = s.rho_form ? n : n - model.nu;
+      d.n_coef = n_coef;
+      d.n_rho = n_rho;
+      d.n_monomials = basis.size();
+      d.eps = s.eps * s.nlp_eps_factor;
+      d.w_lower = s.w_lower * s.nlp_w_lower_factor;
+      d.w_upper_cap = s.condition_cap * s.w_lower;
+      d.regularization = s.regularization;
+      d.max_iterations = s.ipopt_max_iterations;
+      d.print_level = s.verbosity >= 2 ? 5 : 0;
+      for (const auto& x : c1_samples) d.cond_maps.push_back(condition_map(model, basis, rho_basis, lambda, x));
+      for (const auto& x : bound_samples) {
+        Eigen::VectorXd mono;
+        basis.values(x, mono);
+        d.bound_monomials.push_back(mono);
+      }
+      d.initial_coefficients = warm;
+      const detail::NlpResult r = detail::solve_ccm_nlp(d);
+      ++solves;
+      if (s.verbosity >= 1)
+        std::cerr << "[synthesize] lambda " << lambda << " round " << round << ": " << c1_samples.size() << " C1 + "
+                  << bound_samples.size() << " bound samples, Ipopt " << r.status << " (" << r.iterations
+                  << " it), w_upper " << r.w_upper << "\n";
+      if (!r.success) {
+        out.message = "NLP at lambda " + std::to_string(lambda) + ": " + r.status + " (constraint violation " +
+                      std::to_string(r.max_constraint_violation) + ")";
+        return false;
+      }
+      warm = r.coefficients;
+      const DualMetric metric = metric_from_vector(basis, rho_basis, r.coefficients, n);
+      const PointEvaluator ev = make_point_evaluator(model, metric, lambda, s.rho_form);
+      const CertificateResult c = certify_region(ev, lo, hi, s.eps, s.w_lower, s.condition_cap * s.w_lower, cert);
+      if (s.verbosity >= 1)
+        std::cerr << "[synthesize]   dense check of " << c.points_checked << " points: C1 margin "
+                  << c.worst_condition_margin << ", W in [" << c.w_min << ", " << c.w_max << "]\n";
+      if (c.passed()) {
+        out.certified = true;
+        out.metric = metric;
+        out.lambda = lambda;
+        out.w_upper = c.w_max * (1.0 + 1e-6);
+        out.certificate = certify_region(ev, lo, hi, s.eps, s.w_lower, out.w_upper, cert);
+        return true;
+      }
+      const std::size_t before_c1 = c1_samples.size(), before_b = bound_samples.size();
+      add_violators(c.worst_condition, s.violators_per_round, 0.02, lo, hi, rel, c1_samples);
+      add_violators(c.worst_bounds, s.violators_per_round, 0.02, lo, hi, s.metric_states, bound_samples);
+      if (c1_samples.size() == before_c1 && bound_samples.size() == before_b) {
+        out.message = "dense check fails at " + vec_str(c.worst_point) + " (margin " + std::to_string(c.worst_margin) +
+                      ") and no new sample could be added";
+        return false;
+      }
+    }
+    out.message = "dense check still failing after " + std::to_string(s.max_exchange_rounds) + " exchange rounds at lambda " +
+                  std::to_string(lambda);
+    return false;
+  };
+
+  auto finish = [&](SynthesisResult r) {
+    r.region_lower = lo;
+    r.region_upper = hi;
+    r.eps = s.eps;
+    r.w_lower = s.w_lower;
+    r.nlp_solves = solves;
+    r.c1_samples = static_cast<int>(c1_samples.size());
+    r.bound_samples = static_cast<int>(bound_samples.size());
+    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    return r;
+  };
+
+  if (s.lambda > 0.0) {
+    SynthesisResult r;
+    attempt(s.lambda, coefs, r);
+    return finish(r);
+  }
+  double lam_lo = s.lambda_min, lam_hi = s.lambda_max;
+  {
+    SynthesisResult r;
+    if (!attempt(lam_lo, coefs, r)) {
+      r.message = "lambda_min = " + std::to_string(lam_lo) + " not certified: " + r.message;
+      return finish(r);
+    }
+    best = r;
+  }
+  Eigen::VectorXd best_coefs = coefs;
+  for (int step = 0; step < s.bisection_steps; ++step) {
+    const double mid = 0.5 * (lam_lo + lam_hi);
+    SynthesisResult r;
+    Eigen::VectorXd warm = best_coefs;  // warm start from the last certified metric
+    if (attempt(mid, warm, r)) {
+      lam_lo = mid;
+      best = r;
+      best_coefs = warm;
+    } else {
+      lam_hi = mid;
+    }
+    if (s.verbosity >= 1)
+      std::cerr << "[synthesize] bisection: certified lambda " << lam_lo << ", bracket [" << lam_lo << ", " << lam_hi << "]\n";
+  }
+  return finish(best);
+}
+
+}  // namespace ccmkit::offline
