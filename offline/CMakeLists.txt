@@ -13,5 +13,13 @@ ccmkit_add_module(offline
     src/ccm_nlp.cpp
     src/certifier.cpp
     src/synthesis.cpp
-  DEPS ccmkit::systems Eigen3::Eigen
+    src/presets.cpp
+    src/metric_io.cpp
+  DEPS ccmkit::systems ccmkit::ccm Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::IPOPT Threads::Threads)
+
+# The command line tool.
+add_executable(ccmkit src/cli/main.cpp)
+target_link_libraries(ccmkit PRIVATE ccmkit::offline CLI11::CLI11 nlohmann_json::nlohmann_json)
+ccmkit_target_warnings(ccmkit)
+install(TARGETS ccmkit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
