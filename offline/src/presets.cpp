@@ -20,14 +20,15 @@ SynthesisSettings default_synthesis_settings(const std::string& name) {
     s.lambda_max = 4.0;
     s.bisection_steps = 6;
   } else if (name == "manchester3") {
-    // W polynomial in (x1, x2) (x3 is actuated), |x_i| <= 2.
+    // W polynomial in (x1, x2) (x3 is actuated), on the model box |x_i| <= 10 (the published
+    // initial states reach (9, 9, 9)).
     s.metric_states = {0, 1};
     s.degree = 2;
-    s.region_lower = Eigen::VectorXd::Constant(3, -2.0);
-    s.region_upper = Eigen::VectorXd::Constant(3, 2.0);
+    s.region_lower = Eigen::VectorXd::Constant(3, -10.0);
+    s.region_upper = Eigen::VectorXd::Constant(3, 10.0);
     s.lambda_min = 0.5;
     s.lambda_max = 1.0;
-    s.bisection_steps = 0;
+    s.bisection_steps = 3;
     s.condition_cap = 200.0;
   } else if (name == "pvtol") {
     // Published box (Singh et al.): |phi| <= pi/3, |vx| <= 2, |vz| <= 1, |phidot| <= pi/3; W in (phi, vx).

@@ -36,7 +36,7 @@ struct SynthesisSettings {
   double regularization = 1e-4;     // weight of |coefficients|^2 in the objective (scaled basis)
   int initial_grid = 5;             // initial C1 samples: this many per relevant state (tensor grid, vertices included)
   int bound_grid = 7;               // W-bound samples: this many per metric state
-  int max_exchange_rounds = 8;      // NLP solves per lambda
+  int max_exchange_rounds = 12;     // NLP solves per lambda
   int violators_per_round = 40;     // worst dense violators (of each kind) added after a failed check
   int ipopt_max_iterations = 400;
   CertifySettings certify;          // the dense check used inside the exchange loop
