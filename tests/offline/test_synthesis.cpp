@@ -1,0 +1,134 @@
+// Synthesis end to end: double integrator against REFERENCE.md, small Manchester-3 passing verify,
+// committed metrics re-verifying, bad settings.
+#include <catch2/catch.hpp>
+#include <Eigen/Dense>
+#include <filesystem>
+
+#include "ccmkit/ccm/metric_file.hpp"
+#include "ccmkit/offline/metric_io.hpp"
+#include "ccmkit/offline/presets.hpp"
+#include "ccmkit/offline/synthesis.hpp"
+
+using namespace ccmkit::offline;
+namespace ccm = ccmkit::ccm;
+
+TEST_CASE("Double integrator: constant metric with b + lambda a < 0 and W > 0", "[offline][synthesis]") {
+  const SystemModel model = system_model_by_name("double_integrator");
+  SynthesisSettings s = default_synthesis_settings("double_integrator");
+  s.lambda = 0.8;
+  s.verbosity = 0;
+  s.certify.quasi_random_points = 2000;
+  const SynthesisResult r = synthesize(model, s);
+  REQUIRE(r.certified);
+  REQUIRE(r.metric.coefficients.size() == 1);  // constant metric
+  const Eigen::MatrixXd W = r.metric.coefficients[0];
+  const Eigen::MatrixXd P = W.topLeftCorner(2, 2), Q = W.topRightCorner(2, 2);
+  // B_perp = [I; 0]: C1 block = Q + Q^T + 2 lambda P.
+  const Eigen::MatrixXd C1 = Q + Q.transpose() + 2.0 * s.lambda * P;
+  CHECK(Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(C1).eigenvalues().maxCoeff() <= -s.eps);
+  const Eigen::VectorXd ew = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(W).eigenvalues();
+  CHECK(ew.minCoeff() >= s.w_lower * (1.0 - 1e-6));
+  // REFERENCE.md form W = [[a I, b I], [b I, c I]]: the optimum has that symmetry.
+  const double a = W(0, 0), b = W(0, 2), c = W(2, 2);
+  CHECK(W(1, 1) == Approx(a).epsilon(1e-4));
+  CHECK(W(1, 3) == Approx(b).epsilon(1e-4));
+  CHECK(std::abs(W(0, 1)) < 1e-4 * a);
+  CHECK(b + s.lambda * a < 0.0);
+  CHECK(a * c - b * b > 0.0);
+  // Minimising the condition number must do at least as well as the published metric at lambda 0.8
+  // (a, b, c) = (2.0459, -1.9129, 5.2164), whose condition number is about 5.33.
+  Eigen::Matrix2d pub;
+  pub << 2.0459, -1.9129, -1.9129, 5.2164;
+  const Eigen::Vector2d pe = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(pub).eigenvalues();
+  CHECK(-1.9129 + 0.8 * 2.0459 < 0.0);  // the published metric satisfies the same condition
+  CHECK(ew.maxCoeff() / ew.minCoeff() <= pe.maxCoeff() / pe.minCoeff());
+}
+
+TEST_CASE("Small Manchester-3 synthesis passes verify (ccm conditions) and round-trips the file", "[offline][synthesis]") {
+  const SystemModel model = system_model_by_name("manchester3");
+  SynthesisSettings s = default_synthesis_settings("manchester3");
+  s.lambda = 0.5;
+  s.region_lower = Eigen::VectorXd::Constant(3, -1.5);
+  s.region_upper = Eigen::VectorXd::Constant(3, 1.5);
+  s.initial_grid = 4;
+  s.bound_grid = 5;
+  s.certify.quasi_random_points = 20000;
+  s.verbosity = 0;
+  const SynthesisResult r = synthesize(model, s);
+  REQUIRE(r.certified);
+  CHECK(r.lambda == 0.5);
+  ccm::MetricFileData data = to_metric_file_data(r, model);
+  CertifySettings cs;  // full 1e5-point check, independent of the synthesis' own check
+  const CertificateResult c = certify_file_data(data, cs, "test");
+  CHECK(c.passed());
+  CHECK(c.points_checked >= 100000);
+  const std::string path = (std::filesystem::temp_directory_path() / "ccmkit_test_m3_small.json").string();
+  ccm::save_metric_file(data, path);
+  const ccm::MetricFileData back = ccm::load_metric_file(path, ccm::SystemSignature{"manchester3", 3, 1});
+  CHECK(back.certificate.worst_margin == data.certificate.worst_margin);
+  CHECK(verify_metric(back, cs).worst_margin == Approx(c.worst_margin).margin(1e-12));
+  std::filesystem::remove(path);
+}
+
+TEST_CASE("Committed metrics re-verify with their recorded certificate", "[offline][synthesis]") {
+  int files = 0;
+  for (const auto& entry : std::filesystem::directory_iterator(CCMKIT_OFFLINE_METRICS_DIR)) {
+    if (entry.path().extension() != ".json") continue;
+    ++files;
+    INFO(entry.path().string());
+    const ccm::MetricFileData data = ccm::load_metric_file(entry.path().string());
+    CHECK(data.certificate.points_checked >= 100000);
+    CHECK(data.certificate.worst_margin >= 0.0);
+    CertifySettings cs;
+    const CertificateResult c = verify_metric(data, cs);
+    CHECK(c.passed());
+    CHECK(c.points_checked == data.certificate.points_checked);
+    CHECK(c.worst_margin == Approx(data.certificate.worst_margin).margin(1e-9));
+  }
+  CHECK(files >= 1);
+}
+
+TEST_CASE("Synthesis rejects bad settings with a message naming the value", "[offline][synthesis]") {
+  const SystemModel model = system_model_by_name("manchester3");
+  auto expect_throw = [&](SynthesisSettings s, const std::string& needle) {
+    s.verbosity = 0;
+    try {
+      synthesize(model, s);
+      FAIL("no exception for " << needle);
+    } catch (const std::invalid_argument& e) {
+      CHECK_THAT(e.what(), Catch::Contains(needle));
+    }
+  };
+  SynthesisSettings s = default_synthesis_settings("manchester3");
+  SynthesisSettings t = s;
+  t.degree = 9;
+  expect_throw(t, "degree = 9");
+  t = s;
+  t.metric_states = {0, 2};
+  expect_throw(t, "metric state 2 is actuated");
+  t = s;
+  t.region_lower = Eigen::VectorXd::Zero(2);
+  expect_throw(t, "expected nx = 3");
+  t = s;
+  t.region_upper(1) = t.region_lower(1);
+  expect_throw(t, "region dimension 1");
+  t = s;
+  t.lambda = -1.0;
+  expect_throw(t, "lambda = -1");
+  CHECK_THROWS_WITH(system_model_by_name("segway"), Catch::Contains("unknown system 'segway'"));
+}
+
+TEST_CASE("Infeasible lambda is reported, not thrown", "[offline][synthesis]") {
+  const SystemModel model = system_model_by_name("manchester3");
+  SynthesisSettings s = default_synthesis_settings("manchester3");
+  s.lambda = 50.0;
+  s.condition_cap = 20.0;
+  s.max_exchange_rounds = 2;
+  s.initial_grid = 3;
+  s.bound_grid = 3;
+  s.certify.quasi_random_points = 2000;
+  s.verbosity = 0;
+  const SynthesisResult r = synthesize(model, s);
+  CHECK_FALSE(r.certified);
+  CHECK_FALSE(r.message.empty());
+}
