@@ -2,6 +2,7 @@
 // committed metrics re-verifying, bad settings.
 #include <catch2/catch.hpp>
 #include <Eigen/Dense>
+#include <cmath>
 #include <filesystem>
 
 #include "ccmkit/ccm/metric_file.hpp"
@@ -42,6 +43,14 @@ TEST_CASE("Double integrator: constant metric with b + lambda a < 0 and W > 0", 
   const Eigen::Vector2d pe = Eigen::SelfAdjointEigenSolver<Eigen::Matrix2d>(pub).eigenvalues();
   CHECK(-1.9129 + 0.8 * 2.0459 < 0.0);  // the published metric satisfies the same condition
   CHECK(ew.maxCoeff() / ew.minCoeff() <= pe.maxCoeff() / pe.minCoeff());
+  // Closed form: with eps = 0, scale a = 1; the condition binds (b = -lambda), and minimising the
+  // condition number of [[1, -lambda], [-lambda, c]] over c gives c = 1 + 2 lambda^2 and
+  // kappa* = (sqrt(1 + lambda^2) + lambda)^2 (= 4.329 at lambda = 0.8). The margins eps, w_lower
+  // factor make the NLP's optimum slightly worse, never better.
+  const double kappa_star = std::pow(std::sqrt(1.0 + s.lambda * s.lambda) + s.lambda, 2);
+  const double kappa = r.w_upper / r.w_lower;
+  CHECK(kappa >= kappa_star * (1.0 - 1e-9));
+  CHECK(kappa <= kappa_star * 1.05);
 }
 
 TEST_CASE("Small Manchester-3 synthesis passes verify (ccm conditions) and round-trips the file", "[offline][synthesis]") {
