@@ -144,6 +144,9 @@ class GeodesicSolver {
   CCMKIT_HD int unknowns() const { return NX * (degree_ - 1); }
   CCMKIT_HD S node(int k) const { return s_[k]; }
   CCMKIT_HD S weight(int k) const { return w_[k]; }
+  /// Endpoint-eliminated basis phi_j(s_k) and d phi_j / ds (s_k), j = 2..degree.
+  CCMKIT_HD S basis(int k, int j) const { return phi_[k][j]; }
+  CCMKIT_HD S basis_derivative(int k, int j) const { return dphi_[k][j]; }
 
   /// gamma(s_k) and gamma_s(s_k) of a result at quadrature node k (tabulated basis, no recurrence).
   CCMKIT_HD void point_at_node(const Result& r, int k, State& gamma, State& gamma_s) const {
