@@ -15,6 +15,7 @@ ccmkit_add_module(offline
     src/synthesis.cpp
     src/presets.cpp
     src/metric_io.cpp
+    src/geodesic_tool.cpp
   DEPS ccmkit::systems ccmkit::ccm Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::IPOPT Threads::Threads)
 

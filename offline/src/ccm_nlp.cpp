@@ -379,3 +379,65 @@ NlpResult solve_ccm_nlp(const NlpData& data) {
 }
 
 }  // namespace ccmkit::offline::detail
+
+namespace ccmkit::offline::detail {
+
+std::pair<int, int> nlp_dimensions(const NlpData& data) {
+  Ipopt::SmartPtr<CcmTnlp> nlp = new CcmTnlp(data);
+  Ipopt::Index n = 0, m = 0, nj = 0, nh = 0;
+  Ipopt::TNLP::IndexStyleEnum style;
+  nlp->get_nlp_info(n, m, nj, nh, style);
+  return {n, m};
+}
+
+std::pair<double, double> nlp_derivative_errors(const NlpData& data, const Eigen::VectorXd& z, const Eigen::VectorXd& y,
+                                                double sigma) {
+  Ipopt::SmartPtr<CcmTnlp> nlp = new CcmTnlp(data);
+  Ipopt::Index n = 0, m = 0, nj = 0, nh = 0;
+  Ipopt::TNLP::IndexStyleEnum style;
+  nlp->get_nlp_info(n, m, nj, nh, style);
+  if (z.size() != n || y.size() != m) throw std::invalid_argument("nlp_derivative_errors: wrong sizes");
+  std::vector<Ipopt::Index> jr(static_cast<std::size_t>(nj)), jc(static_cast<std::size_t>(nj)),
+      hr(static_cast<std::size_t>(nh)), hc(static_cast<std::size_t>(nh));
+  std::vector<double> jv(static_cast<std::size_t>(nj)), hv(static_cast<std::size_t>(nh));
+  nlp->eval_jac_g(n, z.data(), true, m, nj, jr.data(), jc.data(), nullptr);
+  nlp->eval_jac_g(n, z.data(), true, m, nj, nullptr, nullptr, jv.data());
+  nlp->eval_h(n, z.data(), true, sigma, m, y.data(), true, nh, hr.data(), hc.data(), nullptr);
+  nlp->eval_h(n, z.data(), true, sigma, m, y.data(), true, nh, nullptr, nullptr, hv.data());
+  Eigen::MatrixXd J = Eigen::MatrixXd::Zero(m, n), H = Eigen::MatrixXd::Zero(n, n);
+  for (std::size_t e = 0; e < jv.size(); ++e) J(jr[e], jc[e]) += jv[e];
+  for (std::size_t e = 0; e < hv.size(); ++e) {
+    if (hr[e] < hc[e]) return {1e300, 1e300};  // must be the lower triangle
+    H(hr[e], hc[e]) += hv[e];
+    if (hr[e] != hc[e]) H(hc[e], hr[e]) += hv[e];
+  }
+  // Finite differences of g (Jacobian) and of the Lagrangian gradient (Hessian).
+  auto g_at = [&](const Eigen::VectorXd& x) {
+    Eigen::VectorXd g(m);
+    nlp->eval_g(n, x.data(), true, m, g.data());
+    return g;
+  };
+  auto lag_grad = [&](const Eigen::VectorXd& x) {
+    Eigen::VectorXd gf(n);
+    nlp->eval_grad_f(n, x.data(), true, gf.data());
+    Eigen::MatrixXd Jx = Eigen::MatrixXd::Zero(m, n);
+    std::vector<double> v(static_cast<std::size_t>(nj));
+    nlp->eval_jac_g(n, x.data(), true, m, nj, nullptr, nullptr, v.data());
+    for (std::size_t e = 0; e < v.size(); ++e) Jx(jr[e], jc[e]) += v[e];
+    return Eigen::VectorXd(sigma * gf + Jx.transpose() * y);
+  };
+  const double h = 1e-6;
+  double ej = 0.0, eh = 0.0;
+  for (Ipopt::Index i = 0; i < n; ++i) {
+    Eigen::VectorXd zp = z, zm = z;
+    zp(i) += h;
+    zm(i) -= h;
+    const Eigen::VectorXd dj = (g_at(zp) - g_at(zm)) / (2 * h);
+    ej = std::max(ej, (dj - J.col(i)).cwiseAbs().maxCoeff() / (1.0 + J.col(i).cwiseAbs().maxCoeff()));
+    const Eigen::VectorXd dh = (lag_grad(zp) - lag_grad(zm)) / (2 * h);
+    eh = std::max(eh, (dh - H.col(i)).cwiseAbs().maxCoeff() / (1.0 + H.col(i).cwiseAbs().maxCoeff()));
+  }
+  return {ej, eh};
+}
+
+}  // namespace ccmkit::offline::detail

@@ -4,6 +4,7 @@
 
 #include <Eigen/Core>
 #include <string>
+#include <utility>
 #include <vector>
 
 namespace ccmkit::offline::detail {
@@ -50,4 +51,14 @@ constexpr int tri_index(int r, int c) { return r * (r + 1) / 2 + c; }
 
 NlpResult solve_ccm_nlp(const NlpData& data);
 
+}  // namespace ccmkit::offline::detail
+
+namespace ccmkit::offline::detail {
+/// Test hook: largest relative error of the NLP's analytic constraint Jacobian and Lagrangian
+/// Hessian against central finite differences at the point z (full decision vector) with
+/// multipliers y and objective factor sigma. Returns {jacobian_error, hessian_error}.
+std::pair<double, double> nlp_derivative_errors(const NlpData& data, const Eigen::VectorXd& z, const Eigen::VectorXd& y,
+                                                double sigma);
+/// Test hook: number of variables and constraints of the NLP.
+std::pair<int, int> nlp_dimensions(const NlpData& data);
 }  // namespace ccmkit::offline::detail

@@ -6,11 +6,13 @@
 
 #include <CLI/CLI.hpp>
 #include <cstdio>
+#include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <string>
 #include <vector>
 
+#include "ccmkit/offline/geodesic_tool.hpp"
 #include "ccmkit/offline/metric_io.hpp"
 #include "ccmkit/offline/presets.hpp"
 #include "exit_codes.hpp"
@@ -117,6 +119,40 @@ int run_verify(const std::string& path, const std::string& system, long points, 
   return c.passed() ? kExitOk : kExitNotCertified;
 }
 
+struct GeoOptions {
+  std::string path, json_path, backend = "builtin";
+  std::vector<double> from, to;
+  int degree = 3, nodes = 8, max_iterations = 20, samples = 21;
+};
+
+int run_geodesic(const GeoOptions& o) {
+  const ccm::MetricFileData data = ccm::load_metric_file(o.path);
+  ccm::GeodesicSettings gs;
+  gs.degree = o.degree;
+  gs.nodes = o.nodes;
+  gs.max_iterations = o.max_iterations;
+  const ccm::GeodesicBackend backend = parse_geodesic_backend(o.backend);
+  const Eigen::VectorXd from = to_eigen(o.from), to = to_eigen(o.to);
+  const GeodesicReport r = compute_geodesic(data, from, to, gs, backend, o.samples);
+  const nlohmann::json j = geodesic_report_json(r, data, from, to, gs, backend);
+  if (o.json_path == "-") {
+    std::cout << j.dump(2) << "\n";
+  } else {
+    std::cout << "energy " << r.energy << " (straight line " << r.straight_line_energy << "), validity " << r.validity
+              << ", " << r.iterations << " iterations, " << (r.converged ? "converged" : "NOT converged") << "\n";
+    if (!o.json_path.empty()) {
+      std::ofstream f(o.json_path);
+      if (!f) throw std::runtime_error("cannot write " + o.json_path);
+      f << j.dump(2) << "\n";
+    }
+  }
+  if (!r.metric_positive_definite) {
+    std::cerr << "ccmkit geodesic: W is not positive definite on the curve (outside the metric's region?)\n";
+    return kExitNoConvergence;
+  }
+  return r.converged ? kExitOk : kExitNoConvergence;
+}
+
 }  // namespace
 
 int main(int argc, char** argv) {
@@ -162,6 +198,18 @@ int main(int argc, char** argv) {
   ver->add_flag("-q,--quiet", vquiet, "No progress output");
 
 
+  GeoOptions go;
+  auto* geo = app.add_subcommand("geodesic", "Geodesic (energy and curve) between two states for a metric file");
+  geo->add_option("file", go.path, "Metric file")->required();
+  geo->add_option("--from", go.from, "Start state gamma(0) (nominal), nx comma-separated values")->delimiter(',')->required();
+  geo->add_option("--to", go.to, "End state gamma(1) (actual), nx comma-separated values")->delimiter(',')->required();
+  geo->add_option("--degree", go.degree, "Chebyshev degree of the curve (1..8)");
+  geo->add_option("--nodes", go.nodes, "Chebyshev-Gauss-Lobatto nodes (degree+1..17)");
+  geo->add_option("--max-iterations", go.max_iterations, "Solver iteration budget");
+  geo->add_option("--backend", go.backend, "builtin, nlopt or ceres");
+  geo->add_option("--samples", go.samples, "Curve points in the JSON output");
+  geo->add_option("--json", go.json_path, "Write the JSON result to this file ('-': JSON on stdout)");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -173,6 +221,7 @@ int main(int argc, char** argv) {
   try {
     if (syn->parsed()) return run_synthesize(so, command);
     if (ver->parsed()) return run_verify(vpath, vsystem, vpoints, vthreads, vquiet);
+    if (geo->parsed()) return run_geodesic(go);
   } catch (const std::invalid_argument& e) {  // includes ccm::MetricFileError
     std::cerr << "ccmkit: bad input: " << e.what() << "\n";
     return kExitBadInput;
