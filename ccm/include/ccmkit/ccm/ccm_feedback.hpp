@@ -41,7 +41,12 @@ struct CcmFeedbackResult {
   Vec<S, NU> k = Vec<S, NU>::Zero();              // correction added to u_nom (saturated when enabled)
   Vec<S, NU> k_unsaturated = Vec<S, NU>::Zero();  // the law's correction before clamping
   S energy = S(0);          // Riemannian energy of the geodesic (no factor 1/2)
-  S energy_rate = S(0);     // min-norm: dE/dt + 2 lambda E predicted with k_unsaturated (<= 0 unless saturated); integral: 0
+  // First variation of E along the closed loop (both laws): dE/dt + 2 lambda E = a + b^T k with
+  //   a = 2 g1^T M(x)(f(x) + B(x) u_nom) - 2 g0^T M(x_nom)(f(x_nom) + B(x_nom) u_nom) + 2 lambda E,
+  //   b = 2 B(x)^T M(x) g1   (exact for an exact geodesic; discretisation error otherwise).
+  S rate_without_feedback = S(0);           // a
+  Vec<S, NU> rate_gradient = Vec<S, NU>::Zero();  // b
+  S energy_rate = S(0);     // a + b^T k_unsaturated: <= 0 means dE/dt <= -2 lambda E is achieved
   S validity = S(0);        // geodesic constant-speed validity measure
   int geodesic_iterations = 0;
   bool geodesic_converged = false;
@@ -110,12 +115,14 @@ class CcmFeedback {
     out.geodesic_converged = geodesic.converged;
     if (!geodesic.metric_positive_definite || !(geodesic.energy == geodesic.energy)) return;
     Control k = Control::Zero();
+    if (!first_variation_(x, x_nom, u_nom, geodesic, out.rate_without_feedback, out.rate_gradient)) return;
     if (law_ == CcmLaw::MinNorm) {
-      if (!min_norm_(x, x_nom, u_nom, geodesic, k, out.energy_rate)) return;
+      if (!min_norm_(out.rate_without_feedback, out.rate_gradient, k)) return;
     } else {
       if (!integral_(geodesic, k)) return;
     }
     if (!k.allFinite()) return;
+    out.energy_rate = out.rate_without_feedback + out.rate_gradient.dot(k);
     out.valid = true;
     out.k_unsaturated = k;
     out.k = k;
@@ -149,8 +156,8 @@ class CcmFeedback {
   }
 
  private:
-  CCMKIT_HD bool min_norm_(const State& x, const State& x_nom, const Control& u_nom, const Geodesic& g, Control& k,
-                           S& rate) const {
+  CCMKIT_HD bool first_variation_(const State& x, const State& x_nom, const Control& u_nom, const Geodesic& g, S& a,
+                                  Control& b) const {
     State gamma, g0, g1;
     solver_.point_at_node(g, 0, gamma, g0);
     solver_.point_at_node(g, solver_.nodes() - 1, gamma, g1);
@@ -160,17 +167,19 @@ class CcmFeedback {
     const State xdot = sys_.f(x) + B1 * u_nom;
     const State xdot_nom = sys_.f(x_nom) + sys_.B(x_nom) * u_nom;
     const State Mg1 = M1 * g1;
-    const S a = S(2) * Mg1.dot(xdot) - S(2) * g0.dot(M0 * xdot_nom) + S(2) * lambda_ * g.energy;
-    const Control b = S(2) * (B1.transpose() * Mg1);
-    const S bb = b.squaredNorm();
+    a = S(2) * Mg1.dot(xdot) - S(2) * g0.dot(M0 * xdot_nom) + S(2) * lambda_ * g.energy;
+    b = S(2) * (B1.transpose() * Mg1);
+    return a == a;
+  }
+
+  CCMKIT_HD static bool min_norm_(S a, const Control& b, Control& k) {
     k.setZero();
-    rate = a;
     if (!(a > S(0))) return true;
     // a > 0 with b = 0 means the CCM condition fails here (outside the certified region or a bad
-    // metric): no finite correction achieves the rate, report invalid rather than dividing by 0.
+    // metric): no finite correction achieves the rate; report invalid rather than divide by 0.
+    const S bb = b.squaredNorm();
     if (!(bb > S(0))) return false;
     k = -(a / bb) * b;
-    rate = a + b.dot(k);  // = 0 up to rounding
     return true;
   }
 
