@@ -215,10 +215,11 @@ class GeodesicSolver {
     S step[kMaxUnknowns];
     S trial[kMaxUnknowns];
     S energy = S(0);
-    bool ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, nullptr, nullptr);
+    S lo = S(0), hi = S(0);  // node speeds of the current iterate (validity)
+    bool ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
     if (!ok && use_warm) {  // a bad warm start: fall back to the straight line
       for (int u = 0; u < kMaxUnknowns; ++u) a[u] = S(0);
-      ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, nullptr, nullptr);
+      ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
     }
     if (!ok) {
       out.metric_positive_definite = false;
@@ -228,7 +229,7 @@ class GeodesicSolver {
       return;
     }
     if (n == 0 || !(energy > S(0))) {  // straight line only, or x_start == x_end
-      finish_(metric, a, out, energy, true);
+      finish_(a, out, energy, true, lo, hi);
       return;
     }
     for (int it = 0; it < max_iterations_; ++it) {
@@ -269,19 +270,15 @@ class GeodesicSolver {
         break;
       }
       for (int u = 0; u < n; ++u) a[u] = trial[u];
-      ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, nullptr, nullptr);
+      ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
       if (!ok) break;  // cannot happen: trial was PD at every node
     }
-    finish_(metric, a, out, energy, out.converged);
+    finish_(a, out, energy, out.converged, lo, hi);
   }
 
  private:
-  template <int MaxTerms>
-  CCMKIT_HD void finish_(const PolynomialDualMetric<S, NX, MaxTerms>& metric, const S* a, Result& out, S energy,
-                         bool converged) const {
+  CCMKIT_HD void finish_(const S* a, Result& out, S energy, bool converged, S lo, S hi) const {
     store_(a, out);
-    S e, lo, hi;
-    evaluate_<MaxTerms, false>(metric, out.start, out.end, a, e, nullptr, nullptr, nullptr, &lo, &hi);
     out.energy = energy;
     out.validity = energy > S(0) ? (hi - lo) / energy : S(0);
     out.converged = converged;
