@@ -16,6 +16,16 @@ add_executable(ccmkit_ilqg_tracking ilqg_tracking/main.cpp)
 target_link_libraries(ccmkit_ilqg_tracking PRIVATE ccmkit_ilqg_tracking_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_ilqg_tracking)
 
+# Exponential-tracking validation: CCM (certified metric) vs iLQG on Manchester-3 and the double integrator.
+add_library(ccmkit_contraction_validation_lib STATIC contraction_validation/contraction_validation.cpp)
+target_include_directories(ccmkit_contraction_validation_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ccmkit_contraction_validation_lib PUBLIC ccmkit::ilqg ccmkit::ccm ccmkit_notebook_common Threads::Threads)
+target_compile_definitions(ccmkit_contraction_validation_lib PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+ccmkit_target_warnings(ccmkit_contraction_validation_lib)
+add_executable(ccmkit_contraction_validation contraction_validation/main.cpp)
+target_link_libraries(ccmkit_contraction_validation PRIVATE ccmkit_contraction_validation_lib CLI11::CLI11)
+ccmkit_target_warnings(ccmkit_contraction_validation)
+
 add_executable(ccmkit_main_job main_job.cpp)
-target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib CLI11::CLI11)
+target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_main_job)

@@ -4,6 +4,7 @@
 #include <filesystem>
 #include <iostream>
 
+#include "contraction_validation/contraction_validation.hpp"
 #include "ilqg_tracking/ilqg_tracking.hpp"
 #include "report.hpp"
 
@@ -16,8 +17,10 @@ int main(int argc, char** argv) {
   std::vector<nb::ProgramSummary> results;
   bool ok = true;
   try {
-    std::cerr << "[main job] 1/1 ilqg_tracking\n";
+    std::cerr << "[main job] 1/2 ilqg_tracking\n";
     results.push_back(nb::run_ilqg_tracking({}, std::filesystem::path(out) / "ilqg_tracking"));
+    std::cerr << "[main job] 2/2 contraction_validation\n";
+    results.push_back(nb::run_contraction_validation({}, std::filesystem::path(out) / "contraction_validation"));
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_main_job: " << e.what() << "\n";
     return 2;

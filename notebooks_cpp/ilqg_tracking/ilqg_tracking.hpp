@@ -6,6 +6,8 @@
 #include <string>
 #include <vector>
 
+#include "program_summary.hpp"
+
 namespace ccmkit::notebooks {
 
 struct IlqgTrackingSettings {
@@ -15,14 +17,6 @@ struct IlqgTrackingSettings {
   double initial_offset = 0.2;   // max |x(0) - x*(0)| per coordinate (m, rad, m/s, rad/s)
   double disturbance_std = 0.2;  // std of the additive velocity disturbance per second (sqrt(dt) scaled)
   unsigned seed = 1;
-};
-
-/// What a program tells the main job: its report and the headline lines for the index.
-struct ProgramSummary {
-  std::string name;
-  std::filesystem::path report;
-  std::vector<std::string> headlines;
-  bool ok = true;
 };
 
 /// Runs the demonstration and writes CSV, PNG and report.md into out_dir. Throws on bad settings.

@@ -1,0 +1,33 @@
+#pragma once
+// "Validating the contraction assumption" (the paper's eq. exptracking, ||x_t - x*_t|| <= gamma^t
+// ||x_0 - x*_0||): closed-loop tracking from many random initial offsets with CCM feedback (certified
+// metric) and with iLQG tracking gains, on Manchester-3 and on the planar double integrator, with
+// and without input saturation and disturbances. Measures the Riemannian distance d_t = sqrt(E_t)
+// (geodesic energy of the certified metric) and the Euclidean error, against gamma^t with
+// gamma = exp(-lambda dt) from the certified lambda.
+
+#include <filesystem>
+#include <string>
+
+#include "program_summary.hpp"
+
+namespace ccmkit::notebooks {
+
+struct ContractionValidationSettings {
+  int trials = 100;              // random initial offsets per (system, condition, controller)
+  double duration = 4.0;         // [s] simulated per trial
+  double dt = 0.01;              // [s] control period; RK4 step with the control held (zero-order hold)
+  double offset = 0.4;           // initial offsets uniform in [-offset, offset] per coordinate
+  double disturbance_std = 0.2;  // additive disturbance on the actuated states, std per sqrt(s)
+  double saturation_margin = 0.5;  // saturated case: u clamped to [min u* - margin, max u* + margin] per channel
+  double tolerance = 0.02;       // relative slack on the bounds (geodesic accuracy and ZOH; see report)
+  double rate_fit_window = 1.0;  // [s] from t = 0 used to fit the empirical contraction rate
+  std::string manchester_metric;  // metric file; empty: the committed offline/metrics/manchester3.json
+  unsigned seed = 1;
+  int threads = 2;
+};
+
+ProgramSummary run_contraction_validation(const ContractionValidationSettings& settings,
+                                          const std::filesystem::path& out_dir);
+
+}  // namespace ccmkit::notebooks

@@ -1,0 +1,32 @@
+// ccmkit_contraction_validation: exponential-tracking validation of CCM vs iLQG (see the header).
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "contraction_validation/contraction_validation.hpp"
+
+int main(int argc, char** argv) {
+  ccmkit::notebooks::ContractionValidationSettings s;
+  std::string out = "out/contraction_validation";
+  CLI::App app{"Validating the contraction assumption: CCM vs iLQG tracking from random offsets"};
+  app.add_option("--out", out, "output folder")->capture_default_str();
+  app.add_option("--trials", s.trials, "initial offsets per case")->capture_default_str();
+  app.add_option("--duration", s.duration, "simulated time per trial [s]")->capture_default_str();
+  app.add_option("--dt", s.dt, "control period [s]")->capture_default_str();
+  app.add_option("--offset", s.offset, "initial offset range per coordinate")->capture_default_str();
+  app.add_option("--disturbance", s.disturbance_std, "disturbance std per sqrt(s)")->capture_default_str();
+  app.add_option("--saturation-margin", s.saturation_margin, "saturated box around the nominal controls")->capture_default_str();
+  app.add_option("--tolerance", s.tolerance, "relative slack on the bounds")->capture_default_str();
+  app.add_option("--metric", s.manchester_metric, "Manchester-3 metric file (default: the committed one)");
+  app.add_option("--seed", s.seed, "random seed")->capture_default_str();
+  app.add_option("--threads", s.threads, "worker threads")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+  try {
+    const auto summary = ccmkit::notebooks::run_contraction_validation(s, out);
+    for (const auto& line : summary.headlines) std::cout << line << "\n";
+    std::cout << "report: " << summary.report.string() << "\n";
+    return summary.ok ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_contraction_validation: " << e.what() << "\n";
+    return 2;
+  }
+}

@@ -1,0 +1,90 @@
+// Smoke tests: each comparison program runs with tiny sizes, writes every file it promises, and
+// every number in its CSV files is finite.
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+#include <unistd.h>
+
+#include "contraction_validation/contraction_validation.hpp"
+#include "ilqg_tracking/ilqg_tracking.hpp"
+
+namespace fs = std::filesystem;
+using namespace ccmkit::notebooks;
+
+namespace {
+
+fs::path fresh_dir(const std::string& name) {
+  const fs::path p = fs::temp_directory_path() / ("ccmkit_smoke_" + name + "_" + std::to_string(::getpid()));
+  fs::remove_all(p);
+  return p;
+}
+
+// Every cell after the header row parses as a finite number; returns the number of data rows.
+int check_csv_finite(const fs::path& file) {
+  std::ifstream in(file);
+  REQUIRE(in.good());
+  std::string line;
+  std::getline(in, line);  // header
+  int rows = 0;
+  while (std::getline(in, line)) {
+    std::stringstream ss(line);
+    std::string cell;
+    while (std::getline(ss, cell, ',')) {
+      INFO(file.string() << ": '" << cell << "' in row " << rows);
+      const double v = std::stod(cell);
+      CHECK(std::isfinite(v));
+    }
+    ++rows;
+  }
+  return rows;
+}
+
+void check_outputs(const fs::path& dir, const ProgramSummary& s, int expected_csv) {
+  CHECK(s.ok);
+  CHECK(fs::exists(s.report));
+  CHECK(fs::file_size(s.report) > 100);
+  int csv = 0;
+  for (const auto& e : fs::directory_iterator(dir)) {
+    if (e.path().extension() == ".csv") {
+      ++csv;
+      CHECK(check_csv_finite(e.path()) > 0);
+    }
+    // Each plot script has its PNG when gnuplot is installed (it is a dependency of the project).
+    if (e.path().extension() == ".gp") CHECK(fs::exists(e.path().parent_path() / e.path().stem()));
+  }
+  CHECK(csv == expected_csv);
+}
+
+}  // namespace
+
+TEST_CASE("ilqg_tracking runs small and writes finite outputs", "[notebooks]") {
+  IlqgTrackingSettings s;
+  s.horizon = 40;
+  s.trials = 3;
+  const auto dir = fresh_dir("ilqg");
+  const auto summary = run_ilqg_tracking(s, dir);
+  check_outputs(dir, summary, 3);
+  s.trials = 0;
+  CHECK_THROWS_WITH(run_ilqg_tracking(s, dir), Catch::Matchers::Contains("trials = 0"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("contraction_validation runs small and writes finite outputs", "[notebooks]") {
+  ContractionValidationSettings s;
+  s.trials = 3;
+  s.duration = 0.3;
+  s.rate_fit_window = 0.2;
+  const auto dir = fresh_dir("contraction");
+  const auto summary = run_contraction_validation(s, dir);
+  check_outputs(dir, summary, 9);  // 4 conditions x 2 systems + summary.csv
+  s.offset = -1;
+  CHECK_THROWS_WITH(run_contraction_validation(s, dir), Catch::Matchers::Contains("offset = -1"));
+  s.offset = 0.4;
+  s.manchester_metric = (dir / "missing.json").string();
+  CHECK_THROWS(run_contraction_validation(s, dir));
+  fs::remove_all(dir);
+}
