@@ -29,4 +29,16 @@ using Mat = Eigen::Matrix<S, R, C>;
 template <class S, int N>
 using Vec = Eigen::Matrix<S, N, 1>;
 
+/// All coefficients finite, usable in device code (Eigen's allFinite() is host-only). x - x is NaN
+/// exactly when x is NaN or +-Inf (valid without -ffast-math, which ccmkit never uses).
+template <class Derived>
+CCMKIT_HD inline bool all_finite(const Eigen::MatrixBase<Derived>& m) {
+  for (Eigen::Index j = 0; j < m.cols(); ++j)
+    for (Eigen::Index i = 0; i < m.rows(); ++i) {
+      const auto d = m.coeff(i, j) - m.coeff(i, j);
+      if (!(d == d)) return false;
+    }
+  return true;
+}
+
 }  // namespace ccmkit
