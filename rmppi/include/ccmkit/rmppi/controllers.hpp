@@ -1,0 +1,486 @@
+#pragma once
+// MPPI, Tube-MPPI and Robust MPPI (Gandhi et al., RA-L 2021, Algorithms 1-3) on the CPU.
+//
+// Solver/data split: each controller owns its settings, model, cost, the importance-sampling
+// sequence U and the sample buffers; the per-rollout work is the CCMKIT_HD code of sampling.hpp,
+// looped over samples by a ThreadPool (settings.threads). Noise is counter-based (philox.hpp):
+// iteration k of a controller uses key (seed, k, stream), so runs are reproducible and the GPU
+// back end can regenerate identical noise.
+//
+// Conventions: lambda is a temperature (weights exp(-S/lambda)); costs are summed over the horizon;
+// the control sequence U has T entries, U[0] is applied now; after a step U is shifted by one with
+// settings.shift_fill appended; every control that leaves a controller is clamped to the box
+// (settings bounds intersected with the model's).
+
+#include <algorithm>
+#include <cmath>
+#include <cstdint>
+#include <limits>
+#include <stdexcept>
+#include <string>
+#include <utility>
+#include <vector>
+
+#include "ccmkit/rmppi/costs.hpp"
+#include "ccmkit/rmppi/model.hpp"
+#include "ccmkit/rmppi/sampling.hpp"
+#include "ccmkit/rmppi/settings.hpp"
+#include "ccmkit/rmppi/thread_pool.hpp"
+
+namespace ccmkit::rmppi {
+
+/// Supplies the tracking feedback used by Tube-MPPI and RMPPI. update() receives the nominal
+/// trajectory (T+1 states from x*_0 under U without noise, and the T controls of U) before every
+/// sampling pass; feedback() returns the trivially copyable feedback the rollouts evaluate.
+template <class P, class M>
+concept FeedbackProvider = RolloutModel<M> &&
+    requires(P& p, const P& cp, const typename M::State* xs, const typename M::Control* us, int T) {
+      p.update(xs, us, T);
+      requires RolloutFeedback<std::decay_t<decltype(cp.feedback())>, M>;
+    };
+
+/// A feedback that does not depend on the nominal trajectory (none, a fixed gain, CCM).
+template <class FB>
+struct FixedFeedback {
+  FB fb{};
+  template <class X, class U>
+  void update(const X* /*xs*/, const U* /*us*/, int /*T*/) {}
+  const FB& feedback() const { return fb; }
+};
+
+namespace detail {
+
+template <RolloutModel M>
+SamplerConstants<typename M::Scalar, M::kNU> make_constants(const M& model, const Settings<typename M::Scalar, M::kNU>& s) {
+  using S = typename M::Scalar;
+  validate(s);
+  SamplerConstants<S, M::kNU> c;
+  cholesky_lower<S, M::kNU>(s.sigma, c.sigma_chol);
+  c.sigma_inv = spd_inverse_from_cholesky<S, M::kNU>(c.sigma_chol);
+  c.lambda = s.lambda;
+  c.control_cost = s.lambda * (S(1) - s.beta);
+  c.nominal_control_cost = s.lambda;
+  c.alpha = s.alpha;
+  c.lower = s.control_lower.cwiseMax(model.control_lower());
+  c.upper = s.control_upper.cwiseMin(model.control_upper());
+  for (int i = 0; i < M::kNU; ++i)
+    if (!(c.lower(i) <= c.upper(i)))
+      throw std::invalid_argument("rmppi settings: control_lower/control_upper do not intersect the model's control box in channel " +
+                                  std::to_string(i));
+  c.key.seed = s.seed;
+  return c;
+}
+
+/// Normalised weights w_n = exp(-(S_n - rho)/lambda) / eta into w (same convention as free_energy).
+template <class S>
+void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S lambda, std::vector<S>& w) {
+  w.resize(costs.size());
+  for (std::size_t i = 0; i < costs.size(); ++i) {
+    const S c = std::isfinite(costs[i]) ? costs[i] : std::numeric_limits<S>::max();
+    w[i] = std::exp(-(c - f.min_cost) / lambda) / f.normalizer;
+  }
+}
+
+}  // namespace detail
+
+/// Shared CPU machinery: settings, constants, pool, sequence and buffers.
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+class SamplerCore {
+ public:
+  using Scalar = typename M::Scalar;
+  using S = Scalar;
+  using State = typename M::State;
+  using Control = typename M::Control;
+  using SettingsType = Settings<S, M::kNU>;
+  using Report = StepReport<S, M::kNX, M::kNU>;
+
+  SamplerCore(const M& model, const C& cost, const SettingsType& settings)
+      : model_(model), cost_(cost), settings_(settings), consts_(detail::make_constants(model, settings)),
+        pool_(settings.threads) {
+    const std::size_t T = static_cast<std::size_t>(settings_.horizon);
+    U_.assign(T, clamp_box(Control(Control::Zero()), consts_));
+    eps_.resize(T * static_cast<std::size_t>(settings_.samples));
+    costs_.resize(static_cast<std::size_t>(settings_.samples));
+  }
+
+  const SettingsType& settings() const { return settings_; }
+  const M& model() const { return model_; }
+  M& model() { return model_; }
+  const C& cost() const { return cost_; }
+  C& cost() { return cost_; }  ///< e.g. to advance a tracking reference between steps
+  const SamplerConstants<S, M::kNU>& constants() const { return consts_; }
+  const std::vector<Control>& control_sequence() const { return U_; }
+  void set_control_sequence(const std::vector<Control>& U) {
+    if (U.size() != U_.size())
+      throw std::invalid_argument("set_control_sequence: got " + std::to_string(U.size()) + " controls, expected horizon = " +
+                                  std::to_string(U_.size()));
+    for (std::size_t t = 0; t < U.size(); ++t) U_[t] = clamp_box(U[t], consts_);
+  }
+  /// The noise of the last sampling pass, sample-major: eps[n * T + t].
+  const std::vector<Control>& last_noise() const { return eps_; }
+  std::uint64_t iteration() const { return iteration_; }
+
+ protected:
+  int T() const { return settings_.horizon; }
+  int N() const { return settings_.samples; }
+
+  SamplerConstants<S, M::kNU> constants_for(std::uint32_t stream) const {
+    SamplerConstants<S, M::kNU> c = consts_;
+    c.key.iteration = static_cast<std::uint32_t>(iteration_);
+    c.key.stream = stream;
+    return c;
+  }
+
+  /// Open-loop pass from x around U (stream 0): costs_[n] = total cost; eps_ filled if store.
+  void open_loop_pass(const State& x, const std::vector<Control>& U, std::vector<S>& out, bool store) {
+    const auto c = constants_for(0);
+    const int T_ = T();
+    out.resize(static_cast<std::size_t>(N()));
+    pool_.parallel_for(N(), [&](int b, int e) {
+      for (int n = b; n < e; ++n)
+        out[static_cast<std::size_t>(n)] =
+            open_loop_rollout(model_, cost_, c, x, U.data(), T_, n, store ? &eps_[static_cast<std::size_t>(n * T_)] : nullptr)
+                .total;
+    });
+  }
+
+  /// U_out[t] = clamp(U[t] + sum_n w_n eps[n, t]).
+  void weighted_update(const std::vector<Control>& U, const std::vector<S>& w, std::vector<Control>& U_out) {
+    const int T_ = T(), N_ = N();
+    U_out.resize(U.size());
+    pool_.parallel_for(T_, [&](int b, int e) {
+      for (int t = b; t < e; ++t) {
+        Control d = Control::Zero();
+        for (int n = 0; n < N_; ++n) d += w[static_cast<std::size_t>(n)] * eps_[static_cast<std::size_t>(n * T_ + t)];
+        U_out[static_cast<std::size_t>(t)] = clamp_box(Control(U[static_cast<std::size_t>(t)] + d), consts_);
+      }
+    });
+  }
+
+  Control weighted_first_noise(const std::vector<S>& w) const {
+    Control d = Control::Zero();
+    for (int n = 0; n < N(); ++n) d += w[static_cast<std::size_t>(n)] * eps_[static_cast<std::size_t>(n * T())];
+    return d;
+  }
+
+  static void shift(std::vector<Control>& U, const Control& fill) {
+    std::rotate(U.begin(), U.begin() + 1, U.end());
+    U.back() = fill;
+  }
+  Control fill() const { return clamp_box(settings_.shift_fill, consts_); }
+
+  /// Lemma 3's right-hand side for real state x, nominal x_nom, applied u, F_MC(x_nom).
+  Lemma3Terms<S> lemma3(const State& x, const State& x_nom, const Control& u, S f_nominal, S mc_error, S gamma) const {
+    const auto& l = settings_.lemma3;
+    Lemma3Terms<S> r;
+    r.alpha_minus_free_energy_nominal = settings_.alpha - f_nominal;
+    r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
+    r.gamma = gamma;
+    const S gT = std::pow(gamma, S(T()));
+    const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T()) : (S(1) - gT) / (S(1) - gamma);
+    r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
+    r.d_f = (model_.step(x, u) - x).norm() + (x_nom - x).norm();
+    r.rhs = r.alpha_minus_free_energy_nominal + S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
+    return r;
+  }
+
+  M model_;
+  C cost_;
+  SettingsType settings_;
+  SamplerConstants<S, M::kNU> consts_;
+  mutable ThreadPool pool_;  // parallel_for does not change the controller's state
+  std::vector<Control> U_;
+  std::vector<Control> eps_;
+  std::vector<S> costs_, weights_;
+  std::uint64_t iteration_ = 0;
+};
+
+/// Information-theoretic MPPI (Williams et al.) with importance sampling around U.
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+class Mppi : public SamplerCore<M, C> {
+  using Base = SamplerCore<M, C>;
+
+ public:
+  using typename Base::Control;
+  using typename Base::Report;
+  using typename Base::S;
+  using typename Base::State;
+  using Base::Base;
+
+  /// One importance-sampling iteration at x (no shift, nothing applied): U <- U + sum_n w_n E^n.
+  FreeEnergy<S> optimize(const State& x) {
+    this->open_loop_pass(x, this->U_, this->costs_, true);
+    const FreeEnergy<S> f = free_energy(this->costs_.data(), this->N(), this->settings_.lambda);
+    detail::normalised_weights(this->costs_, f, this->settings_.lambda, this->weights_);
+    this->weighted_update(this->U_, this->weights_, this->U_);
+    ++this->iteration_;
+    return f;
+  }
+
+  /// optimize, apply U[0], shift.
+  Report step(const State& x) {
+    const FreeEnergy<S> f = optimize(x);
+    Report r;
+    r.u_applied = clamp_box(this->U_[0], this->consts_);
+    r.x_nominal = x;
+    r.free_energy_real = r.free_energy_nominal = f.value;
+    r.std_error_real = r.std_error_nominal = f.std_error;
+    r.effective_samples = f.effective_samples;
+    r.lemma3 = this->lemma3(x, x, r.u_applied, f.value, this->settings_.lemma3.mc_error_sigmas * f.std_error, gamma());
+    Base::shift(this->U_, this->fill());
+    return r;
+  }
+
+ private:
+  S gamma() const { return this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1); }
+};
+
+/// Tube-MPPI: the sampler runs around a nominal state immune to disturbances; both the nominal and
+/// the real state are rolled out with the same noise around the nominal sequence U. If
+/// F_MC(x) - F_MC(x*) < alpha the nominal is reset to the real state and U to the real system's
+/// updated sequence; otherwise U takes the nominal update. The ancillary feedback is applied
+/// outside the sampler: u = U[0] + fb(0, x, x*, U[0]). Then x* <- step(x*, U[0]) and U shifts.
+template <RolloutModel M, class C, class P>
+  requires RolloutCost<C, M> && FeedbackProvider<P, M>
+class TubeMppi : public SamplerCore<M, C> {
+  using Base = SamplerCore<M, C>;
+
+ public:
+  using typename Base::Control;
+  using typename Base::Report;
+  using typename Base::S;
+  using typename Base::SettingsType;
+  using typename Base::State;
+
+  TubeMppi(const M& model, const C& cost, const SettingsType& settings, P provider = P{})
+      : Base(model, cost, settings), provider_(std::move(provider)) {}
+
+  P& provider() { return provider_; }
+  const State& nominal_state() const { return x_nom_; }
+  void set_nominal_state(const State& x) {
+    x_nom_ = x;
+    initialised_ = true;
+  }
+
+  Report step(const State& x) {
+    if (!initialised_) set_nominal_state(x);
+    this->open_loop_pass(x_nom_, this->U_, this->costs_, true);
+    this->open_loop_pass(x, this->U_, costs_real_, false);  // same key: same noise
+    const S lambda = this->settings_.lambda;
+    const FreeEnergy<S> f_nom = free_energy(this->costs_.data(), this->N(), lambda);
+    const FreeEnergy<S> f_real = free_energy(costs_real_.data(), this->N(), lambda);
+    Report r;
+    r.free_energy_nominal = f_nom.value;
+    r.free_energy_real = f_real.value;
+    r.std_error_nominal = f_nom.std_error;
+    r.std_error_real = f_real.std_error;
+    r.nominal_reset = f_real.value - f_nom.value < this->settings_.alpha;
+    if (r.nominal_reset) {
+      x_nom_ = x;
+      detail::normalised_weights(costs_real_, f_real, lambda, this->weights_);
+      r.effective_samples = f_real.effective_samples;
+    } else {
+      detail::normalised_weights(this->costs_, f_nom, lambda, this->weights_);
+      r.effective_samples = f_nom.effective_samples;
+    }
+    this->weighted_update(this->U_, this->weights_, this->U_);
+    nominal_trajectory();
+    provider_.update(xs_nom_.data(), this->U_.data(), this->T());
+    const auto fb = provider_.feedback();
+    const Control u0 = this->U_[0];
+    r.u_applied = clamp_box(Control(u0 + fb(0, x, x_nom_, u0)), this->consts_);
+    r.x_nominal = x_nom_;
+    const S mc = this->settings_.lemma3.mc_error_sigmas * std::max(f_nom.std_error, f_real.std_error);
+    r.lemma3 = this->lemma3(x, x_nom_, r.u_applied, r.nominal_reset ? f_real.value : f_nom.value, mc,
+                            this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1));
+    x_nom_ = this->model_.step(x_nom_, clamp_box(u0, this->consts_));
+    Base::shift(this->U_, this->fill());
+    ++this->iteration_;
+    return r;
+  }
+
+ private:
+  void nominal_trajectory() {
+    xs_nom_.resize(this->U_.size() + 1);
+    xs_nom_[0] = x_nom_;
+    for (std::size_t t = 0; t < this->U_.size(); ++t) xs_nom_[t + 1] = this->model_.step(xs_nom_[t], this->U_[t]);
+  }
+
+  P provider_;
+  State x_nom_ = State::Zero();
+  bool initialised_ = false;
+  std::vector<S> costs_real_;
+  std::vector<State> xs_nom_;
+};
+
+/// Result of Algorithm 3 (nominal state propagation).
+template <class S, int NX, int NU>
+struct NominalPropagation {
+  std::vector<Vec<S, NX>> candidates;    ///< p_0 = x*_{t-1}, p_h = x*_t (h = (R-1)/2), p_{R-1} = x_t
+  std::vector<S> free_energies;          ///< F_i from candidate_samples rollouts each
+  int chosen = 0;                        ///< a (0 when no candidate has F_i <= alpha)
+  Vec<S, NX> x_nominal;                  ///< p_a
+  std::vector<Vec<S, NU>> sequence;      ///< U^a (shifted for a > 0)
+};
+
+/// Robust MPPI (Algorithm 1 with the AIS of Algorithm 2 and the NSP of Algorithm 3).
+/// step(x): (1) unless first call, x*, U <- NominalStatePropagation(x, x*, U); (2) the provider
+/// gets the nominal trajectory (iLQG gains along it); (3) AIS; (4) u = U_0 + k(0, x, x*, U_0)
+/// + sum_n w^real_n eps^n_0 with w^real from S^real; (5) U <- U + sum_n w^nom_n E^n with w^nom
+/// from S^nom. The state the caller passes next time is the measurement after applying u.
+template <RolloutModel M, class C, class P>
+  requires RolloutCost<C, M> && FeedbackProvider<P, M>
+class Rmppi : public SamplerCore<M, C> {
+  using Base = SamplerCore<M, C>;
+
+ public:
+  using typename Base::Control;
+  using typename Base::Report;
+  using typename Base::S;
+  using typename Base::SettingsType;
+  using typename Base::State;
+  using Propagation = NominalPropagation<S, M::kNX, M::kNU>;
+
+  Rmppi(const M& model, const C& cost, const SettingsType& settings, P provider = P{})
+      : Base(model, cost, settings), provider_(std::move(provider)) {}
+
+  P& provider() { return provider_; }
+  const State& nominal_state() const { return x_nom_; }
+  /// Sets x* (and skips the next nominal state propagation, as on the first call).
+  void set_nominal_state(const State& x) {
+    x_nom_ = x;
+    initialised_ = true;
+    skip_propagation_ = true;
+  }
+  const std::vector<AugmentedCosts<S>>& last_augmented_costs() const { return aug_; }
+  const Propagation& last_propagation() const { return prop_; }
+  S gamma_estimate() const { return gamma_estimate_; }
+
+  /// Algorithm 3 for the real state x from the current x* (= x*_{t-1}) and U (no side effects).
+  Propagation nominal_state_propagation(const State& x) const {
+    const int R = this->settings_.candidates, h = (R - 1) / 2, Nc = this->settings_.candidate_samples;
+    const int T_ = this->T();
+    Propagation p;
+    const State x_prop = this->model_.step(x_nom_, clamp_box(this->U_[0], this->consts_));
+    p.candidates.resize(static_cast<std::size_t>(R));
+    for (int i = 0; i <= h; ++i)
+      p.candidates[static_cast<std::size_t>(i)] = x_nom_ + (S(i) / S(h)) * (x_prop - x_nom_);
+    for (int i = h + 1; i < R; ++i)
+      p.candidates[static_cast<std::size_t>(i)] = x_prop + (S(i - h) / S(h)) * (x - x_prop);
+    p.candidates[static_cast<std::size_t>(R - 1)] = x;  // exactly the real state
+    std::vector<Control> shifted = this->U_;
+    Base::shift(shifted, this->fill());
+    // Common random numbers: sample j of every candidate uses the same noise (stream 1), so the
+    // F_i differ by the start state and sequence only.
+    const auto c = this->constants_for(1);
+    std::vector<S> costs(static_cast<std::size_t>(R * Nc));
+    this->pool_.parallel_for(R * Nc, [&](int b, int e) {
+      for (int k = b; k < e; ++k) {
+        const int i = k / Nc, j = k % Nc;
+        const std::vector<Control>& Ui = i == 0 ? this->U_ : shifted;
+        costs[static_cast<std::size_t>(k)] =
+            open_loop_rollout(this->model_, this->cost_, c, p.candidates[static_cast<std::size_t>(i)], Ui.data(), T_, j, nullptr)
+                .total;
+      }
+    });
+    p.free_energies.resize(static_cast<std::size_t>(R));
+    p.chosen = -1;
+    S best = std::numeric_limits<S>::infinity();
+    for (int i = 0; i < R; ++i) {
+      const S Fi = free_energy(costs.data() + i * Nc, Nc, this->settings_.lambda).value;
+      p.free_energies[static_cast<std::size_t>(i)] = Fi;
+      const S dist = (p.candidates[static_cast<std::size_t>(i)] - x).norm();
+      if (Fi <= this->settings_.alpha && dist < best) {
+        best = dist;
+        p.chosen = i;
+      }
+    }
+    if (p.chosen < 0) p.chosen = 0;  // no candidate passes: keep x*_{t-1} and U
+    p.x_nominal = p.candidates[static_cast<std::size_t>(p.chosen)];
+    p.sequence = p.chosen == 0 ? this->U_ : shifted;
+    return p;
+  }
+
+  Report step(const State& x) {
+    Report r;
+    if (!initialised_) {
+      x_nom_ = x;
+      initialised_ = true;
+    } else if (!skip_propagation_) {
+      prop_ = nominal_state_propagation(x);
+      x_nom_ = prop_.x_nominal;
+      this->U_ = prop_.sequence;
+      r.candidate = prop_.chosen;
+      r.nominal_reset = prop_.chosen == this->settings_.candidates - 1;
+    }
+    skip_propagation_ = false;
+
+    // Feedback along the nominal trajectory.
+    xs_nom_.resize(this->U_.size() + 1);
+    xs_nom_[0] = x_nom_;
+    for (std::size_t t = 0; t < this->U_.size(); ++t)
+      xs_nom_[t + 1] = this->model_.step(xs_nom_[t], clamp_box(this->U_[t], this->consts_));
+    provider_.update(xs_nom_.data(), this->U_.data(), this->T());
+    const auto fb = provider_.feedback();
+
+    // Algorithm 2.
+    const auto c = this->constants_for(0);
+    const int T_ = this->T();
+    aug_.resize(static_cast<std::size_t>(this->N()));
+    const State x0 = x, xn0 = x_nom_;
+    this->pool_.parallel_for(this->N(), [&](int b, int e) {
+      for (int n = b; n < e; ++n)
+        aug_[static_cast<std::size_t>(n)] = augmented_rollout(this->model_, this->cost_, fb, c, x0, xn0, this->U_.data(), T_, n,
+                                                              &this->eps_[static_cast<std::size_t>(n * T_)]);
+    });
+    const S lambda = this->settings_.lambda;
+    real_.resize(aug_.size());
+    nom_.resize(aug_.size());
+    nom_open_.resize(aug_.size());
+    S contraction = S(-1);
+    for (std::size_t n = 0; n < aug_.size(); ++n) {
+      real_[n] = aug_[n].real;
+      nom_[n] = aug_[n].nominal;
+      nom_open_[n] = aug_[n].nominal_open_loop;
+      contraction = std::max(contraction, aug_[n].contraction);
+    }
+    if (contraction >= S(0) && std::isfinite(contraction)) gamma_estimate_ = contraction;
+    const FreeEnergy<S> f_real = free_energy(real_.data(), this->N(), lambda);
+    const FreeEnergy<S> f_nom_mixed = free_energy(nom_.data(), this->N(), lambda);
+    const FreeEnergy<S> f_nom = free_energy(nom_open_.data(), this->N(), lambda);
+
+    // Applied control from the real-system weights, with the pre-update U_0 (Algorithm 1).
+    detail::normalised_weights(real_, f_real, lambda, this->weights_);
+    const Control u0 = this->U_[0];
+    r.u_applied = clamp_box(Control(u0 + fb(0, x, x_nom_, u0) + this->weighted_first_noise(this->weights_)), this->consts_);
+    // Sequence update from the nominal (mixed) weights.
+    detail::normalised_weights(nom_, f_nom_mixed, lambda, this->weights_);
+    this->weighted_update(this->U_, this->weights_, this->U_);
+
+    r.x_nominal = x_nom_;
+    r.free_energy_real = f_real.value;
+    r.free_energy_nominal = f_nom.value;
+    r.std_error_real = f_real.std_error;
+    r.std_error_nominal = f_nom.std_error;
+    r.effective_samples = f_nom_mixed.effective_samples;
+    const S gamma = this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : gamma_estimate_;
+    r.lemma3 = this->lemma3(x, x_nom_, r.u_applied, f_nom.value,
+                            this->settings_.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
+    ++this->iteration_;
+    return r;
+  }
+
+ private:
+  P provider_;
+  State x_nom_ = State::Zero();
+  bool initialised_ = false, skip_propagation_ = false;
+  std::vector<AugmentedCosts<S>> aug_;
+  std::vector<S> real_, nom_, nom_open_;
+  std::vector<State> xs_nom_;
+  Propagation prop_;
+  S gamma_estimate_ = S(1);
+};
+
+}  // namespace ccmkit::rmppi

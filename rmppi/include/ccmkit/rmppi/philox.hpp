@@ -1,0 +1,101 @@
+#pragma once
+// Counter-based random numbers for the MPPI samplers: Philox4x32-10 (Salmon et al., "Parallel
+// random numbers: as easy as 1, 2, 3", SC 2011), written as plain CCMKIT_HD code so that the CPU
+// and the GPU back ends draw bit-identical uniforms for the same key and counter.
+//
+// Noise layout (the contract the GPU back end must reproduce for parity tests):
+//   key     = (seed low 32 bits, seed high 32 bits)
+//   counter = (t, sample, iteration low 32 bits, (stream << 16) | block)
+// One counter gives 4 uint32 -> 4 standard normals (two Box-Muller pairs); `block` enumerates
+// groups of 4 control channels, so any control dimension up to 4 * 65536 is covered.
+// Streams: 0 = the main sampler (MPPI / Tube-MPPI / RMPPI AIS), 1 = RMPPI candidate sampling.
+
+#include <cmath>
+#include <cstdint>
+
+#include "ccmkit/systems/config.hpp"
+
+namespace ccmkit::rmppi {
+
+struct Philox4x32 {
+  std::uint32_t v[4];
+};
+
+namespace detail {
+CCMKIT_HD inline void mulhilo32(std::uint32_t a, std::uint32_t b, std::uint32_t& hi, std::uint32_t& lo) {
+  const std::uint64_t p = static_cast<std::uint64_t>(a) * static_cast<std::uint64_t>(b);
+  hi = static_cast<std::uint32_t>(p >> 32);
+  lo = static_cast<std::uint32_t>(p);
+}
+}  // namespace detail
+
+/// Philox4x32 with 10 rounds: bijection of the 128-bit counter under a 64-bit key.
+CCMKIT_HD inline Philox4x32 philox4x32_10(Philox4x32 ctr, std::uint32_t k0, std::uint32_t k1) {
+  constexpr std::uint32_t kM0 = 0xD2511F53u, kM1 = 0xCD9E8D57u;
+  constexpr std::uint32_t kW0 = 0x9E3779B9u, kW1 = 0xBB67AE85u;
+  for (int round = 0; round < 10; ++round) {
+    std::uint32_t hi0, lo0, hi1, lo1;
+    detail::mulhilo32(kM0, ctr.v[0], hi0, lo0);
+    detail::mulhilo32(kM1, ctr.v[2], hi1, lo1);
+    const Philox4x32 next{{hi1 ^ ctr.v[1] ^ k0, lo1, hi0 ^ ctr.v[3] ^ k1, lo0}};
+    ctr = next;
+    k0 += kW0;
+    k1 += kW1;
+  }
+  return ctr;
+}
+
+/// Uniform in the open interval (0, 1): (x + 1/2) 2^-32 in double; 24 bits in float so the
+/// result cannot round to 1 (Box-Muller needs log(u) finite and u < 1 is harmless either way).
+template <class S>
+CCMKIT_HD inline S uniform_open01(std::uint32_t x) {
+  if constexpr (sizeof(S) >= 8) {
+    return (static_cast<S>(x) + S(0.5)) * S(2.3283064365386963e-10);  // 2^-32
+  } else {
+    return (static_cast<S>(x >> 8) + S(0.5)) * S(5.9604644775390625e-08);  // 2^-24
+  }
+}
+
+/// Four standard normals from one Philox block (Box-Muller on (v0, v1) and (v2, v3)).
+template <class S>
+CCMKIT_HD inline void normals4(const Philox4x32& r, S out[4]) {
+  using std::cos;
+  using std::log;
+  using std::sin;
+  using std::sqrt;
+  constexpr S kTwoPi = S(6.283185307179586);
+  for (int p = 0; p < 2; ++p) {
+    const S u1 = uniform_open01<S>(r.v[2 * p]);
+    const S u2 = uniform_open01<S>(r.v[2 * p + 1]);
+    const S rad = sqrt(S(-2) * log(u1));
+    out[2 * p] = rad * cos(kTwoPi * u2);
+    out[2 * p + 1] = rad * sin(kTwoPi * u2);
+  }
+}
+
+/// Key of one noise stream of one controller iteration.
+struct NoiseKey {
+  std::uint64_t seed = 0;
+  std::uint32_t iteration = 0;
+  std::uint32_t stream = 0;
+};
+
+/// z ~ N(0, I_n) for (sample, t) of the stream `key` (n = compile-time length of Vec).
+template <class Vec>
+CCMKIT_HD inline Vec standard_normal(const NoiseKey& key, int sample, int t) {
+  using S = typename Vec::Scalar;
+  constexpr int n = Vec::RowsAtCompileTime;
+  Vec z;
+  const std::uint32_t k0 = static_cast<std::uint32_t>(key.seed);
+  const std::uint32_t k1 = static_cast<std::uint32_t>(key.seed >> 32);
+  for (int block = 0; 4 * block < n; ++block) {
+    const Philox4x32 ctr{{static_cast<std::uint32_t>(t), static_cast<std::uint32_t>(sample), key.iteration,
+                          (key.stream << 16) | static_cast<std::uint32_t>(block)}};
+    S g[4];
+    normals4<S>(philox4x32_10(ctr, k0, k1), g);
+    for (int j = 0; j < 4 && 4 * block + j < n; ++j) z(4 * block + j) = g[j];
+  }
+  return z;
+}
+
+}  // namespace ccmkit::rmppi

@@ -1,0 +1,199 @@
+#pragma once
+// The sampling core shared by the CPU and (later) the GPU back ends: one function per rollout,
+// CCMKIT_HD, allocation-free, templated on the scalar through the model.
+//
+// ---- The control-cost (likelihood-ratio) term, derived --------------------------------------
+// Rollouts sample V = U + E, E = (eps_0 .. eps_{T-1}), eps_t ~ N(0, Sigma): the density q(V) of the
+// paper's eq. 6 with mean U. The free energy and the optimal distribution are defined with respect
+// to the uncontrolled density p(V) (mean 0). With v_t = u_t + eps_t,
+//   log p(V) - log q(V) = sum_t [ -1/2 v^T S^-1 v + 1/2 (v - u)^T S^-1 (v - u) ]
+//                       = sum_t [ -u^T S^-1 v + 1/2 u^T S^-1 u ]
+//                       = -sum_t 1/2 u_t^T Sigma^-1 (u_t + 2 eps_t).
+// So E_p[exp(-S/lambda)] = E_q[exp(-(S + lambda sum_t 1/2 u^T Sigma^-1 (u + 2 eps))/lambda)]: the
+// term is ADDED to the cost with a PLUS sign and weight lambda. (The paper's displayed weight
+// "+ sum (v + u/2)^T Sigma^-1 u" has the sign of this term inverted; Algorithm 2's nominal term
+// lambda/2 (u^T S^-1 u + 2 u^T S^-1 eps) agrees with the derivation.) Lemma 2: with feedback k
+// inside the real rollouts the mean is u + k and the same algebra gives
+// 1/2 (u + k)^T Sigma^-1 (u + k + 2 eps). beta in [0, 1) scales the term by (1 - beta) where the
+// paper does (MPPI-Generic's "gamma = lambda (1 - alpha)"); beta = 0 is the exact IS weight.
+//
+// ---- Clamping --------------------------------------------------------------------------------
+// The control that enters the dynamics is clamped to the actuator box; the noise eps in the cost
+// and in the update is the sampled one (not the clamped difference), exactly as in the paper. The
+// updated sequence U and the applied control are clamped by the controllers.
+
+#include <cmath>
+
+#include "ccmkit/rmppi/costs.hpp"
+#include "ccmkit/rmppi/model.hpp"
+#include "ccmkit/rmppi/philox.hpp"
+
+namespace ccmkit::rmppi {
+
+/// Everything a rollout needs besides model, cost, feedback and the sequence (trivially copyable).
+template <class S, int NU>
+struct SamplerConstants {
+  Mat<S, NU, NU> sigma_chol = Mat<S, NU, NU>::Identity();  ///< L, Sigma = L L^T
+  Mat<S, NU, NU> sigma_inv = Mat<S, NU, NU>::Identity();   ///< Sigma^-1
+  S lambda = S(1);             ///< temperature
+  S control_cost = S(1);       ///< lambda (1 - beta): MPPI, S_real, S_hat, candidates
+  S nominal_control_cost = S(1);  ///< lambda: RMPPI nominal cost (Algorithm 2)
+  S alpha = S(1000);           ///< threshold of the mixed cost
+  Vec<S, NU> lower, upper;     ///< effective actuator box (settings intersected with the model)
+  NoiseKey key{};
+};
+
+/// eps = L z for (sample, t) of key's stream.
+template <class S, int NU>
+CCMKIT_HD inline Vec<S, NU> sample_noise(const SamplerConstants<S, NU>& c, int sample, int t) {
+  return c.sigma_chol * standard_normal<Vec<S, NU>>(c.key, sample, t);
+}
+
+/// 1/2 m^T Sigma^-1 (m + 2 eps): minus the log of dP/dQ for one step of a rollout whose control
+/// mean is m (m = u for open-loop rollouts, m = u + k with feedback, Lemma 2).
+template <class S, int NU>
+CCMKIT_HD inline S likelihood_ratio_term(const Vec<S, NU>& m, const Vec<S, NU>& eps, const Mat<S, NU, NU>& sigma_inv) {
+  return S(0.5) * m.dot(sigma_inv * (m + S(2) * eps));
+}
+
+/// Lemma 1's mixed cost: S~ = 1/2 S + 1/2 max(min(S_hat, alpha), S).
+template <class S>
+CCMKIT_HD inline S mixed_cost(S s_nominal, S s_hat, S alpha) {
+  const S m = s_hat < alpha ? s_hat : alpha;
+  return S(0.5) * s_nominal + S(0.5) * (m > s_nominal ? m : s_nominal);
+}
+
+template <class S, int NU>
+CCMKIT_HD inline Vec<S, NU> clamp_box(const Vec<S, NU>& u, const SamplerConstants<S, NU>& c) {
+  return u.cwiseMax(c.lower).cwiseMin(c.upper);
+}
+
+/// Costs of one open-loop rollout (MPPI, Tube-MPPI, RMPPI candidates, Algorithm 3).
+template <class S>
+struct OpenLoopCosts {
+  S state = S(0);  ///< sum_{t=1}^{T} q(x_t) + phi(x_T)
+  S total = S(0);  ///< state + lambda (1 - beta) sum_t 1/2 u^T Sigma^-1 (u + 2 eps)
+};
+
+/// One open-loop rollout from x0 around U[0..T-1] with the noise of `sample`; writes eps_t to
+/// eps_out[t] unless eps_out is null.
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+CCMKIT_HD inline OpenLoopCosts<typename M::Scalar> open_loop_rollout(
+    const M& model, const C& cost, const SamplerConstants<typename M::Scalar, M::kNU>& c,
+    const typename M::State& x0, const typename M::Control* U, int T, int sample,
+    typename M::Control* eps_out) {
+  using S = typename M::Scalar;
+  using Control = typename M::Control;
+  typename M::State x = x0;
+  S state = S(0), lr = S(0);
+  for (int t = 0; t < T; ++t) {
+    const Control eps = sample_noise(c, sample, t);
+    if (eps_out != nullptr) eps_out[t] = eps;
+    x = model.step(x, clamp_box(Control(U[t] + eps), c));
+    state += cost.running(x, t + 1);
+    lr += likelihood_ratio_term(U[t], eps, c.sigma_inv);
+  }
+  state += cost.terminal(x);
+  return {state, state + c.control_cost * lr};
+}
+
+/// Costs of one rollout of the augmented (nominal, real) system (Algorithm 2).
+template <class S>
+struct AugmentedCosts {
+  S nominal_state = S(0);  ///< S_n = sum q(x*_t) + phi(x*_T)
+  S hat = S(0);            ///< S^_n = sum [q(x_t) + lambda (1-beta)/2 k^T Sigma^-1 k] + phi(x_T)
+  S real_state = S(0);     ///< sum q(x_t) + phi(x_T)
+  S real = S(0);           ///< S^real_n = real_state + lambda (1-beta) sum 1/2 (u+k)^T S^-1 (u+k+2 eps)
+  S nominal = S(0);        ///< S^nom_n = mixed_cost(S_n, S^_n, alpha) + lambda sum 1/2 u^T S^-1 (u+2 eps)
+  S nominal_open_loop = S(0);  ///< S_n + lambda (1-beta) sum 1/2 u^T S^-1 (u+2 eps): F_MC(x*) as in Algorithm 3
+  S contraction = S(-1);   ///< max_t (||x_t - x*_t|| / ||x_0 - x*_0||)^(1/t); -1 if x_0 = x*_0
+};
+
+/// One rollout of Algorithm 2 for sample n: the real system with feedback k_t = fb(t, x, x*, u_t)
+/// inside, the nominal system without, both driven by the same noise.
+template <RolloutModel M, class C, class FB>
+  requires RolloutCost<C, M> && RolloutFeedback<FB, M>
+CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
+    const M& model, const C& cost, const FB& fb, const SamplerConstants<typename M::Scalar, M::kNU>& c,
+    const typename M::State& x0, const typename M::State& x0_nom, const typename M::Control* U, int T,
+    int sample, typename M::Control* eps_out) {
+  using S = typename M::Scalar;
+  using Control = typename M::Control;
+  using std::pow;
+  using std::sqrt;
+  typename M::State x = x0, xn = x0_nom;
+  const S e0 = sqrt((x0 - x0_nom).squaredNorm());
+  const bool track_contraction = e0 > S(1e-12) * (S(1) + sqrt(x0.squaredNorm()));
+  AugmentedCosts<S> r;
+  S lr_real = S(0), lr_nom = S(0), fb_cost = S(0), contraction = S(0);
+  for (int t = 0; t < T; ++t) {
+    const Control eps = sample_noise(c, sample, t);
+    if (eps_out != nullptr) eps_out[t] = eps;
+    const Control k = fb(t, x, xn, U[t]);
+    x = model.step(x, clamp_box(Control(U[t] + eps + k), c));
+    xn = model.step(xn, clamp_box(Control(U[t] + eps), c));
+    const S qx = cost.running(x, t + 1);
+    r.real_state += qx;
+    r.nominal_state += cost.running(xn, t + 1);
+    fb_cost += S(0.5) * k.dot(c.sigma_inv * k);
+    lr_real += likelihood_ratio_term(Control(U[t] + k), eps, c.sigma_inv);
+    lr_nom += likelihood_ratio_term(U[t], eps, c.sigma_inv);
+    if (track_contraction) {
+      const S ratio = sqrt((x - xn).squaredNorm()) / e0;
+      const S g = pow(ratio, S(1) / S(t + 1));
+      if (g > contraction) contraction = g;
+    }
+  }
+  r.real_state += cost.terminal(x);
+  r.nominal_state += cost.terminal(xn);
+  r.hat = r.real_state + c.control_cost * fb_cost;
+  r.real = r.real_state + c.control_cost * lr_real;
+  r.nominal = mixed_cost(r.nominal_state, r.hat, c.alpha) + c.nominal_control_cost * lr_nom;
+  r.nominal_open_loop = r.nominal_state + c.control_cost * lr_nom;
+  r.contraction = track_contraction ? contraction : S(-1);
+  return r;
+}
+
+/// Monte-Carlo free energy F_MC = -lambda log((1/N) sum_n exp(-S_n / lambda)) of total costs
+/// S_n (likelihood-ratio term included), computed stably, with the normalised weights' statistics.
+/// Note: the paper's Algorithm 3 writes -lambda log(sum) without 1/N; that shifts F by
+/// -lambda log N, which would make the threshold alpha depend on the sample count, so the mean
+/// is used here (it is the estimator of eq. 5 and of Lemma 3).
+template <class S>
+struct FreeEnergy {
+  S value = S(0);
+  S std_error = S(0);          ///< lambda sqrt(1/ESS - 1/N)
+  S min_cost = S(0);           ///< baseline rho = min_n S_n
+  S normalizer = S(0);         ///< eta = sum_n exp(-(S_n - rho)/lambda)
+  S effective_samples = S(0);  ///< ESS = (sum w)^2 / sum w^2
+};
+
+template <class S>
+inline FreeEnergy<S> free_energy(const S* costs, int n, S lambda) {
+  using std::exp;
+  using std::log;
+  using std::sqrt;
+  // A rollout whose cost is not finite (a diverged model) gets weight 0 unless all do.
+  constexpr S kHuge = S(1e300) > S(0) && sizeof(S) >= 8 ? S(1e300) : S(1e30);
+  auto finite_cost = [&](int i) { return std::isfinite(costs[i]) ? costs[i] : kHuge; };
+  FreeEnergy<S> f;
+  S rho = finite_cost(0);
+  for (int i = 1; i < n; ++i)
+    if (finite_cost(i) < rho) rho = finite_cost(i);
+  S eta = S(0), eta2 = S(0);
+  for (int i = 0; i < n; ++i) {
+    const S w = exp(-(finite_cost(i) - rho) / lambda);
+    eta += w;
+    eta2 += w * w;
+  }
+  f.min_cost = rho;
+  f.normalizer = eta;
+  f.value = rho - lambda * log(eta / S(n));
+  f.effective_samples = eta * eta / eta2;
+  const S v = S(1) / f.effective_samples - S(1) / S(n);
+  f.std_error = lambda * sqrt(v > S(0) ? v : S(0));
+  return f;
+}
+
+}  // namespace ccmkit::rmppi

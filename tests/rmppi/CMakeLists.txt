@@ -1,0 +1,3 @@
+ccmkit_add_test(test_rmppi
+  SOURCES test_sampling.cpp test_free_energy.cpp test_controllers.cpp test_closed_loop.cpp
+  LIBS ccmkit::rmppi LABELS rmppi)

@@ -1,0 +1,57 @@
+#pragma once
+// Shared fixtures of the rmppi tests: the planar double integrator with forward Euler, a
+// test-only gain-schedule feedback with the ilqg module's sign convention (u = u_nom + K (x - x_nom)),
+// and helpers.
+
+#include <Eigen/Dense>
+#include <cmath>
+#include <random>
+#include <vector>
+
+#include "ccmkit/rmppi/rmppi.hpp"
+#include "ccmkit/systems/double_integrator.hpp"
+
+namespace ccmkit::rmppi::test {
+
+using DI = DoubleIntegrator<double>;
+using DIModel = ControlAffineModel<DI, ForwardEuler>;
+using State4 = Vec<double, 4>;
+using Control2 = Vec<double, 2>;
+using Gain = Mat<double, 2, 4>;
+
+/// Non-owning, trivially copyable gain schedule: k = K_{min(t, horizon-1)} (x - x_nom).
+struct GainView {
+  const Gain* gains = nullptr;
+  int horizon = 0;
+  Control2 operator()(int t, const State4& x, const State4& x_nom, const Control2& /*u_nom*/) const {
+    return gains[t < horizon ? t : horizon - 1] * (x - x_nom);
+  }
+};
+
+/// PD gains on the double integrator: K = -[kp I, kd I] for every t.
+struct ConstantGains {
+  std::vector<Gain> gains;
+  ConstantGains(double kp, double kd, int horizon) {
+    Gain K = Gain::Zero();
+    K(0, 0) = K(1, 1) = -kp;
+    K(0, 2) = K(1, 3) = -kd;
+    gains.assign(static_cast<std::size_t>(horizon), K);
+  }
+  template <class X, class U>
+  void update(const X*, const U*, int) {}
+  GainView feedback() const { return GainView{gains.data(), static_cast<int>(gains.size())}; }
+};
+
+inline DIModel di_model(double dt = 0.02) {
+  DIModel m;
+  m.dt = dt;
+  return m;
+}
+
+inline State4 state(double a, double b, double c, double d) {
+  State4 x;
+  x << a, b, c, d;
+  return x;
+}
+
+}  // namespace ccmkit::rmppi::test

@@ -1,0 +1,198 @@
+// Philox known answers, noise statistics, Lemma 1 (property test), Lemma 2 (importance weight =
+// density ratio), the rollout cost conventions (summed, not averaged), settings validation.
+#include <catch2/catch.hpp>
+
+#include "rmppi_test_helpers.hpp"
+
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+using namespace ccmkit::rmppi::test;
+
+TEST_CASE("Philox4x32-10 reproduces the Random123 known-answer vectors", "[rmppi][philox]") {
+  struct Kat {
+    Philox4x32 ctr;
+    std::uint32_t k0, k1;
+    Philox4x32 expect;
+  };
+  const Kat kats[] = {
+      {{{0u, 0u, 0u, 0u}}, 0u, 0u, {{0x6627e8d5u, 0xe169c58du, 0xbc57ac4cu, 0x9b00dbd8u}}},
+      {{{0xffffffffu, 0xffffffffu, 0xffffffffu, 0xffffffffu}}, 0xffffffffu, 0xffffffffu,
+       {{0x408f276du, 0x41c83b0eu, 0xa20bc7c6u, 0x6d5451fdu}}},
+      {{{0x243f6a88u, 0x85a308d3u, 0x13198a2eu, 0x03707344u}}, 0xa4093822u, 0x299f31d0u,
+       {{0xd16cfe09u, 0x94fdccebu, 0x5001e420u, 0x24126ea1u}}},
+  };
+  for (const auto& k : kats) {
+    const Philox4x32 r = philox4x32_10(k.ctr, k.k0, k.k1);
+    for (int i = 0; i < 4; ++i) CHECK(r.v[i] == k.expect.v[i]);
+  }
+}
+
+TEST_CASE("Sampled noise has covariance Sigma and is keyed on (seed, iteration, sample, t)", "[rmppi][noise]") {
+  Settings<double, 2> s;
+  s.sigma << 0.5, 0.2, 0.2, 0.3;
+  const auto c = detail::make_constants(di_model(), s);
+  const int n = 200000;
+  Eigen::Vector2d mean = Eigen::Vector2d::Zero();
+  Eigen::Matrix2d cov = Eigen::Matrix2d::Zero();
+  for (int i = 0; i < n; ++i) {
+    const Control2 e = sample_noise(c, i % 1000, i / 1000);
+    mean += e;
+    cov += e * e.transpose();
+  }
+  mean /= n;
+  cov /= n;
+  CHECK(mean.norm() < 5 * std::sqrt(0.5 / n));
+  CHECK((cov - s.sigma).cwiseAbs().maxCoeff() < 0.01);
+  // Keying: changing any of seed, iteration, stream, sample or t changes the draw; same key repeats.
+  auto c2 = c;
+  const Control2 base = sample_noise(c, 3, 7);
+  CHECK((sample_noise(c2, 3, 7) - base).norm() == 0.0);
+  c2.key.seed = 1;
+  CHECK((sample_noise(c2, 3, 7) - base).norm() > 0.0);
+  c2 = c;
+  c2.key.iteration = 1;
+  CHECK((sample_noise(c2, 3, 7) - base).norm() > 0.0);
+  c2 = c;
+  c2.key.stream = 1;
+  CHECK((sample_noise(c2, 3, 7) - base).norm() > 0.0);
+  CHECK((sample_noise(c, 4, 7) - base).norm() > 0.0);
+  CHECK((sample_noise(c, 3, 8) - base).norm() > 0.0);
+  // More than four channels use further Philox blocks, still standard normal.
+  NoiseKey key;
+  double m2 = 0;
+  for (int i = 0; i < 20000; ++i) m2 += standard_normal<Vec<double, 6>>(key, i, 0)(5) * standard_normal<Vec<double, 6>>(key, i, 0)(5);
+  CHECK(std::abs(m2 / 20000 - 1.0) < 0.05);
+}
+
+TEST_CASE("Lemma 1: mixed cost <= alpha iff S <= alpha (random S, S_hat, alpha)", "[rmppi][lemma1]") {
+  std::mt19937_64 rng(11);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  int branch_min_above = 0, branch_s_above = 0, below = 0, above = 0;
+  for (int i = 0; i < 200000; ++i) {
+    const double alpha = 0.01 + 100 * U(rng);
+    const double S = 3 * alpha * U(rng);
+    const double S_hat = 3 * alpha * U(rng);
+    const double m = mixed_cost(S, S_hat, alpha);
+    REQUIRE((m <= alpha) == (S <= alpha));
+    REQUIRE(m >= S);
+    // closed form of the max/min, checked independently
+    const double expect = 0.5 * S + 0.5 * std::max(std::min(S_hat, alpha), S);
+    REQUIRE(m == Approx(expect).epsilon(1e-14));
+    (std::min(S_hat, alpha) > S ? branch_min_above : branch_s_above)++;
+    (S <= alpha ? below : above)++;
+  }
+  CHECK(branch_min_above > 1000);
+  CHECK(branch_s_above > 1000);
+  CHECK(below > 1000);
+  CHECK(above > 1000);
+  // Boundary: S == alpha gives mixed == alpha.
+  CHECK(mixed_cost(5.0, 100.0, 5.0) == 5.0);
+}
+
+namespace {
+// log N(v; mean, Sigma), computed directly with Eigen's LLT (independent of the library code).
+double log_gauss(const Eigen::Vector2d& v, const Eigen::Vector2d& mean, const Eigen::Matrix2d& Sigma) {
+  const Eigen::LLT<Eigen::Matrix2d> llt(Sigma);
+  const Eigen::Vector2d d = v - mean;
+  const double quad = d.dot(llt.solve(d));
+  const double logdet = 2 * std::log(llt.matrixL()(0, 0) * llt.matrixL()(1, 1));
+  return -0.5 * quad - 0.5 * logdet - std::log(2 * M_PI);
+}
+}  // namespace
+
+TEST_CASE("Lemma 2: the importance weight equals dP/dQ_A computed from the densities", "[rmppi][lemma2]") {
+  const DIModel model = di_model(0.05);
+  QuadraticTrackingCost<double, 4> cost;
+  cost.Q = Vec<double, 4>(3, 2, 0.5, 0.1).asDiagonal();
+  cost.Qf = 2 * cost.Q;
+  Settings<double, 2> s;
+  s.sigma << 0.8, 0.3, 0.3, 0.5;
+  s.lambda = 0.7;
+  s.beta = 0.0;
+  auto c = detail::make_constants(model, s);
+  const ConstantGains gains(3.0, 2.5, 12);
+  const GainView fb = gains.feedback();
+  std::mt19937_64 rng(5);
+  std::normal_distribution<double> g(0, 1);
+  const int T = 12;
+  for (int trial = 0; trial < 50; ++trial) {
+    c.key.iteration = static_cast<std::uint32_t>(trial);
+    std::vector<Control2> U(T), eps(T);
+    for (auto& u : U) u = Control2(g(rng), g(rng));
+    const State4 x0(g(rng), g(rng), g(rng), g(rng));
+    const State4 xn0 = x0 + 0.5 * State4(g(rng), g(rng), g(rng), g(rng));
+    const auto r = augmented_rollout(model, cost, fb, c, x0, xn0, U.data(), T, trial, eps.data());
+    // Re-simulate the real system to get the feedback k_t and the applied v_t = u_t + k_t + eps_t.
+    double log_p = 0, log_qa = 0, log_q_open = 0, log_p_open = 0;
+    State4 x = x0, xn = xn0;
+    for (int t = 0; t < T; ++t) {
+      const Control2 k = fb(t, x, xn, U[t]);
+      const Control2 v = U[t] + k + eps[t];
+      log_p += log_gauss(v, Eigen::Vector2d::Zero(), s.sigma);
+      log_qa += log_gauss(v, U[t] + k, s.sigma);
+      const Control2 vn = U[t] + eps[t];
+      log_p_open += log_gauss(vn, Eigen::Vector2d::Zero(), s.sigma);
+      log_q_open += log_gauss(vn, U[t], s.sigma);
+      x = model.step(x, v);
+      xn = model.step(xn, vn);
+    }
+    // exp(-(S_real - S_state)/lambda) = dP/dQ_A (beta = 0).
+    REQUIRE(-(r.real - r.real_state) / s.lambda == Approx(log_p - log_qa).margin(1e-10));
+    // Nominal (open-loop) term with weight lambda: exp(-(S_nom - mixed)/lambda) = dP/dQ.
+    const double mixed = mixed_cost(r.nominal_state, r.hat, s.alpha);
+    REQUIRE(-(r.nominal - mixed) / s.lambda == Approx(log_p_open - log_q_open).margin(1e-10));
+    REQUIRE(-(r.nominal_open_loop - r.nominal_state) / s.lambda == Approx(log_p_open - log_q_open).margin(1e-10));
+    // The open-loop rollout (MPPI) has the same term.
+    const auto o = open_loop_rollout(model, cost, c, xn0, U.data(), T, trial, nullptr);
+    REQUIRE(o.state == Approx(r.nominal_state).epsilon(1e-13));
+    REQUIRE(-(o.total - o.state) / s.lambda == Approx(log_p_open - log_q_open).margin(1e-10));
+  }
+}
+
+TEST_CASE("Costs are summed over the horizon (q after every step, phi at the end), not averaged", "[rmppi][cost]") {
+  struct UnitCost {
+    double running(const State4&, int) const { return 1.0; }
+    double terminal(const State4&) const { return 10.0; }
+  };
+  const DIModel model = di_model();
+  Settings<double, 2> s;
+  s.sigma = 1e-3 * Mat<double, 2, 2>::Identity();
+  const auto c = detail::make_constants(model, s);
+  std::vector<Control2> U(37, Control2::Zero());
+  const auto o = open_loop_rollout(model, UnitCost{}, c, State4::Zero(), U.data(), 37, 0, nullptr);
+  CHECK(o.state == 47.0);
+  CHECK(o.total == 47.0);  // U = 0: no likelihood-ratio term
+}
+
+TEST_CASE("Bad settings throw std::invalid_argument naming the setting", "[rmppi][settings]") {
+  using Catch::Matchers::Contains;
+  const DIModel model = di_model();
+  const QuadraticTrackingCost<double, 4> cost;
+  auto make = [&](auto mutate) {
+    Settings<double, 2> s;
+    s.samples = 8;
+    s.horizon = 5;
+    mutate(s);
+    return Mppi<DIModel, QuadraticTrackingCost<double, 4>>(model, cost, s);
+  };
+  using SS = Settings<double, 2>;
+  REQUIRE_NOTHROW(make([](SS&) {}));
+  REQUIRE_THROWS_AS(make([](SS& s) { s.alpha = 0; }), std::invalid_argument);
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.alpha = 0; }), Contains("alpha"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.alpha = -3; }), Contains("alpha"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.lambda = 0; }), Contains("lambda"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.lambda = -1; }), Contains("lambda"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.sigma(1, 1) = -1; }), Contains("sigma"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.sigma << 1, 2, 2, 1; }), Contains("positive definite"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.sigma(0, 1) = 0.5; }), Contains("symmetric"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.samples = 0; }), Contains("samples"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.candidates = 8; }), Contains("candidates"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.candidates = 1; }), Contains("candidates"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.candidate_samples = 0; }), Contains("candidate_samples"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.horizon = 1; }), Contains("horizon"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.beta = 1; }), Contains("beta"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.threads = 0; }), Contains("threads"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.control_lower(0) = 2; s.control_upper(0) = 1; }), Contains("control_lower"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.control_lower(0) = 30; s.control_upper(0) = 40; }), Contains("control box"));
+  REQUIRE_THROWS_WITH(make([](SS& s) { s.lemma3.tracking_constant = 0.5; }), Contains("tracking_constant"));
+}
