@@ -16,6 +16,7 @@
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <memory>
 #include <stdexcept>
 #include <string>
 #include <utility>
@@ -97,7 +98,7 @@ class SamplerCore {
 
   SamplerCore(const M& model, const C& cost, const SettingsType& settings)
       : model_(model), cost_(cost), settings_(settings), consts_(detail::make_constants(model, settings)),
-        pool_(settings.threads) {
+        pool_(std::make_unique<ThreadPool>(settings.threads)) {
     const std::size_t T = static_cast<std::size_t>(settings_.horizon);
     U_.assign(T, clamp_box(Control(Control::Zero()), consts_));
     eps_.resize(T * static_cast<std::size_t>(settings_.samples));
@@ -137,7 +138,7 @@ class SamplerCore {
     const auto c = constants_for(0);
     const int T_ = T();
     out.resize(static_cast<std::size_t>(N()));
-    pool_.parallel_for(N(), [&](int b, int e) {
+    pool_->parallel_for(N(), [&](int b, int e) {
       for (int n = b; n < e; ++n)
         out[static_cast<std::size_t>(n)] =
             open_loop_rollout(model_, cost_, c, x, U.data(), T_, n, store ? &eps_[static_cast<std::size_t>(n * T_)] : nullptr)
@@ -149,7 +150,7 @@ class SamplerCore {
   void weighted_update(const std::vector<Control>& U, const std::vector<S>& w, std::vector<Control>& U_out) {
     const int T_ = T(), N_ = N();
     U_out.resize(U.size());
-    pool_.parallel_for(T_, [&](int b, int e) {
+    pool_->parallel_for(T_, [&](int b, int e) {
       for (int t = b; t < e; ++t) {
         Control d = Control::Zero();
         for (int n = 0; n < N_; ++n) d += w[static_cast<std::size_t>(n)] * eps_[static_cast<std::size_t>(n * T_ + t)];
@@ -189,7 +190,7 @@ class SamplerCore {
   C cost_;
   SettingsType settings_;
   SamplerConstants<S, M::kNU> consts_;
-  mutable ThreadPool pool_;  // parallel_for does not change the controller's state
+  std::unique_ptr<ThreadPool> pool_;  // owned, so controllers are movable
   std::vector<Control> U_;
   std::vector<Control> eps_;
   std::vector<S> costs_, weights_;
@@ -376,7 +377,7 @@ class Rmppi : public SamplerCore<M, C> {
     // F_i differ by the start state and sequence only.
     const auto c = this->constants_for(1);
     std::vector<S> costs(static_cast<std::size_t>(R * Nc));
-    this->pool_.parallel_for(R * Nc, [&](int b, int e) {
+    this->pool_->parallel_for(R * Nc, [&](int b, int e) {
       for (int k = b; k < e; ++k) {
         const int i = k / Nc, j = k % Nc;
         const std::vector<Control>& Ui = i == 0 ? this->U_ : shifted;
@@ -430,7 +431,7 @@ class Rmppi : public SamplerCore<M, C> {
     const int T_ = this->T();
     aug_.resize(static_cast<std::size_t>(this->N()));
     const State x0 = x, xn0 = x_nom_;
-    this->pool_.parallel_for(this->N(), [&](int b, int e) {
+    this->pool_->parallel_for(this->N(), [&](int b, int e) {
       for (int n = b; n < e; ++n)
         aug_[static_cast<std::size_t>(n)] = augmented_rollout(this->model_, this->cost_, fb, c, x0, xn0, this->U_.data(), T_, n,
                                                               &this->eps_[static_cast<std::size_t>(n * T_)]);
