@@ -8,7 +8,7 @@
 #include <random>
 #include <vector>
 
-#include "ccmkit/rmppi/rmppi.hpp"
+#include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 
 namespace ccmkit::rmppi::test {

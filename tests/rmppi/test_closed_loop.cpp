@@ -1,1 +1,130 @@
+// Closed loop on the double-integrator circle task: control noise 100 times (in variance) what
+// the controllers assume, plus random kicks. No NaN, control bounds hold, every report field finite.
+// Also: the iLQG provider's gains match ilqg::compute_tracking_gains and are non-zero.
 #include <catch2/catch.hpp>
+
+#include <cstdio>
+
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "rmppi_test_helpers.hpp"
+
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+using namespace ccmkit::rmppi::test;
+
+namespace {
+
+using Ilqg = IlqgTrackingFeedback<DIModel>;
+
+Ilqg ilqg_feedback(const DIModel& model) {
+  Ilqg fb;
+  fb.model = model;
+  fb.Q = Vec<double, 4>(20.0, 20.0, 2.0, 2.0).asDiagonal();
+  fb.R = 0.2 * Mat<double, 2, 2>::Identity();
+  fb.Qf = fb.Q;
+  return fb;
+}
+
+Settings<double, 2> circle_settings() {
+  Settings<double, 2> s;
+  s.samples = 128;
+  s.horizon = 40;
+  s.candidates = 9;
+  s.candidate_samples = 16;
+  s.lambda = 5.0;
+  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
+  s.beta = 0.1;
+  s.alpha = 1000.0;
+  s.control_lower = Control2::Constant(-5);
+  s.control_upper = Control2::Constant(5);
+  s.seed = 2021;
+  const CircleCost<double> c;
+  s.lemma3.lipschitz_running = c.robust_lipschitz_bound(6.0, 1.0);
+  s.lemma3.lipschitz_terminal = c.terminal_weight * s.lemma3.lipschitz_running;
+  return s;
+}
+
+template <class Report>
+bool report_finite(const Report& r) {
+  return r.u_applied.allFinite() && r.x_nominal.allFinite() && std::isfinite(r.free_energy_real) &&
+         std::isfinite(r.free_energy_nominal) && std::isfinite(r.std_error_real) && std::isfinite(r.std_error_nominal) &&
+         std::isfinite(r.effective_samples) && std::isfinite(r.lemma3.rhs) && std::isfinite(r.lemma3.gamma) &&
+         std::isfinite(r.lemma3.growth_factor) && std::isfinite(r.lemma3.d_f) && std::isfinite(r.lemma3.mc_error_bound) &&
+         std::isfinite(r.lemma3.alpha_minus_free_energy_nominal);
+}
+
+// Runs `steps` closed-loop steps; returns the number of crashed steps.
+template <class Controller>
+int closed_loop(Controller& ctrl, const DIModel& model, const Settings<double, 2>& s, int steps, std::uint64_t seed) {
+  const CircleCost<double> cost;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0, 1);
+  const Eigen::Matrix2d L_true = (100.0 * s.sigma).llt().matrixL();  // variance 100x, std 10x
+  State4 x = state(2.0, 0.0, 0.0, 2.0);
+  int crashed = 0;
+  for (int k = 0; k < steps; ++k) {
+    const auto r = ctrl.step(x);
+    REQUIRE(report_finite(r));
+    REQUIRE((r.u_applied.array() >= s.control_lower.array()).all());
+    REQUIRE((r.u_applied.array() <= s.control_upper.array()).all());
+    REQUIRE(r.candidate >= -1);
+    REQUIRE(r.candidate < s.candidates);
+    const Control2 eps_true = L_true * Control2(g(rng), g(rng));
+    x = model.step(x, clamp_control(model.system, Control2(r.u_applied + eps_true)));
+    if (k % 100 == 50) {  // kick: velocity and position
+      x.tail<2>() += 1.0 * Control2(g(rng), g(rng));
+      x.head<2>() += 0.1 * Control2(g(rng), g(rng));
+    }
+    REQUIRE(x.allFinite());
+    if (cost.crashed(x)) ++crashed;
+  }
+  return crashed;
+}
+
+}  // namespace
+
+TEST_CASE("iLQG provider: gains along the nominal trajectory equal ilqg::compute_tracking_gains", "[rmppi][ilqg]") {
+  const DIModel model = di_model(0.02);
+  Ilqg fb = ilqg_feedback(model);
+  const int T = 10;
+  std::vector<State4> xs(T + 1);
+  std::vector<Control2> us(T, Control2(0.3, -0.2));
+  xs[0] = state(2, 0, 0, 2);
+  for (int t = 0; t < T; ++t) xs[static_cast<std::size_t>(t + 1)] = model.step(xs[static_cast<std::size_t>(t)], us[static_cast<std::size_t>(t)]);
+  fb.update(xs.data(), us.data(), T);
+  const auto ref = ilqg::compute_tracking_gains(model, xs, us, fb.Q, fb.R, fb.Qf);
+  const auto view = fb.feedback();
+  REQUIRE(view.horizon == T);
+  for (int t = 0; t < T; ++t) {
+    CHECK((view.gains[t] - ref.K[static_cast<std::size_t>(t)]).norm() == 0.0);
+    CHECK(view.gains[t].norm() > 0.1);  // non-zero (they fade towards the end of a short horizon)
+  }
+  const State4 dx = state(0.1, -0.2, 0.05, 0.0);
+  CHECK((view(3, xs[3] + dx, xs[3], us[3]) - ref.K[3] * dx).norm() < 1e-14);
+  // Linear model: the linearised closed loop contracts (gamma < 1 for these weights) and is positive.
+  CHECK(fb.linearised_gamma() > 0.9);
+  CHECK(fb.linearised_gamma() < 1.01);
+}
+
+TEST_CASE("RMPPI with iLQG on the circle task: 5000 steps, noise 100x, kicks", "[rmppi][closed_loop]") {
+  const DIModel model = di_model(0.02);
+  CircleCost<double> cost;
+  cost.robust = true;
+  const auto s = circle_settings();
+  Rmppi<DIModel, CircleCost<double>, Ilqg> rmppi(model, cost, s, ilqg_feedback(model));
+  const int crashed = closed_loop(rmppi, model, s, 5000, 1);
+  INFO("crashed steps " << crashed << " of 5000");
+  std::printf("RMPPI circle task: %d of 5000 steps outside the annulus\n", crashed);
+  CHECK(crashed < 2500);  // performance is not this test's subject; it must not fall apart
+  CHECK(rmppi.gamma_estimate() > 0.0);
+}
+
+TEST_CASE("Tube-MPPI with iLQG and MPPI on the circle task: 1000 steps, noise 100x, kicks", "[rmppi][closed_loop]") {
+  const DIModel model = di_model(0.02);
+  CircleCost<double> cost;  // standard cost with the crash indicator
+  const auto s = circle_settings();
+  TubeMppi<DIModel, CircleCost<double>, Ilqg> tube(model, cost, s, ilqg_feedback(model));
+  closed_loop(tube, model, s, 1000, 2);
+  Mppi<DIModel, CircleCost<double>> mppi(model, cost, s);
+  closed_loop(mppi, model, s, 1000, 3);
+}

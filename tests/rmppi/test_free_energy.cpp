@@ -16,8 +16,8 @@ struct LinearStack {
 };
 
 LinearStack stack(const DIModel& m, int T, const Eigen::Matrix4d& Q, const Eigen::Matrix4d& Qf) {
-  const Eigen::Matrix4d A = Eigen::Matrix4d::Identity() + m.sys.A(State4::Zero()) * m.dt;
-  const Eigen::Matrix<double, 4, 2> B = m.sys.B(State4::Zero()) * m.dt;
+  const Eigen::Matrix4d A = Eigen::Matrix4d::Identity() + m.system.A(State4::Zero()) * m.dt;
+  const Eigen::Matrix<double, 4, 2> B = m.system.B(State4::Zero()) * m.dt;
   LinearStack s;
   s.Phi = Eigen::MatrixXd::Zero(4 * T, 4);
   s.G = Eigen::MatrixXd::Zero(4 * T, 2 * T);
@@ -97,8 +97,8 @@ TEST_CASE("MPPI on a linear-quadratic problem approaches the LQR control as samp
   s.sigma << 0.5, 0.1, 0.1, 0.4;
   const State4 x0 = state(1.0, -0.5, 0.0, 0.3);
 
-  const Eigen::Matrix4d A = Eigen::Matrix4d::Identity() + model.sys.A(x0) * model.dt;
-  const Eigen::Matrix<double, 4, 2> B = model.sys.B(x0) * model.dt;
+  const Eigen::Matrix4d A = Eigen::Matrix4d::Identity() + model.system.A(x0) * model.dt;
+  const Eigen::Matrix<double, 4, 2> B = model.system.B(x0) * model.dt;
   const Eigen::Matrix2d R = s.lambda * s.sigma.inverse();
   Eigen::Matrix4d V = cost.Q + cost.Qf;  // value Hessian at x_T
   Eigen::Matrix<double, 2, 4> K;

@@ -11,11 +11,13 @@
 // tyre forces, a differential drive) implement step() directly; the control-affine models of
 // systems/ are wrapped by ControlAffineModel<Sys, Integrator>, which is the paper's eq. 1 with
 // w = 0: step(x, u + eps) = x + (f(x) + B(x)(u + eps)) dt for ForwardEuler (RK4 also offered).
+// Every DiscreteModel of systems/discrete_model.hpp with control_lower/upper is a RolloutModel.
 
 #include <concepts>
 #include <stdexcept>
 #include <string>
 
+#include "ccmkit/systems/discrete_model.hpp"
 #include "ccmkit/systems/discretization.hpp"
 #include "ccmkit/systems/feedback.hpp"
 #include "ccmkit/systems/system.hpp"
@@ -34,25 +36,11 @@ concept RolloutModel = requires(const M& m, const typename M::State& x, const ty
   { m.control_upper() } -> std::convertible_to<typename M::Control>;
 };
 
-/// A control-affine system of systems/ discretised with ForwardEuler (paper eq. 1) or RungeKutta4.
+/// A control-affine system of systems/ discretised with ForwardEuler (paper eq. 1) or RungeKutta4:
+/// the foundation's DiscretizedSystem (members `system`, `dt`), which is also what ilqg linearises.
 template <ControlAffineSystem Sys, class Integ = ForwardEuler>
   requires Integrator<Integ, Sys>
-struct ControlAffineModel {
-  using System = Sys;
-  using IntegratorType = Integ;
-  using Scalar = typename Sys::Scalar;
-  using State = typename Sys::State;
-  using Control = typename Sys::Control;
-  static constexpr int kNX = Sys::kNX;
-  static constexpr int kNU = Sys::kNU;
-
-  Sys sys{};
-  Scalar dt = Scalar(0.02);  // step length [s]
-
-  CCMKIT_HD State step(const State& x, const Control& u) const { return Integ::step(sys, x, u, dt); }
-  CCMKIT_HD Control control_lower() const { return sys.control_lower(); }
-  CCMKIT_HD Control control_upper() const { return sys.control_upper(); }
-};
+using ControlAffineModel = DiscretizedSystem<Sys, Integ>;
 
 /// A tracking feedback usable inside rollouts of model M: fb(t, x, x_nom, u_nom) returns the
 /// correction ADDED to u_nom (systems/feedback.hpp). For M = ControlAffineModel<Sys, I>, every

@@ -7,3 +7,4 @@
 #include "ccmkit/rmppi/sampling.hpp"
 #include "ccmkit/rmppi/settings.hpp"
 #include "ccmkit/rmppi/thread_pool.hpp"
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
