@@ -86,8 +86,11 @@ struct CircleCost {
     return (-x(1) * x(2) + x(0) * x(3)) / r;
   }
   CCMKIT_HD S state_cost(const State& x) const {
-    const S d = distance_to_centre_line(x);
-    const S dv = tangential_speed(x) - target_speed;
+    using std::sqrt;
+    const S r = sqrt(x(0) * x(0) + x(1) * x(1));
+    const S d = r > radius ? r - radius : radius - r;
+    const S v_tan = r > S(1e-9) ? (-x(1) * x(2) + x(0) * x(3)) / r : S(0);
+    const S dv = v_tan - target_speed;
     S q = speed_weight * dv * dv;
     if (robust) {
       const S d_soft = soft_fraction * half_width;

@@ -56,15 +56,17 @@ CCMKIT_HD inline S uniform_open01(std::uint32_t x) {
   }
 }
 
-/// Four standard normals from one Philox block (Box-Muller on (v0, v1) and (v2, v3)).
+/// Standard normals out[0..count-1] (count <= 4) from one Philox block: Box-Muller on (v0, v1)
+/// gives out[0], out[1]; on (v2, v3) gives out[2], out[3]. Pairs that are not needed are skipped,
+/// which does not change the values of the others.
 template <class S>
-CCMKIT_HD inline void normals4(const Philox4x32& r, S out[4]) {
+CCMKIT_HD inline void normals4(const Philox4x32& r, S out[4], int count = 4) {
   using std::cos;
   using std::log;
   using std::sin;
   using std::sqrt;
   constexpr S kTwoPi = S(6.283185307179586);
-  for (int p = 0; p < 2; ++p) {
+  for (int p = 0; 2 * p < count; ++p) {
     const S u1 = uniform_open01<S>(r.v[2 * p]);
     const S u2 = uniform_open01<S>(r.v[2 * p + 1]);
     const S rad = sqrt(S(-2) * log(u1));
@@ -92,7 +94,7 @@ CCMKIT_HD inline Vec standard_normal(const NoiseKey& key, int sample, int t) {
     const Philox4x32 ctr{{static_cast<std::uint32_t>(t), static_cast<std::uint32_t>(sample), key.iteration,
                           (key.stream << 16) | static_cast<std::uint32_t>(block)}};
     S g[4];
-    normals4<S>(philox4x32_10(ctr, k0, k1), g);
+    normals4<S>(philox4x32_10(ctr, k0, k1), g, n - 4 * block < 4 ? n - 4 * block : 4);
     for (int j = 0; j < 4 && 4 * block + j < n; ++j) z(4 * block + j) = g[j];
   }
   return z;

@@ -121,12 +121,14 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
   using S = typename M::Scalar;
   using Control = typename M::Control;
   using std::pow;
-  using std::sqrt;
   typename M::State x = x0, xn = x0_nom;
-  const S e0 = sqrt((x0 - x0_nom).squaredNorm());
-  const bool track_contraction = e0 > S(1e-12) * (S(1) + sqrt(x0.squaredNorm()));
+  const S e0_sq = (x0 - x0_nom).squaredNorm();
+  const bool track_contraction = e0_sq > S(1e-24) * (S(1) + x0.squaredNorm());
   AugmentedCosts<S> r;
-  S lr_real = S(0), lr_nom = S(0), fb_cost = S(0), contraction = S(0);
+  S lr_real = S(0), lr_nom = S(0), fb_cost = S(0);
+  // Contraction estimate g = max_t (||e_t|| / ||e_0||)^(1/t) without a pow per step: keep
+  // g2pow = g^(2t); a new maximum is only possible where ||e_t||^2 / ||e_0||^2 > g2pow.
+  S g = S(0), g2pow = S(0);
   for (int t = 0; t < T; ++t) {
     const Control eps = sample_noise(c, sample, t);
     if (eps_out != nullptr) eps_out[t] = eps;
@@ -140,9 +142,12 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
     lr_real += likelihood_ratio_term(Control(U[t] + k), eps, c.sigma_inv);
     lr_nom += likelihood_ratio_term(U[t], eps, c.sigma_inv);
     if (track_contraction) {
-      const S ratio = sqrt((x - xn).squaredNorm()) / e0;
-      const S g = pow(ratio, S(1) / S(t + 1));
-      if (g > contraction) contraction = g;
+      g2pow *= g * g;
+      const S ratio_sq = (x - xn).squaredNorm() / e0_sq;
+      if (ratio_sq > g2pow) {
+        g = pow(ratio_sq, S(1) / S(2 * (t + 1)));
+        g2pow = ratio_sq;
+      }
     }
   }
   r.real_state += cost.terminal(x);
@@ -151,7 +156,7 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
   r.real = r.real_state + c.control_cost * lr_real;
   r.nominal = mixed_cost(r.nominal_state, r.hat, c.alpha) + c.nominal_control_cost * lr_nom;
   r.nominal_open_loop = r.nominal_state + c.control_cost * lr_nom;
-  r.contraction = track_contraction ? contraction : S(-1);
+  r.contraction = track_contraction ? g : S(-1);
   return r;
 }
 
