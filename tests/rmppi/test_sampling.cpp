@@ -2,6 +2,7 @@
 // density ratio), the rollout cost conventions (summed, not averaged), settings validation.
 #include <catch2/catch.hpp>
 
+#include "ccmkit/rmppi/lemma3.hpp"
 #include "rmppi_test_helpers.hpp"
 
 using namespace ccmkit;
@@ -195,4 +196,30 @@ TEST_CASE("Bad settings throw std::invalid_argument naming the setting", "[rmppi
   REQUIRE_THROWS_WITH(make([](SS& s) { s.control_lower(0) = 2; s.control_upper(0) = 1; }), Contains("control_lower"));
   REQUIRE_THROWS_WITH(make([](SS& s) { s.control_lower(0) = 30; s.control_upper(0) = 40; }), Contains("control box"));
   REQUIRE_THROWS_WITH(make([](SS& s) { s.lemma3.tracking_constant = 0.5; }), Contains("tracking_constant"));
+}
+
+TEST_CASE("Lipschitz estimates for Lemma 3: empirical <= analytic, close for simple costs", "[rmppi][lemma3]") {
+  // Linear cost: exact constant ||c||.
+  const Vec<double, 4> lo = Vec<double, 4>(-3, -3, -4, -4), hi = -lo;
+  const Vec<double, 4> cvec(1.0, -2.0, 0.5, 3.0);
+  const double L_lin = estimate_lipschitz<double, 4>([&](const State4& x) { return cvec.dot(x); }, lo, hi, 20000, 1);
+  CHECK(L_lin <= cvec.norm() * (1 + 1e-12));
+  CHECK(L_lin > 0.95 * cvec.norm());
+  // Robust circle cost on {r >= 1, |v| <= 4}: the estimate stays below the analytic bound and
+  // sees the steep wall (slope crash_weight / (0.3 half_width)).
+  CircleCost<double> cost;
+  cost.robust = true;
+  const double bound = cost.robust_lipschitz_bound(4.0 * std::sqrt(2.0), 1.0);
+  auto q = [&](const State4& x) {
+    State4 y = x;
+    const double r = std::hypot(y(0), y(1));
+    if (r < 1.0) y.head<2>() *= 1.0 / std::max(r, 1e-9);  // keep r >= 1
+    return cost.state_cost(y);
+  };
+  const Vec<double, 4> lo2(1.0, 1.0, -4, -4), hi2(3.0, 3.0, 4, 4);
+  const double L_est = estimate_lipschitz<double, 4>(q, lo2, hi2, 40000, 2);
+  INFO("estimate " << L_est << " analytic " << bound);
+  CHECK(L_est <= bound);
+  CHECK(L_est > 0.5 * cost.crash_weight / (0.3 * cost.half_width));
+  REQUIRE_THROWS_WITH((estimate_lipschitz<double, 4>(q, hi2, lo2)), Catch::Matchers::Contains("box is empty"));
 }

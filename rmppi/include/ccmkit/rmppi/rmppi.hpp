@@ -8,3 +8,4 @@
 #include "ccmkit/rmppi/settings.hpp"
 #include "ccmkit/rmppi/thread_pool.hpp"
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/rmppi/lemma3.hpp"
