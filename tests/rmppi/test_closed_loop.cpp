@@ -6,6 +6,7 @@
 #include <cstdio>
 
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/systems/manchester3.hpp"
 #include "rmppi_test_helpers.hpp"
 
 using namespace ccmkit;
@@ -127,4 +128,88 @@ TEST_CASE("Tube-MPPI with iLQG and MPPI on the circle task: 1000 steps, noise 10
   closed_loop(tube, model, s, 1000, 2);
   Mppi<DIModel, CircleCost<double>> mppi(model, cost, s);
   closed_loop(mppi, model, s, 1000, 3);
+}
+
+namespace {
+// A general discrete-time model implemented through step() only (differential drive with a
+// first-order lag on the wheel speeds: not of the x + (f + B u) dt form).
+struct DiffDrive {
+  using Scalar = double;
+  using State = Vec<double, 5>;  // px, py, theta, v_left, v_right
+  using Control = Vec<double, 2>;  // commanded wheel speeds
+  static constexpr int kNX = 5, kNU = 2;
+  double dt = 0.02, track = 0.5, tau = 0.1;
+  State step(const State& x, const Control& u) const {
+    State n = x;
+    const double v = 0.5 * (x(3) + x(4)), w = (x(4) - x(3)) / track;
+    n(0) += dt * v * std::cos(x(2) + 0.5 * dt * w);
+    n(1) += dt * v * std::sin(x(2) + 0.5 * dt * w);
+    n(2) += dt * w;
+    const double a = std::exp(-dt / tau);  // exact lag discretisation
+    n(3) = a * x(3) + (1 - a) * u(0);
+    n(4) = a * x(4) + (1 - a) * u(1);
+    return n;
+  }
+  Control control_lower() const { return Control::Constant(-2); }
+  Control control_upper() const { return Control::Constant(2); }
+};
+static_assert(RolloutModel<DiffDrive>);
+static_assert(RolloutModel<ControlAffineModel<Manchester3<double>, RungeKutta4>>);
+}  // namespace
+
+TEST_CASE("General step() models and RK4-discretised systems run in all three controllers", "[rmppi][models]") {
+  Settings<double, 2> s2;
+  s2.samples = 256;
+  s2.horizon = 40;
+  s2.candidate_samples = 16;
+  s2.lambda = 1.0;
+  s2.sigma = 0.5 * Mat<double, 2, 2>::Identity();
+  QuadraticTrackingCost<double, 5> goal;
+  goal.Q = Vec<double, 5>(5, 5, 0, 0, 0).asDiagonal();
+  goal.Qf = 10 * goal.Q;
+  goal.x_ref << 1.0, 1.0, 0, 0, 0;
+  const DiffDrive dd;
+  auto drive = [&](auto& ctrl) {
+    Vec<double, 5> x = Vec<double, 5>::Zero();
+    const double d0 = (x - goal.x_ref).head<2>().norm();
+    for (int k = 0; k < 150; ++k) {
+      const auto r = ctrl.step(x);
+      REQUIRE(report_finite(r));
+      REQUIRE((r.u_applied.cwiseAbs().array() <= 2.0).all());
+      x = dd.step(x, r.u_applied);
+    }
+    return (x - goal.x_ref).head<2>().norm() / d0;
+  };
+  Mppi<DiffDrive, QuadraticTrackingCost<double, 5>> mppi(dd, goal, s2);
+  CHECK(drive(mppi) < 0.3);
+  Rmppi<DiffDrive, QuadraticTrackingCost<double, 5>, FixedFeedback<NoFeedback<DiffDrive>>> rmppi(dd, goal, s2);
+  CHECK(drive(rmppi) < 0.3);
+  TubeMppi<DiffDrive, QuadraticTrackingCost<double, 5>, FixedFeedback<NoFeedback<DiffDrive>>> tube(dd, goal, s2);
+  CHECK(drive(tube) < 0.3);
+
+  // Manchester-Slotine system with RK4 and iLQG gains: RMPPI regulates it towards 0.
+  using M3 = ControlAffineModel<Manchester3<double>, RungeKutta4>;
+  M3 m3;
+  m3.dt = 0.05;
+  Settings<double, 1> s1;
+  s1.samples = 256;
+  s1.horizon = 30;
+  s1.candidate_samples = 16;
+  s1.lambda = 1.0;
+  s1.sigma(0, 0) = 1.0;
+  s1.alpha = 1e4;
+  QuadraticTrackingCost<double, 3> reg;
+  reg.Qf = 5 * reg.Q;
+  IlqgTrackingFeedback<M3> fb;
+  fb.model = m3;
+  fb.R(0, 0) = 0.1;
+  Rmppi<M3, QuadraticTrackingCost<double, 3>, IlqgTrackingFeedback<M3>> r3(m3, reg, s1, fb);
+  Vec<double, 3> x(1.0, -1.0, 0.5);
+  const double n0 = x.norm();
+  for (int k = 0; k < 100; ++k) {
+    const auto r = r3.step(x);
+    REQUIRE(report_finite(r));
+    x = m3.step(x, r.u_applied);
+  }
+  CHECK(x.norm() < 0.3 * n0);
 }
