@@ -26,6 +26,16 @@ add_executable(ccmkit_contraction_validation contraction_validation/main.cpp)
 target_link_libraries(ccmkit_contraction_validation PRIVATE ccmkit_contraction_validation_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_contraction_validation)
 
+# MPPI vs Tube-MPPI vs RMPPI on the double-integrator circle task.
+add_library(ccmkit_controller_comparison_lib STATIC controller_comparison/controller_comparison.cpp)
+target_include_directories(ccmkit_controller_comparison_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ccmkit_controller_comparison_lib PUBLIC ccmkit::rmppi ccmkit_notebook_common)
+ccmkit_target_warnings(ccmkit_controller_comparison_lib)
+add_executable(ccmkit_controller_comparison controller_comparison/main.cpp)
+target_link_libraries(ccmkit_controller_comparison PRIVATE ccmkit_controller_comparison_lib CLI11::CLI11)
+ccmkit_target_warnings(ccmkit_controller_comparison)
+
 add_executable(ccmkit_main_job main_job.cpp)
-target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib CLI11::CLI11)
+target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib
+  ccmkit_controller_comparison_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_main_job)

@@ -5,6 +5,7 @@
 #include <iostream>
 
 #include "contraction_validation/contraction_validation.hpp"
+#include "controller_comparison/controller_comparison.hpp"
 #include "ilqg_tracking/ilqg_tracking.hpp"
 #include "report.hpp"
 
@@ -17,10 +18,12 @@ int main(int argc, char** argv) {
   std::vector<nb::ProgramSummary> results;
   bool ok = true;
   try {
-    std::cerr << "[main job] 1/2 ilqg_tracking\n";
+    std::cerr << "[main job] 1/3 ilqg_tracking\n";
     results.push_back(nb::run_ilqg_tracking({}, std::filesystem::path(out) / "ilqg_tracking"));
-    std::cerr << "[main job] 2/2 contraction_validation\n";
+    std::cerr << "[main job] 2/3 contraction_validation\n";
     results.push_back(nb::run_contraction_validation({}, std::filesystem::path(out) / "contraction_validation"));
+    std::cerr << "[main job] 3/3 controller_comparison\n";
+    results.push_back(nb::run_controller_comparison({}, std::filesystem::path(out) / "controller_comparison"));
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_main_job: " << e.what() << "\n";
     return 2;

@@ -10,6 +10,7 @@
 #include <unistd.h>
 
 #include "contraction_validation/contraction_validation.hpp"
+#include "controller_comparison/controller_comparison.hpp"
 #include "ilqg_tracking/ilqg_tracking.hpp"
 
 namespace fs = std::filesystem;
@@ -86,5 +87,20 @@ TEST_CASE("contraction_validation runs small and writes finite outputs", "[noteb
   s.offset = 0.4;
   s.manchester_metric = (dir / "missing.json").string();
   CHECK_THROWS(run_contraction_validation(s, dir));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("controller_comparison runs small and writes finite outputs", "[notebooks]") {
+  ControllerComparisonSettings s;
+  s.seeds = 2;
+  s.steps = 10;
+  s.samples = 64;
+  s.horizon = 20;
+  s.candidate_samples = 8;
+  const auto dir = fresh_dir("comparison");
+  const auto summary = run_controller_comparison(s, dir);
+  check_outputs(dir, summary, 5);  // 3 free-energy traces, summary, candidate histogram
+  s.samples = 0;
+  CHECK_THROWS_WITH(run_controller_comparison(s, dir), Catch::Matchers::Contains("samples"));
   fs::remove_all(dir);
 }
