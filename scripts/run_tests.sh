@@ -11,7 +11,9 @@ echo "== [1/2] Release build and full test suite"
 (cd "$here/build" && ctest --output-on-failure -j"$jobs")
 
 echo "== [2/2] AddressSanitizer + UndefinedBehaviorSanitizer build, unit tests"
-"$here/scripts/setup.sh" "$here/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCCMKIT_SANITIZE=ON \
+# -O1 -g1 (line tables only): sanitizer reports keep file:line, and the build stays fast on 2 cores.
+"$here/scripts/setup.sh" "$here/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
+  -DCCMKIT_SANITIZE=ON \
   -DCCMKIT_ENABLE_CUDA=OFF -DCCMKIT_BUILD_BENCHMARKS=OFF -DCCMKIT_BUILD_NOTEBOOKS=OFF
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 (cd "$here/build-asan" && ctest --output-on-failure -j"$jobs" -L unit)
