@@ -4,3 +4,7 @@ ccmkit_add_test(test_ccm_geodesic_backends SOURCES test_geodesic_backends.cpp LI
 ccmkit_add_test(test_ccm_feedback SOURCES test_feedback.cpp LIBS ccmkit::ccm LABELS ccm)
 ccmkit_add_test(test_ccm_closed_loop SOURCES test_closed_loop.cpp LIBS ccmkit::ccm LABELS ccm)
 target_compile_definitions(test_ccm_closed_loop PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+if(CCMKIT_ENABLE_CUDA)
+  ccmkit_add_gpu_test(test_ccm_gpu SOURCES test_ccm_gpu.cu LIBS ccmkit::ccm)
+  target_compile_definitions(test_ccm_gpu PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

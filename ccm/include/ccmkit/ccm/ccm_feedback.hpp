@@ -23,6 +23,7 @@
 
 #include "ccmkit/ccm/geodesic.hpp"
 #include "ccmkit/ccm/metric.hpp"
+#include "ccmkit/ccm/small_linalg.hpp"
 #include "ccmkit/systems/feedback.hpp"
 #include "ccmkit/systems/system.hpp"
 
@@ -107,7 +108,7 @@ class CcmFeedback {
                           Geodesic& geodesic) const {
     out = Result{};
     out.out_of_region = !metric_.in_region(x) || !metric_.in_region(x_nom);
-    if (!(x.allFinite() && x_nom.allFinite() && u_nom.allFinite())) return;
+    if (!(all_finite(x) && all_finite(x_nom) && all_finite(u_nom))) return;
     solver_.solve(metric_, x_nom, x, warm, geodesic);
     out.energy = geodesic.energy;
     out.validity = geodesic.validity;
@@ -121,7 +122,7 @@ class CcmFeedback {
     } else {
       if (!integral_(geodesic, k)) return;
     }
-    if (!k.allFinite()) return;
+    if (!all_finite(k)) return;
     out.energy_rate = out.rate_without_feedback + out.rate_gradient.dot(k);
     out.valid = true;
     out.k_unsaturated = k;

@@ -29,6 +29,12 @@
 
 namespace ccmkit::ccm {
 
+/// Machine epsilon of float / double usable in device code without --expt-relaxed-constexpr.
+template <class S>
+CCMKIT_HD constexpr S machine_epsilon() {
+  return sizeof(S) <= 4 ? S(1.1920928955078125e-7) : S(2.220446049250313e-16);
+}
+
 /// Settings of the geodesic solvers (all back ends). Defaults follow the published practice
 /// (D = 2-3, 7-9 nodes) with one more node for quadrature accuracy.
 struct GeodesicSettings {
@@ -266,7 +272,7 @@ class GeodesicSolver {
       if (!accepted) {
         // No decrease at the precision of S: the iterate is optimal to working accuracy when the
         // decrement is at the rounding level of E.
-        out.converged = decrement <= S(1e3) * S(std::numeric_limits<S>::epsilon()) * energy;
+        out.converged = decrement <= S(1e3) * machine_epsilon<S>() * energy;
         break;
       }
       for (int u = 0; u < n; ++u) a[u] = trial[u];

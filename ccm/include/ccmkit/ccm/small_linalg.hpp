@@ -13,6 +13,18 @@
 
 namespace ccmkit::ccm {
 
+/// True when every entry is finite (x - x is 0 for finite x, NaN for inf and NaN). Device-safe,
+/// unlike Eigen's allFinite().
+template <class Derived>
+CCMKIT_HD inline bool all_finite(const Eigen::MatrixBase<Derived>& v) {
+  for (int i = 0; i < v.rows(); ++i)
+    for (int j = 0; j < v.cols(); ++j) {
+      const auto d = v(i, j) - v(i, j);
+      if (!(d == d)) return false;
+    }
+  return true;
+}
+
 /// Cholesky factor A = L L^T of a symmetric matrix (lower triangle read). Returns false (and
 /// leaves L partially filled) when a pivot is not strictly positive or is NaN, i.e. A is not
 /// numerically positive definite.
