@@ -48,10 +48,13 @@ TEST_CASE("builtin, NLopt and Ceres agree on the geodesic energy to 1e-6", "[ccm
   const ccm::GeodesicSolver<double, 3, 5, 12> solver(st);
   const auto quad = ccm::to_polynomial_metric<double, 3, 8>(test::quadratic_metric_data());
   const auto flat1 = test::one_plus_x0_squared_metric<double, 3, 8>();
+  // the certified Manchester-3 metric of the offline synthesiser
+  const auto m3 = ccm::to_polynomial_metric<double, 3, 8>(
+      ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json"));
   std::mt19937_64 rng(22);
-  for (const auto* metric : {&quad, &flat1}) {
+  for (const auto* metric : {&quad, &flat1, &m3}) {
     for (int trial = 0; trial < 8; ++trial) {
-      const double hw = metric == &quad ? 1.0 : 0.5;
+      const double hw = metric == &flat1 ? 0.5 : 1.0;
       const Eigen::Vector3d x0 = hw * test::uniform_in_box(rng, kLo, kHi);
       const Eigen::Vector3d x1 = hw * test::uniform_in_box(rng, kLo, kHi);
       ccm::GeodesicResult<double, 3, 5> rb;
