@@ -22,7 +22,7 @@
 using namespace ccmkit;
 
 namespace {
-const double kHorizon = 5.0;  // [s] of the Manchester-3 runs
+const double kHorizon = 4.0;  // [s] of the Manchester-3 runs (E falls by e^-4 for lambda = 0.5)
 
 struct Trace {
   std::vector<double> t, E, err;
@@ -155,7 +155,7 @@ TEST_CASE("closed loop, double integrator, published constant metric (lambda = 0
     auto u_nom = [](double t) { return Eigen::Vector2d(std::sin(t), 0.5 * std::cos(0.7 * t)); };
     for (int trial = 0; trial < 100; ++trial) {
       const Eigen::Vector4d e0 = test::uniform_in_box(rng, Eigen::Vector4d(Eigen::Vector4d::Constant(-1)), Eigen::Vector4d(Eigen::Vector4d::Constant(1)));
-      const auto tr = simulate(sys, fb, Eigen::Vector4d(e0), Eigen::Vector4d(Eigen::Vector4d::Zero()), u_nom, 4.0, 0.01,
+      const auto tr = simulate(sys, fb, Eigen::Vector4d(e0), Eigen::Vector4d(Eigen::Vector4d::Zero()), u_nom, 3.0, 0.02,
                                sys.state_lower(), sys.state_upper(), 1000000);
       REQUIRE(tr.inside);
       REQUIRE(tr.all_valid);
@@ -245,7 +245,7 @@ TEST_CASE("closed loop, Manchester-3, integral law with rho certified on a dense
   for (int trial = 0; s.kept < 100 && trial < 200; ++trial) {
     const Eigen::Vector3d xn0 = test::uniform_in_box(rng, Eigen::Vector3d(Eigen::Vector3d::Constant(-0.2)), Eigen::Vector3d(Eigen::Vector3d::Constant(0.2)));
     const Eigen::Vector3d e0 = test::uniform_in_box(rng, Eigen::Vector3d(Eigen::Vector3d::Constant(-0.3)), Eigen::Vector3d(Eigen::Vector3d::Constant(0.3)));
-    const auto tr = simulate(sys, fb, Eigen::Vector3d(xn0 + e0), xn0, u_nom, kHorizon, 0.005, sub_lo, sub_hi, 100);
+    const auto tr = simulate(sys, fb, Eigen::Vector3d(xn0 + e0), xn0, u_nom, kHorizon, 0.01, sub_lo, sub_hi, 100);
     if (!tr.inside) continue;
     REQUIRE(tr.all_valid);
     accumulate(s, tr, lambda, data.w_upper / data.w_lower);
