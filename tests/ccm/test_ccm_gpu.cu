@@ -1,6 +1,5 @@
-// The CCM evaluation path on the GPU: the same CcmFeedback (float) evaluated in a kernel, one thread
-// per (x, x_nom) pair, agrees with the double-precision host evaluation on Manchester-3 with the
-// committed certified metric (geodesic energy and feedback to float accuracy).
+// The geodesic solver and the CCM feedback run unchanged in a CUDA kernel (float): the kernel's
+// energies and corrections agree with the same float code on the host and with double on the host.
 #include <catch2/catch.hpp>
 #include <cuda_runtime.h>
 
@@ -9,94 +8,100 @@
 
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/metric_file.hpp"
-#include "ccmkit/systems/systems.hpp"
+#include "ccmkit/systems/manchester3.hpp"
 
 using namespace ccmkit;
 
 namespace {
 
-constexpr int kTerms = 16;
-using FeedbackF = ccm::CcmFeedback<Manchester3<float>, kTerms>;
-using FeedbackD = ccm::CcmFeedback<Manchester3<double>, kTerms>;
-
-__global__ void feedback_kernel(FeedbackF fb, const float* x, const float* xn, int n, float* k_out, float* e_out,
-                                int* it_out) {
+template <class FB>
+__global__ void feedback_kernel(FB fb, const float* xs, const float* xns, const float* us, int n, float* k_out,
+                                float* e_out, int* iterations_out, int* ok_out) {
   const int i = blockIdx.x * blockDim.x + threadIdx.x;
   if (i >= n) return;
-  Vec<float, 3> xi, xni;
-  for (int j = 0; j < 3; ++j) {
-    xi(j) = x[3 * i + j];
-    xni(j) = xn[3 * i + j];
+  typename FB::State x, xn;
+  typename FB::Control u;
+  for (int j = 0; j < FB::NX; ++j) {
+    x(j) = xs[i * FB::NX + j];
+    xn(j) = xns[i * FB::NX + j];
   }
-  FeedbackF::Result r;
-  FeedbackF::Geodesic g;
-  fb.evaluate(xi, xni, Vec<float, 1>::Zero(), nullptr, r, g);
+  u(0) = us[i];
+  typename FB::Result r;
+  typename FB::Geodesic g;
+  fb.evaluate(x, xn, u, nullptr, r, g);
+  // A warm-started second call through the TrackingFeedback overload with a carried geodesic.
+  const typename FB::Control k_warm = fb(0, x, xn, u, g);
   k_out[i] = r.k(0);
   e_out[i] = r.energy;
-  it_out[i] = r.geodesic_iterations;
+  iterations_out[i] = r.geodesic_iterations;
+  ok_out[i] = (r.valid && r.geodesic_converged && k_warm(0) == k_warm(0)) ? 1 : 0;
 }
-
-#define CUDA_REQUIRE(expr) REQUIRE((expr) == cudaSuccess)
 
 }  // namespace
 
-TEST_CASE("CCM feedback in a CUDA kernel matches the host evaluation", "[ccm][gpu]") {
-  const auto data = ccm::load_metric_file(CCMKIT_SOURCE_DIR "/offline/metrics/manchester3.json",
-                                          ccm::signature_of<Manchester3<double>>());
-  const auto metric_d = ccm::to_polynomial_metric<double, 3, kTerms>(data);
-  const auto metric_f = ccm::to_polynomial_metric<float, 3, kTerms>(data);
-  ccm::CcmFeedbackSettings settings;
-  settings.saturate = false;
-  ccm::GeodesicSettings gs;
-  const FeedbackD fb_d(Manchester3<double>{}, metric_d, gs, settings);
-  gs.tolerance = 1e-6;  // float: the solver floors the tolerance at 10 machine epsilon anyway
-  const FeedbackF fb_f(Manchester3<float>{}, metric_f, gs, settings);
+TEST_CASE("CCM feedback in a CUDA kernel matches the host", "[ccm][gpu]") {
+  const auto data = ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json");
+  const auto mf = ccm::to_polynomial_metric<float, 3, 8>(data);
+  const auto md = ccm::to_polynomial_metric<double, 3, 8>(data);
+  ccm::GeodesicSettings gf;
+  gf.tolerance = 1e-6;
+  using FBF = ccm::CcmFeedback<Manchester3<float>, 8>;
+  using FBD = ccm::CcmFeedback<Manchester3<double>, 8>;
+  ccm::CcmFeedbackSettings fs;
+  fs.saturate = false;
+  const FBF fbf(Manchester3<float>{}, mf, gf, fs);
+  const FBD fbd(Manchester3<double>{}, md, {}, fs);
 
-  const int n = 512;
-  std::mt19937_64 rng(5);
-  std::uniform_real_distribution<double> U(-1.5, 1.5);
-  std::vector<float> x(3 * n), xn(3 * n);
-  for (int i = 0; i < 3 * n; ++i) {
-    xn[std::size_t(i)] = float(U(rng));
-    x[std::size_t(i)] = xn[std::size_t(i)] + float(0.3 * U(rng));
+  const int n = 1024;
+  std::mt19937_64 rng(51);
+  std::uniform_real_distribution<double> U(-1, 1);
+  std::vector<float> xs(3 * n), xns(3 * n), us(n);
+  for (int i = 0; i < n; ++i) {
+    for (int j = 0; j < 3; ++j) {
+      xns[3 * i + j] = float(1.2 * U(rng));
+      xs[3 * i + j] = float(xns[3 * i + j] + 0.6 * U(rng));
+    }
+    us[i] = float(0.3 * U(rng));
   }
-  float *dx, *dxn, *dk, *de;
-  int* dit;
-  CUDA_REQUIRE(cudaMalloc(&dx, sizeof(float) * 3 * n));
-  CUDA_REQUIRE(cudaMalloc(&dxn, sizeof(float) * 3 * n));
-  CUDA_REQUIRE(cudaMalloc(&dk, sizeof(float) * n));
-  CUDA_REQUIRE(cudaMalloc(&de, sizeof(float) * n));
-  CUDA_REQUIRE(cudaMalloc(&dit, sizeof(int) * n));
-  CUDA_REQUIRE(cudaMemcpy(dx, x.data(), sizeof(float) * 3 * n, cudaMemcpyHostToDevice));
-  CUDA_REQUIRE(cudaMemcpy(dxn, xn.data(), sizeof(float) * 3 * n, cudaMemcpyHostToDevice));
-  feedback_kernel<<<(n + 127) / 128, 128>>>(fb_f, dx, dxn, n, dk, de, dit);
-  CUDA_REQUIRE(cudaGetLastError());
-  CUDA_REQUIRE(cudaDeviceSynchronize());
+  float *dx, *dxn, *du, *dk, *de;
+  int *dit, *dok;
+  REQUIRE(cudaMalloc(&dx, 3 * n * sizeof(float)) == cudaSuccess);
+  REQUIRE(cudaMalloc(&dxn, 3 * n * sizeof(float)) == cudaSuccess);
+  REQUIRE(cudaMalloc(&du, n * sizeof(float)) == cudaSuccess);
+  REQUIRE(cudaMalloc(&dk, n * sizeof(float)) == cudaSuccess);
+  REQUIRE(cudaMalloc(&de, n * sizeof(float)) == cudaSuccess);
+  REQUIRE(cudaMalloc(&dit, n * sizeof(int)) == cudaSuccess);
+  REQUIRE(cudaMalloc(&dok, n * sizeof(int)) == cudaSuccess);
+  cudaMemcpy(dx, xs.data(), 3 * n * sizeof(float), cudaMemcpyHostToDevice);
+  cudaMemcpy(dxn, xns.data(), 3 * n * sizeof(float), cudaMemcpyHostToDevice);
+  cudaMemcpy(du, us.data(), n * sizeof(float), cudaMemcpyHostToDevice);
+  feedback_kernel<<<(n + 127) / 128, 128>>>(fbf, dx, dxn, du, n, dk, de, dit, dok);
+  REQUIRE(cudaDeviceSynchronize() == cudaSuccess);
   std::vector<float> k(n), e(n);
-  std::vector<int> it(n);
-  CUDA_REQUIRE(cudaMemcpy(k.data(), dk, sizeof(float) * n, cudaMemcpyDeviceToHost));
-  CUDA_REQUIRE(cudaMemcpy(e.data(), de, sizeof(float) * n, cudaMemcpyDeviceToHost));
-  CUDA_REQUIRE(cudaMemcpy(it.data(), dit, sizeof(int) * n, cudaMemcpyDeviceToHost));
-  cudaFree(dx);
-  cudaFree(dxn);
-  cudaFree(dk);
-  cudaFree(de);
+  std::vector<int> it(n), ok(n);
+  cudaMemcpy(k.data(), dk, n * sizeof(float), cudaMemcpyDeviceToHost);
+  cudaMemcpy(e.data(), de, n * sizeof(float), cudaMemcpyDeviceToHost);
+  cudaMemcpy(it.data(), dit, n * sizeof(int), cudaMemcpyDeviceToHost);
+  cudaMemcpy(ok.data(), dok, n * sizeof(int), cudaMemcpyDeviceToHost);
+  for (auto* p : {dx, dxn, du, dk, de}) cudaFree(p);
   cudaFree(dit);
+  cudaFree(dok);
 
   double worst_e = 0, worst_k = 0;
   for (int i = 0; i < n; ++i) {
-    Eigen::Vector3d xi, xni;
-    for (int j = 0; j < 3; ++j) {
-      xi(j) = x[std::size_t(3 * i + j)];
-      xni(j) = xn[std::size_t(3 * i + j)];
-    }
-    const auto r = fb_d.compute(xi, xni, Eigen::Matrix<double, 1, 1>::Zero());
-    REQUIRE(r.valid);
-    worst_e = std::max(worst_e, std::abs(double(e[std::size_t(i)]) - r.energy) / std::max(1e-3, r.energy));
-    worst_k = std::max(worst_k, std::abs(double(k[std::size_t(i)]) - r.k(0)) / std::max(1.0, std::abs(r.k(0))));
-    CHECK(it[std::size_t(i)] >= 0);
+    const Eigen::Vector3f x(xs[3 * i], xs[3 * i + 1], xs[3 * i + 2]), xn(xns[3 * i], xns[3 * i + 1], xns[3 * i + 2]);
+    const Eigen::Matrix<float, 1, 1> u(us[i]);
+    const auto rf = fbf.compute(x, xn, u);
+    const auto rd = fbd.compute(x.cast<double>(), xn.cast<double>(), u.cast<double>());
+    REQUIRE(ok[i] == 1);
+    REQUIRE(rd.valid);
+    worst_e = std::max(worst_e, std::abs(double(e[i]) - rd.energy) / std::max(1e-6, rd.energy));
+    worst_k = std::max(worst_k, std::abs(double(k[i]) - rd.k(0)) / (1 + std::abs(rd.k(0))));
+    // same float code on host and device: same iteration count except for FMA-level differences
+    REQUIRE(std::abs(it[i] - rf.geodesic_iterations) <= 1);
   }
-  INFO("worst relative energy error " << worst_e << ", worst feedback error " << worst_k);
-  CHECK(worst_e < 1e-3);
-  CHECK(worst_k < 1e-2);
+  INFO("worst relative energy error " << worst_e << ", worst k error " << worst_k);
+  REQUIRE(worst_e < 1e-4);
+  REQUIRE(worst_k < 1e-3);
+  WARN("GPU vs double host: energy rel err " << worst_e << ", k err " << worst_k);
 }

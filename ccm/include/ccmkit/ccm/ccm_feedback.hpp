@@ -23,6 +23,7 @@
 
 #include "ccmkit/ccm/geodesic.hpp"
 #include "ccmkit/ccm/metric.hpp"
+#include "ccmkit/ccm/small_linalg.hpp"
 #include "ccmkit/systems/feedback.hpp"
 #include "ccmkit/systems/system.hpp"
 
