@@ -37,7 +37,7 @@ function(ccmkit_add_gpu_test name)
   set_tests_properties(${name} PROPERTIES LABELS "gpu" SKIP_RETURN_CODE 77)
 endfunction()
 
-foreach(module systems ilqg ccm rmppi offline install notebooks)
+foreach(module systems ilqg ccm rmppi offline install notebooks racing)
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

@@ -1,0 +1,13 @@
+# The AutoRally-style racing benchmark (issue 7): a support library (track, cost map, costs,
+# disturbances, network training, lap timing, plots) and the race program ccmkit_racing.
+add_library(ccmkit_racing_lib STATIC
+  src/track.cpp
+  src/cost_map.cpp
+  src/disturbances.cpp
+  src/laps.cpp
+  src/training.cpp
+  src/plot.cpp)
+target_include_directories(ccmkit_racing_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
+target_link_libraries(ccmkit_racing_lib PUBLIC ccmkit::systems PRIVATE nlohmann_json::nlohmann_json)
+target_compile_features(ccmkit_racing_lib PUBLIC cxx_std_20)
+ccmkit_target_warnings(ccmkit_racing_lib)

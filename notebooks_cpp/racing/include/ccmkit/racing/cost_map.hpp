@@ -1,0 +1,81 @@
+#pragma once
+// The track cost map: a regular grid holding the normalised distance to the centre line,
+//   value = min(distance / half_width, cap),
+// so it reads 0 on the centre line and 1 on the boundary (AutoRally's convention; the crash
+// threshold 0.65 of the cost then means 65 % of the half width). Values are stored at grid nodes
+// (x0 + i res, y0 + j res) as float (what a GPU texture would hold) and read back with bilinear
+// interpolation through CostMapView, a trivially copyable non-owning view usable in CCMKIT_HD code.
+// Points outside the grid read the value of the nearest edge node (the grid's margin puts every
+// edge node off the track, so they read the cap).
+
+#include <vector>
+
+#include "ccmkit/racing/track.hpp"
+#include "ccmkit/systems/config.hpp"
+
+namespace ccmkit::racing {
+
+template <class S>
+struct CostMapView {
+  const float* data = nullptr;  // row-major: data[j * nx + i] is node (i, j)
+  int nx = 0, ny = 0;
+  S x0 = S(0), y0 = S(0);  // position of node (0, 0) [m]
+  S inv_resolution = S(1); // 1 / node spacing [1/m]
+
+  CCMKIT_HD S operator()(S x, S y) const {
+    using std::floor;
+    S gx = (x - x0) * inv_resolution;
+    S gy = (y - y0) * inv_resolution;
+    const S gx_max = S(nx - 1), gy_max = S(ny - 1);
+    gx = gx < S(0) ? S(0) : (gx > gx_max ? gx_max : gx);
+    gy = gy < S(0) ? S(0) : (gy > gy_max ? gy_max : gy);
+    int i = static_cast<int>(floor(gx));
+    int j = static_cast<int>(floor(gy));
+    i = i > nx - 2 ? nx - 2 : i;
+    j = j > ny - 2 ? ny - 2 : j;
+    const S fx = gx - S(i), fy = gy - S(j);
+    const S v00 = S(data[j * nx + i]), v10 = S(data[j * nx + i + 1]);
+    const S v01 = S(data[(j + 1) * nx + i]), v11 = S(data[(j + 1) * nx + i + 1]);
+    return (S(1) - fy) * ((S(1) - fx) * v00 + fx * v10) + fy * ((S(1) - fx) * v01 + fx * v11);
+  }
+};
+
+struct CostMapSettings {
+  double resolution = 0.1;  // node spacing [m]
+  double margin = 3.0;      // grid extends this far beyond the track's boundaries [m]
+  double cap = 1.0;         // values saturate here (1 = the boundary value)
+};
+
+class CostMap {
+ public:
+  /// Exact distance of every node to the centre-line polyline. Throws std::invalid_argument on a
+  /// non-positive resolution, a negative margin or a cap below 1.
+  static CostMap build(const Track& track, const CostMapSettings& settings = {});
+
+  template <class S>
+  CostMapView<S> view() const {
+    CostMapView<S> v;
+    v.data = values_.data();
+    v.nx = nx_;
+    v.ny = ny_;
+    v.x0 = S(x0_);
+    v.y0 = S(y0_);
+    v.inv_resolution = S(1.0 / resolution_);
+    return v;
+  }
+  double operator()(double x, double y) const { return view<double>()(x, y); }
+
+  int nx() const { return nx_; }
+  int ny() const { return ny_; }
+  double resolution() const { return resolution_; }
+  double x0() const { return x0_; }
+  double y0() const { return y0_; }
+  const std::vector<float>& values() const { return values_; }
+
+ private:
+  std::vector<float> values_;
+  int nx_ = 0, ny_ = 0;
+  double x0_ = 0, y0_ = 0, resolution_ = 1;
+};
+
+}  // namespace ccmkit::racing

@@ -1,0 +1,94 @@
+#pragma once
+// AutoRally-style running costs on the state layout of autorally_plant.hpp
+// x = (px, py, yaw, roll, vx, vy, yaw_rate), u = (steering, throttle).
+// Both costs are per-step costs SUMMED over the horizon by the caller (not averaged); there is no
+// terminal cost. They do not contain MPPI's control-cost (likelihood-ratio) term, which belongs to
+// the sampler. Weights follow REFERENCE.md section 4.
+//
+// Standard cost (Williams et al.): constant-gradient terms plus a discontinuous crash indicator,
+//   c_t = w_track m(px, py) + w_speed (vx - v_target)^2 + w_slip slip^2
+//         + w_crash crash_discount^t [m >= track_limit or |roll| > roll_limit or |slip| > slip_limit],
+// with m the cost map (0 centre line, 1 boundary) and slip = atan(vy / |vx|).
+// Robust cost (Gandhi et al., Sec. VI): the same terms, but each constraint is a continuous hinge
+// with high slope instead of an indicator (piece-wise continuous, Lipschitz, as Lemma 3 assumes):
+//   c_t = w_track m + w_speed (vx - v_target)^2 + w_slip slip^2
+//         + w_crash (max(0, m - track_limit) + max(0, |roll| - roll_limit) + max(0, |slip| - slip_limit)).
+
+#include "ccmkit/racing/cost_map.hpp"
+#include "ccmkit/systems/config.hpp"
+
+namespace ccmkit::racing {
+
+template <class S>
+struct AutorallyCostParams {
+  S track_weight = S(200);     // w_track, times the map value
+  S speed_weight = S(4.25);    // w_speed [1/(m/s)^2]
+  S slip_weight = S(10);       // w_slip [1/rad^2]
+  S crash_weight = S(10000);   // w_crash (indicator weight, or hinge slope)
+  S target_speed = S(7);       // v_target [m/s]
+  S track_limit = S(0.65);     // crash when the map reads >= this
+  S roll_limit = S(1.57);      // crash when |roll| exceeds this [rad]
+  S slip_limit = S(0.5);       // crash when |slip| exceeds this [rad] (0.5 sim, 0.9 real)
+  S crash_discount = S(0.95);  // standard cost only: crash term weighted by discount^t (t = step)
+};
+
+/// slip = atan(vy / |vx|) with |vx| floored at 0.1 m/s (standstill).
+template <class S>
+CCMKIT_HD inline S autorally_slip(const Vec<S, 7>& x) {
+  using std::atan;
+  const S avx = x(4) >= S(0) ? x(4) : -x(4);
+  return atan(x(5) / (avx > S(0.1) ? avx : S(0.1)));
+}
+
+template <class S>
+struct AutorallyStandardCost {
+  using State = Vec<S, 7>;
+  using Control = Vec<S, 2>;
+  CostMapView<S> map;
+  AutorallyCostParams<S> p;
+
+  CCMKIT_HD bool crashed(const State& x) const {
+    const S slip = autorally_slip(x);
+    const S aroll = x(3) >= S(0) ? x(3) : -x(3);
+    const S aslip = slip >= S(0) ? slip : -slip;
+    return map(x(0), x(1)) >= p.track_limit || aroll > p.roll_limit || aslip > p.slip_limit;
+  }
+  CCMKIT_HD S running(const State& x, const Control& /*u*/, int t) const {
+    using std::pow;
+    const S m = map(x(0), x(1));
+    const S slip = autorally_slip(x);
+    const S dv = x(4) - p.target_speed;
+    S c = p.track_weight * m + p.speed_weight * dv * dv + p.slip_weight * slip * slip;
+    if (crashed(x)) c += p.crash_weight * pow(p.crash_discount, S(t));
+    return c;
+  }
+  CCMKIT_HD S terminal(const State& /*x*/) const { return S(0); }
+};
+
+template <class S>
+struct AutorallyRobustCost {
+  using State = Vec<S, 7>;
+  using Control = Vec<S, 2>;
+  CostMapView<S> map;
+  AutorallyCostParams<S> p;
+
+  CCMKIT_HD static S hinge(S v) { return v > S(0) ? v : S(0); }
+  CCMKIT_HD bool crashed(const State& x) const {
+    const S slip = autorally_slip(x);
+    const S aroll = x(3) >= S(0) ? x(3) : -x(3);
+    const S aslip = slip >= S(0) ? slip : -slip;
+    return map(x(0), x(1)) >= p.track_limit || aroll > p.roll_limit || aslip > p.slip_limit;
+  }
+  CCMKIT_HD S running(const State& x, const Control& /*u*/, int /*t*/) const {
+    const S m = map(x(0), x(1));
+    const S slip = autorally_slip(x);
+    const S aroll = x(3) >= S(0) ? x(3) : -x(3);
+    const S aslip = slip >= S(0) ? slip : -slip;
+    const S dv = x(4) - p.target_speed;
+    return p.track_weight * m + p.speed_weight * dv * dv + p.slip_weight * slip * slip +
+           p.crash_weight * (hinge(m - p.track_limit) + hinge(aroll - p.roll_limit) + hinge(aslip - p.slip_limit));
+  }
+  CCMKIT_HD S terminal(const State& /*x*/) const { return S(0); }
+};
+
+}  // namespace ccmkit::racing
