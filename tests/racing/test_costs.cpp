@@ -10,7 +10,6 @@
 
 using namespace ccmkit::racing;
 using State = ccmkit::Vec<double, 7>;
-using Control = ccmkit::Vec<double, 2>;
 
 namespace {
 const Track& track() {
@@ -33,20 +32,19 @@ State at_offset(double s, double d, double vx, double vy) {
 
 TEST_CASE("standard cost: terms, crash indicator and discount", "[racing]") {
   AutorallyStandardCost<double> c{cmap().view<double>(), {}};
-  const Control u(0.1, 0.2);
-  CHECK(c.running(at_offset(30.0, 0.0, 7.0, 0.0), u, 0) == Approx(0).margin(200 * 0.08));
+  CHECK(c.running(at_offset(30.0, 0.0, 7.0, 0.0), 0) == Approx(0).margin(200 * 0.08));
   // Speed and slip terms on the centre line.
   const State x = at_offset(30.0, 0.0, 5.0, 1.0);
   const double m = cmap()(x(0), x(1));
   const double slip = std::atan(1.0 / 5.0);
-  CHECK(c.running(x, u, 3) == Approx(200 * m + 4.25 * 4.0 + 10 * slip * slip));
+  CHECK(c.running(x, 3) == Approx(200 * m + 4.25 * 4.0 + 10 * slip * slip));
   // Off the track beyond the 0.65 threshold: crash, discounted by 0.95^t.
   const State off = at_offset(30.0, 1.6, 7.0, 0.0);
   REQUIRE(cmap()(off(0), off(1)) > 0.65);
   CHECK(c.crashed(off));
   const double base = 200 * cmap()(off(0), off(1));
-  CHECK(c.running(off, u, 0) == Approx(base + 10000));
-  CHECK(c.running(off, u, 10) == Approx(base + 10000 * std::pow(0.95, 10)));
+  CHECK(c.running(off, 0) == Approx(base + 10000));
+  CHECK(c.running(off, 10) == Approx(base + 10000 * std::pow(0.95, 10)));
   // Roll and slip limits.
   State rolled = at_offset(30.0, 0.0, 7.0, 0.0);
   rolled(3) = 1.6;
@@ -58,21 +56,20 @@ TEST_CASE("standard cost: terms, crash indicator and discount", "[racing]") {
 
 TEST_CASE("robust cost: continuous at the limits with hinge slope w_crash", "[racing]") {
   AutorallyRobustCost<double> c{cmap().view<double>(), {}};
-  const Control u = Control::Zero();
   // Slip hinge: cost is continuous at the 0.5 rad limit and its slope beyond is w_crash + 2 w_slip slip.
   auto with_slip = [](double slip) { return at_offset(60.0, 0.0, 6.0, 6.0 * std::tan(slip)); };
   const double eps = 1e-6;
-  const double below = c.running(with_slip(0.5 - eps), u, 0), above = c.running(with_slip(0.5 + eps), u, 0);
+  const double below = c.running(with_slip(0.5 - eps), 0), above = c.running(with_slip(0.5 + eps), 0);
   CHECK(std::abs(above - below) < 1e-1);
-  const double slope = (c.running(with_slip(0.6), u, 0) - c.running(with_slip(0.55), u, 0)) / 0.05;
+  const double slope = (c.running(with_slip(0.6), 0) - c.running(with_slip(0.55), 0)) / 0.05;
   CHECK(slope == Approx(10000 + 10 * (0.6 + 0.55)).epsilon(1e-3));
   // Track hinge: on the centre line the crash term is absent; at map value m > 0.65 it adds
   // w_crash (m - 0.65).
   const State off = at_offset(60.0, 1.7, 7.0, 0.0);
   const double m = cmap()(off(0), off(1));
   REQUIRE(m > 0.65);
-  CHECK(c.running(off, u, 0) == Approx(200 * m + 10000 * (m - 0.65)));
-  CHECK(c.running(off, u, 0) == c.running(off, u, 50));  // no time dependence
+  CHECK(c.running(off, 0) == Approx(200 * m + 10000 * (m - 0.65)));
+  CHECK(c.running(off, 0) == c.running(off, 50));  // no time dependence
 }
 
 TEST_CASE("disturbances are reproducible from the seed and act where and when drawn", "[racing]") {

@@ -1,9 +1,10 @@
 #pragma once
 // AutoRally-style running costs on the state layout of autorally_plant.hpp
 // x = (px, py, yaw, roll, vx, vy, yaw_rate), u = (steering, throttle).
-// Both costs are per-step costs SUMMED over the horizon by the caller (not averaged); there is no
-// terminal cost. They do not contain MPPI's control-cost (likelihood-ratio) term, which belongs to
-// the sampler. Weights follow REFERENCE.md section 4.
+// Both costs are state costs q(x_t, t) SUMMED over the horizon by the caller (not averaged), with
+// t the index of x_t in the horizon (rmppi's RolloutCost concept); there is no terminal cost. They
+// do not contain MPPI's control-cost (likelihood-ratio) term, which belongs to the sampler.
+// Weights follow REFERENCE.md section 4.
 //
 // Standard cost (Williams et al.): constant-gradient terms plus a discontinuous crash indicator,
 //   c_t = w_track m(px, py) + w_speed (vx - v_target)^2 + w_slip slip^2
@@ -53,7 +54,7 @@ struct AutorallyStandardCost {
     const S aslip = slip >= S(0) ? slip : -slip;
     return map(x(0), x(1)) >= p.track_limit || aroll > p.roll_limit || aslip > p.slip_limit;
   }
-  CCMKIT_HD S running(const State& x, const Control& /*u*/, int t) const {
+  CCMKIT_HD S running(const State& x, int t) const {
     using std::pow;
     const S m = map(x(0), x(1));
     const S slip = autorally_slip(x);
@@ -79,7 +80,7 @@ struct AutorallyRobustCost {
     const S aslip = slip >= S(0) ? slip : -slip;
     return map(x(0), x(1)) >= p.track_limit || aroll > p.roll_limit || aslip > p.slip_limit;
   }
-  CCMKIT_HD S running(const State& x, const Control& /*u*/, int /*t*/) const {
+  CCMKIT_HD S running(const State& x, int /*t*/) const {
     const S m = map(x(0), x(1));
     const S slip = autorally_slip(x);
     const S aroll = x(3) >= S(0) ? x(3) : -x(3);
