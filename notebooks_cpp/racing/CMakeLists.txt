@@ -11,3 +11,12 @@ target_include_directories(ccmkit_racing_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/
 target_link_libraries(ccmkit_racing_lib PUBLIC ccmkit::systems PRIVATE nlohmann_json::nlohmann_json)
 target_compile_features(ccmkit_racing_lib PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_racing_lib)
+
+# The race program (needs the MPPI family of rmppi/ and CLI11).
+find_package(CLI11 CONFIG QUIET)
+add_executable(ccmkit_racing ccmkit_racing.cpp)
+target_link_libraries(ccmkit_racing PRIVATE ccmkit_racing_lib ccmkit::rmppi)
+if(TARGET CLI11::CLI11)
+  target_link_libraries(ccmkit_racing PRIVATE CLI11::CLI11)
+endif()
+ccmkit_target_warnings(ccmkit_racing)

@@ -29,7 +29,7 @@ bool write_png(const std::string& png_path, const std::vector<PlotSeries>& serie
     if (!f) throw std::runtime_error("write_png: cannot write '" + dat + "'");
     f.precision(9);
     for (std::size_t i = 0; i < s.x.size(); ++i) f << s.x[i] << ' ' << s.y[i] << '\n';
-    plot_cmd += (k ? ", " : "plot ") + quoted(dat) + " using 1:2 with " + s.style + " title " + quoted(s.title);
+    plot_cmd += (k ? ", " : "plot ") + quoted(dat) + " using 1:2 with " + s.style + (s.title.empty() ? std::string(" notitle") : " title " + quoted(s.title));
   }
   const std::string gp = png_path + ".gp";
   {

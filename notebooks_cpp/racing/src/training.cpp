@@ -91,7 +91,8 @@ std::vector<Transition> collect_plant_data(const AutorallyPlant<double>& plant, 
     x(0) = p.x();
     x(1) = p.y();
     x(2) = track.heading(s0);
-    x(4) = st.speed_min + (st.speed_max - st.speed_min) * U(rng);
+    // Half of the restarts from (nearly) standstill so that the log covers launching the car.
+    x(4) = U(rng) < 0.5 ? 0.0 : st.speed_min + (st.speed_max - st.speed_min) * U(rng);
     s_hint = s0;
     return x;
   };
@@ -121,7 +122,7 @@ std::vector<Transition> collect_plant_data(const AutorallyPlant<double>& plant, 
     x(2) = wrap_angle(x(2));
     const Track::Projection proj = track.project_near(x.head<2>(), s_hint, 10.0);
     s_hint = proj.s;
-    if (proj.distance > track.half_width() + 1.0 || std::abs(x(3)) > 1.0 || x(4) < 0.5) x = place(s_hint);
+    if (proj.distance > track.half_width() + 1.0 || std::abs(x(3)) > 1.0 || x(4) < -0.5) x = place(s_hint);
   }
   return out;
 }

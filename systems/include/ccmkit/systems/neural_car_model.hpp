@@ -59,12 +59,12 @@ struct NeuralCarModel {
   }
 
   /// Raw network on normalised input: W3 tanh(W2 tanh(W1 z_n + b1) + b2) + b3.
+  /// Eigen's array tanh is used (as in the batched training code): for float on the CPU it is
+  /// Eigen's vectorised rational approximation (accurate to a few ulp), about 3x faster than a
+  /// loop over std::tanh, which matters in rollouts.
   CCMKIT_HD Output network(const Input& zn) const {
-    using std::tanh;
-    Vec<S, kH1> h1 = W1 * zn + b1;
-    for (int i = 0; i < kH1; ++i) h1(i) = tanh(h1(i));
-    Vec<S, kH2> h2 = W2 * h1 + b2;
-    for (int i = 0; i < kH2; ++i) h2(i) = tanh(h2(i));
+    const Vec<S, kH1> h1 = (W1 * zn + b1).array().tanh().matrix();
+    const Vec<S, kH2> h2 = (W2 * h1 + b2).array().tanh().matrix();
     return W3 * h2 + b3;
   }
 

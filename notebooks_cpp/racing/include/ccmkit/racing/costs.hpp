@@ -92,4 +92,19 @@ struct AutorallyRobustCost {
   CCMKIT_HD S terminal(const State& /*x*/) const { return S(0); }
 };
 
+/// Either cost chosen at run time (one controller instantiation serves both).
+template <class S>
+struct AutorallyCost {
+  using State = Vec<S, 7>;
+  CostMapView<S> map;
+  AutorallyCostParams<S> p;
+  bool robust = true;
+
+  CCMKIT_HD bool crashed(const State& x) const { return AutorallyStandardCost<S>{map, p}.crashed(x); }
+  CCMKIT_HD S running(const State& x, int t) const {
+    return robust ? AutorallyRobustCost<S>{map, p}.running(x, t) : AutorallyStandardCost<S>{map, p}.running(x, t);
+  }
+  CCMKIT_HD S terminal(const State& /*x*/) const { return S(0); }
+};
+
 }  // namespace ccmkit::racing

@@ -8,7 +8,7 @@
 namespace ccmkit::racing {
 
 struct PlotSeries {
-  std::string title;
+  std::string title;  // empty: no key entry
   std::vector<double> x, y;
   std::string style = "lines";  // gnuplot "with" clause, e.g. "lines lw 2", "points pt 7 ps 0.5"
 };

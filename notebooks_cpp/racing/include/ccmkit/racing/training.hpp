@@ -5,7 +5,8 @@
 // Data: the plant is driven around the track by a pure-pursuit driver whose steering and throttle
 // are perturbed by Ornstein-Uhlenbeck noise and whose target speed is redrawn every few seconds,
 // so the log covers slip, braking and the friction-circle regime; the car is put back on the centre
-// line when it leaves the track or tips. Each logged transition is (x_t, u_t, x_{t+1}).
+// line (half of the time at standstill, so that launches are logged) when it leaves the track,
+// tips or rolls backwards. Each logged transition is (x_t, u_t, x_{t+1}).
 // Targets: finite-difference derivatives (x_{t+1} - x_t)_{3:6} / dt of (roll, vx, vy, yaw_rate),
 // which is exactly what the model's forward-Euler step needs to reproduce x_{t+1}.
 // Loss (normalised units): L = (1 / (2 B)) sum_b || net(z_n,b) - t_n,b ||^2 over a minibatch of B,

@@ -1,0 +1,133 @@
+#pragma once
+// iLQG-style tracking feedback for general discrete-time models x_{t+1} = step(x_t, u_t) (the
+// racing car models are not control affine, so ilqg's control-affine gain computation does not
+// apply): along the nominal trajectory handed over by Tube-MPPI / RMPPI before every sampling
+// pass, the step map is linearised by central differences,
+//   A_t = d step / dx (x*_t, u*_t),  B_t = d step / du (x*_t, u*_t),
+// and the time-varying LQR problem  min sum_t 1/2 (e_t^T Q e_t + k_t^T R k_t) + 1/2 e_T^T Qf e_T
+// is solved by the backward Riccati recursion
+//   K_t = -(R + B_t^T P_{t+1} B_t)^{-1} B_t^T P_{t+1} A_t,
+//   P_t = Q + A_t^T P_{t+1} (A_t + B_t K_t),  P_T = Qf,
+// giving the feedback k(t, x, x*, u*) = K_t (x - x*) ADDED to u* (systems/feedback.hpp; K already
+// contains the minus sign). This is the local-linearisation (iLQG) tracking controller of the
+// paper (Williams et al. 2019). Heading errors are wrapped into [-pi, pi) before the gain acts.
+
+#include <Eigen/Cholesky>
+#include <cmath>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "ccmkit/systems/config.hpp"
+
+namespace ccmkit::racing {
+
+/// The trivially copyable feedback the rollouts evaluate (non-owning view of the gains).
+template <class S, int NX, int NU>
+struct GainScheduleView {
+  const Mat<S, NU, NX>* gains = nullptr;
+  int horizon = 0;
+  int heading_index = 2;  // state entry wrapped to [-pi, pi) in the error (-1: none)
+
+  CCMKIT_HD Vec<S, NU> operator()(int t, const Vec<S, NX>& x, const Vec<S, NX>& x_nom, const Vec<S, NU>& /*u_nom*/) const {
+    if (gains == nullptr || horizon <= 0) return Vec<S, NU>::Zero();
+    Vec<S, NX> e = x - x_nom;
+    if (heading_index >= 0) {
+      using std::floor;
+      const S two_pi = S(6.283185307179586);
+      e(heading_index) -= two_pi * floor((e(heading_index) + S(0.5) * two_pi) / two_pi);
+    }
+    const int i = t < 0 ? 0 : (t < horizon ? t : horizon - 1);
+    return gains[i] * e;
+  }
+};
+
+/// A FeedbackProvider (rmppi/controllers.hpp) for any RolloutModel M.
+template <class M>
+class LqrTrackingProvider {
+ public:
+  using S = typename M::Scalar;
+  static constexpr int NX = M::kNX;
+  static constexpr int NU = M::kNU;
+  using State = typename M::State;
+  using Control = typename M::Control;
+  using Gain = Mat<S, NU, NX>;
+
+  struct Weights {
+    Mat<double, NX, NX> Q = Mat<double, NX, NX>::Identity();
+    Mat<double, NU, NU> R = Mat<double, NU, NU>::Identity();
+    Mat<double, NX, NX> Qf = Mat<double, NX, NX>::Identity();
+    double state_step = 1e-3;    // central-difference step for x (times max(1, |x_i|)); 1e-3 keeps
+    double control_step = 1e-3;  // float models accurate to ~1e-4 relative ... and for u
+  };
+
+  LqrTrackingProvider() = default;
+  /// Throws std::invalid_argument unless R is positive definite and Q, Qf are symmetric.
+  LqrTrackingProvider(const M& model, const Weights& w, int heading_index = 2)
+      : model_(model), w_(w), heading_index_(heading_index), valid_(true) {
+    if (Eigen::LLT<Mat<double, NU, NU>>(w.R).info() != Eigen::Success)
+      throw std::invalid_argument("LqrTrackingProvider: R must be positive definite");
+    if ((w.Q - w.Q.transpose()).cwiseAbs().maxCoeff() > 1e-12 || (w.Qf - w.Qf.transpose()).cwiseAbs().maxCoeff() > 1e-12)
+      throw std::invalid_argument("LqrTrackingProvider: Q and Qf must be symmetric");
+    if (!(w.state_step > 0 && w.control_step > 0))
+      throw std::invalid_argument("LqrTrackingProvider: finite-difference steps must be > 0, got " + std::to_string(w.state_step) +
+                                  ", " + std::to_string(w.control_step));
+  }
+
+  /// xs: T+1 nominal states, us: T nominal controls.
+  void update(const State* xs, const Control* us, int T) {
+    if (!valid_ || T <= 0) {
+      gains_.assign(static_cast<std::size_t>(T > 0 ? T : 0), Gain::Zero());
+      return;
+    }
+    gains_.resize(static_cast<std::size_t>(T));
+    Mat<double, NX, NX> P = w_.Qf;
+    for (int t = T - 1; t >= 0; --t) {
+      Mat<double, NX, NX> A;
+      Mat<double, NX, NU> B;
+      linearise(xs[t], us[t], A, B);
+      const Mat<double, NU, NU> H = w_.R + B.transpose() * P * B;
+      const Mat<double, NU, NX> G = B.transpose() * P * A;
+      const Mat<double, NU, NX> K = -Eigen::LLT<Mat<double, NU, NU>>(H).solve(G);
+      Mat<double, NX, NX> Pn = w_.Q + A.transpose() * P * (A + B * K);
+      P = 0.5 * (Pn + Pn.transpose());
+      gains_[static_cast<std::size_t>(t)] = K.allFinite() ? Gain(K.template cast<S>()) : Gain::Zero();
+    }
+  }
+
+  GainScheduleView<S, NX, NU> feedback() const {
+    GainScheduleView<S, NX, NU> v;
+    v.gains = gains_.empty() ? nullptr : gains_.data();
+    v.horizon = static_cast<int>(gains_.size());
+    v.heading_index = heading_index_;
+    return v;
+  }
+  const std::vector<Gain>& gains() const { return gains_; }
+
+  /// Central-difference Jacobians of model.step at (x, u), in double.
+  void linearise(const State& x, const Control& u, Mat<double, NX, NX>& A, Mat<double, NX, NU>& B) const {
+    for (int j = 0; j < NX; ++j) {
+      const double h = w_.state_step * std::max(1.0, std::abs(double(x(j))));
+      State xp = x, xm = x;
+      xp(j) += S(h);
+      xm(j) -= S(h);
+      A.col(j) = (model_.step(xp, u) - model_.step(xm, u)).template cast<double>() / (double(xp(j)) - double(xm(j)));
+    }
+    for (int j = 0; j < NU; ++j) {
+      const double h = w_.control_step * std::max(1.0, std::abs(double(u(j))));
+      Control up = u, um = u;
+      up(j) += S(h);
+      um(j) -= S(h);
+      B.col(j) = (model_.step(x, up) - model_.step(x, um)).template cast<double>() / (double(up(j)) - double(um(j)));
+    }
+  }
+
+ private:
+  M model_{};
+  Weights w_{};
+  int heading_index_ = 2;
+  bool valid_ = false;
+  std::vector<Gain> gains_;
+};
+
+}  // namespace ccmkit::racing
