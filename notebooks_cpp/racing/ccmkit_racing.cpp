@@ -61,13 +61,13 @@ struct Options {
   int candidates = 9;
   int candidate_samples = 8;
   double lambda = 8.0;
-  double alpha = 3000.0;
+  double alpha = 12000.0;           // above the nominal free energy at 9 m/s (~7500 with T = 40)
   double steer_std = 0.275, throttle_std = 0.3;
   double slip_limit = 0.5;
   int threads = 2;
   std::uint64_t seed = 1;
   bool disturbances = true;
-  double push_rate = 0.05;          // per second
+  double push_rate = 0.15;          // per second
   int friction_patches = 4;
   double train_seconds = 300.0;
   int epochs = 30;
@@ -388,7 +388,7 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
   md << "Plant: dynamic single-track car with Pacejka tyres and roll (`systems/autorally_plant.hpp`), 50 Hz. "
      << "Controller model: " << model_note << ". Track: " << fmt(track.length(), 1) << " m centre line, "
      << fmt(2 * track.half_width(), 1) << " m wide. Cost: " << o.cost << " (slip limit " << o.slip_limit << " rad). "
-     << "Disturbances: " << (o.disturbances ? std::to_string(o.friction_patches) + " friction patches, lateral pushes at " + fmt(o.push_rate, 3) + "/s" : std::string("none"))
+     << "Disturbances: " << (o.disturbances ? std::to_string(o.friction_patches) + " friction patches (friction x 0.55-0.75), lateral pushes of 4-8 m/s^2 for 0.3 s at " + fmt(o.push_rate, 3) + "/s" : std::string("none"))
      << ". Tube-MPPI and RMPPI use LQR (iLQG-style) tracking gains along the nominal trajectory.\n\n";
   md << "Settings: " << o.samples << " samples, horizon " << o.horizon << " steps (" << fmt(o.horizon * 0.02, 2) << " s), lambda "
      << o.lambda << ", noise std (steering, throttle) = (" << o.steer_std << ", " << o.throttle_std << "), alpha " << o.alpha
@@ -443,6 +443,8 @@ int main(int argc, char** argv) {
     ds.seed = o.seed + 1000;
     ds.friction_patches = o.disturbances ? o.friction_patches : 0;
     ds.push_rate = o.disturbances ? o.push_rate : 0.0;
+    ds.push_accel_min = 4.0;
+    ds.push_accel_max = 8.0;
     const double horizon_time = o.max_time_factor * (o.laps + o.warmup_laps) * track.length() / 1.0;
     const Disturbances dist = Disturbances::generate(track, ds, horizon_time);
     std::cout << "ccmkit_racing: track " << fmt(track.length(), 1) << " m, min radius " << fmt(track.min_radius(), 1) << " m, "

@@ -3,6 +3,6 @@ ccmkit_add_test(test_racing_models SOURCES test_car_models.cpp LIBS ccmkit::syst
 # The racing support library lives in notebooks_cpp/ (absent with CCMKIT_BUILD_NOTEBOOKS=OFF or
 # CCMKIT_GPU_ONLY).
 if(TARGET ccmkit_racing_lib)
-  ccmkit_add_test(test_racing SOURCES test_track.cpp test_laps.cpp test_costs.cpp test_training.cpp
+  ccmkit_add_test(test_racing SOURCES test_track.cpp test_laps.cpp test_costs.cpp test_training.cpp test_lqr.cpp
                   LIBS ccmkit_racing_lib LABELS racing)
 endif()

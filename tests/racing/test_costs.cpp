@@ -96,3 +96,23 @@ TEST_CASE("disturbances are reproducible from the seed and act where and when dr
   s.friction_max = 0.5;
   CHECK_THROWS_WITH(Disturbances::generate(track(), s, 10.0), Catch::Contains("friction_min"));
 }
+
+TEST_CASE("cost map tangent gives the driving direction; driving the wrong way is penalised", "[racing]") {
+  const Track& t = track();
+  const auto view = cmap().view<double>();
+  for (double s : {5.0, 47.0, 101.0, 170.0}) {
+    const State x = at_offset(s, 0.7, 6.0, 0.0);
+    double tx, ty;
+    view.tangent(x(0), x(1), tx, ty);
+    const double h = t.heading(s);
+    CHECK(tx * std::cos(h) + ty * std::sin(h) > 0.98);
+    CHECK(autorally_wrong_way_speed(view, x) == Approx(0).margin(1e-12));
+    State back = x;
+    back(2) += 3.141592653589793;  // turned round, driving at 6 m/s against the direction
+    CHECK(autorally_wrong_way_speed(view, back) == Approx(6.0).epsilon(0.03));
+    AutorallyRobustCost<double> robust{view, {}};
+    AutorallyStandardCost<double> standard{view, {}};
+    CHECK(robust.running(back, 0) - robust.running(x, 0) == Approx(100 * autorally_wrong_way_speed(view, back)).epsilon(1e-9));
+    CHECK(standard.running(back, 0) - standard.running(x, 0) == Approx(100 * autorally_wrong_way_speed(view, back)).epsilon(1e-9));
+  }
+}

@@ -24,6 +24,8 @@ CostMap CostMap::build(const Track& track, const CostMapSettings& st) {
   const double reach = st.cap * w + st.resolution;  // beyond this distance the value is the cap
   std::vector<double> dist(static_cast<std::size_t>(map.nx_) * static_cast<std::size_t>(map.ny_),
                            std::numeric_limits<double>::infinity());
+  map.tangent_x_.assign(dist.size(), 0.0f);
+  map.tangent_y_.assign(dist.size(), 0.0f);
   // Each segment updates only the nodes within `reach` of it: exact where it matters, O(length).
   const auto& pts = track.points();
   const std::size_t m = pts.size();
@@ -31,6 +33,7 @@ CostMap CostMap::build(const Track& track, const CostMapSettings& st) {
     const Eigen::Vector2d a = pts[k];
     const Eigen::Vector2d d = pts[(k + 1) % m] - a;
     const double len2 = d.squaredNorm();
+    const Eigen::Vector2d dir = len2 > 0 ? Eigen::Vector2d(d / std::sqrt(len2)) : Eigen::Vector2d::Zero();
     const Eigen::Vector2d bmin = a.cwiseMin(a + d) - Eigen::Vector2d::Constant(reach);
     const Eigen::Vector2d bmax = a.cwiseMax(a + d) + Eigen::Vector2d::Constant(reach);
     const int i0 = std::max(0, static_cast<int>(std::floor((bmin.x() - map.x0_) / st.resolution)));
@@ -43,8 +46,12 @@ CostMap CostMap::build(const Track& track, const CostMapSettings& st) {
         double t = len2 > 0 ? (p - a).dot(d) / len2 : 0.0;
         t = std::clamp(t, 0.0, 1.0);
         const double dd = (p - (a + t * d)).norm();
-        double& cell = dist[static_cast<std::size_t>(j) * static_cast<std::size_t>(map.nx_) + static_cast<std::size_t>(i)];
-        cell = std::min(cell, dd);
+        const std::size_t c = static_cast<std::size_t>(j) * static_cast<std::size_t>(map.nx_) + static_cast<std::size_t>(i);
+        if (dd < dist[c]) {
+          dist[c] = dd;
+          map.tangent_x_[c] = static_cast<float>(dir.x());
+          map.tangent_y_[c] = static_cast<float>(dir.y());
+        }
       }
     }
   }

@@ -7,6 +7,10 @@
 // interpolation through CostMapView, a trivially copyable non-owning view usable in CCMKIT_HD code.
 // Points outside the grid read the value of the nearest edge node (the grid's margin puts every
 // edge node off the track, so they read the cap).
+// A second pair of channels holds the unit tangent (driving direction) of the closest centre-line
+// segment, so costs can tell the driving direction (the distance channel alone is symmetric and a
+// slow car could turn round at no cost); nodes farther than cap * half_width from the centre line
+// hold a zero tangent.
 
 #include <vector>
 
@@ -18,11 +22,25 @@ namespace ccmkit::racing {
 template <class S>
 struct CostMapView {
   const float* data = nullptr;  // row-major: data[j * nx + i] is node (i, j)
+  const float* tangent_x = nullptr;  // same layout: driving direction (may be null)
+  const float* tangent_y = nullptr;
   int nx = 0, ny = 0;
   S x0 = S(0), y0 = S(0);  // position of node (0, 0) [m]
   S inv_resolution = S(1); // 1 / node spacing [1/m]
 
-  CCMKIT_HD S operator()(S x, S y) const {
+  CCMKIT_HD S operator()(S x, S y) const { return interpolate(data, x, y); }
+
+  /// Bilinearly interpolated driving direction (not renormalised); zero without tangent channels.
+  CCMKIT_HD void tangent(S x, S y, S& tx, S& ty) const {
+    if (tangent_x == nullptr || tangent_y == nullptr) {
+      tx = ty = S(0);
+      return;
+    }
+    tx = interpolate(tangent_x, x, y);
+    ty = interpolate(tangent_y, x, y);
+  }
+
+  CCMKIT_HD S interpolate(const float* grid, S x, S y) const {
     using std::floor;
     S gx = (x - x0) * inv_resolution;
     S gy = (y - y0) * inv_resolution;
@@ -34,8 +52,8 @@ struct CostMapView {
     i = i > nx - 2 ? nx - 2 : i;
     j = j > ny - 2 ? ny - 2 : j;
     const S fx = gx - S(i), fy = gy - S(j);
-    const S v00 = S(data[j * nx + i]), v10 = S(data[j * nx + i + 1]);
-    const S v01 = S(data[(j + 1) * nx + i]), v11 = S(data[(j + 1) * nx + i + 1]);
+    const S v00 = S(grid[j * nx + i]), v10 = S(grid[j * nx + i + 1]);
+    const S v01 = S(grid[(j + 1) * nx + i]), v11 = S(grid[(j + 1) * nx + i + 1]);
     return (S(1) - fy) * ((S(1) - fx) * v00 + fx * v10) + fy * ((S(1) - fx) * v01 + fx * v11);
   }
 };
@@ -56,6 +74,8 @@ class CostMap {
   CostMapView<S> view() const {
     CostMapView<S> v;
     v.data = values_.data();
+    v.tangent_x = tangent_x_.data();
+    v.tangent_y = tangent_y_.data();
     v.nx = nx_;
     v.ny = ny_;
     v.x0 = S(x0_);
@@ -73,7 +93,7 @@ class CostMap {
   const std::vector<float>& values() const { return values_; }
 
  private:
-  std::vector<float> values_;
+  std::vector<float> values_, tangent_x_, tangent_y_;
   int nx_ = 0, ny_ = 0;
   double x0_ = 0, y0_ = 0, resolution_ = 1;
 };

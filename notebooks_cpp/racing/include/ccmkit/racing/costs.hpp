@@ -6,6 +6,10 @@
 // do not contain MPPI's control-cost (likelihood-ratio) term, which belongs to the sampler.
 // Weights follow REFERENCE.md section 4.
 //
+// Both also carry a wrong-way term w_wrong max(0, -v_along), v_along the world velocity projected
+// on the cost map's driving direction: without it a car that slows down can turn round for free
+// (the distance map and the speed term are symmetric in the driving direction). It is ours, not
+// the paper's; set wrong_way_weight = 0 to drop it.
 // Standard cost (Williams et al.): constant-gradient terms plus a discontinuous crash indicator,
 //   c_t = w_track m(px, py) + w_speed (vx - v_target)^2 + w_slip slip^2
 //         + w_crash crash_discount^t [m >= track_limit or |roll| > roll_limit or |slip| > slip_limit],
@@ -31,7 +35,20 @@ struct AutorallyCostParams {
   S roll_limit = S(1.57);      // crash when |roll| exceeds this [rad]
   S slip_limit = S(0.5);       // crash when |slip| exceeds this [rad] (0.5 sim, 0.9 real)
   S crash_discount = S(0.95);  // standard cost only: crash term weighted by discount^t (t = step)
+  S wrong_way_weight = S(100); // w_wrong [1/(m/s)]
 };
+
+/// max(0, -v_along) [m/s]: speed against the driving direction of the cost map.
+template <class S>
+CCMKIT_HD inline S autorally_wrong_way_speed(const CostMapView<S>& map, const Vec<S, 7>& x) {
+  using std::cos;
+  using std::sin;
+  S tx, ty;
+  map.tangent(x(0), x(1), tx, ty);
+  const S c = cos(x(2)), s = sin(x(2));
+  const S v_along = (x(4) * c - x(5) * s) * tx + (x(4) * s + x(5) * c) * ty;
+  return v_along < S(0) ? -v_along : S(0);
+}
 
 /// slip = atan(vy / |vx|) with |vx| floored at 0.1 m/s (standstill).
 template <class S>
@@ -59,7 +76,8 @@ struct AutorallyStandardCost {
     const S m = map(x(0), x(1));
     const S slip = autorally_slip(x);
     const S dv = x(4) - p.target_speed;
-    S c = p.track_weight * m + p.speed_weight * dv * dv + p.slip_weight * slip * slip;
+    S c = p.track_weight * m + p.speed_weight * dv * dv + p.slip_weight * slip * slip +
+          p.wrong_way_weight * autorally_wrong_way_speed(map, x);
     if (crashed(x)) c += p.crash_weight * pow(p.crash_discount, S(t));
     return c;
   }
@@ -87,7 +105,7 @@ struct AutorallyRobustCost {
     const S aslip = slip >= S(0) ? slip : -slip;
     const S dv = x(4) - p.target_speed;
     return p.track_weight * m + p.speed_weight * dv * dv + p.slip_weight * slip * slip +
-           p.crash_weight * (hinge(m - p.track_limit) + hinge(aroll - p.roll_limit) + hinge(aslip - p.slip_limit));
+           p.wrong_way_weight * autorally_wrong_way_speed(map, x) + p.crash_weight * (hinge(m - p.track_limit) + hinge(aroll - p.roll_limit) + hinge(aslip - p.slip_limit));
   }
   CCMKIT_HD S terminal(const State& /*x*/) const { return S(0); }
 };
