@@ -13,7 +13,10 @@
 //   <out>/racing_track_<speed>.png    the track with the driven lines
 //   <out>/racing_free_energy_<ctrl>_<speed>.png   F_MC at the real and nominal states
 // Crash (counted, then the car is put back on the centre line at 2 m/s): the plant leaves the
-// track (cost map >= 1, i.e. beyond the boundary) or |roll| > 1.57 rad.
+// track (cost map >= 1, i.e. beyond the boundary), |roll| > 1.57 rad, or the car is stranded
+// (slower than 1 m/s for 2 s, or pointing more than 120 degrees away from the driving direction
+// for 1 s: after a spin the short-horizon controllers cannot find the three-point turn, and a
+// marshal would reset the car).
 // CPU only for now: rmppi has no CUDA back end yet (the defaults are the CPU's "fewer samples").
 
 #include <CLI/CLI.hpp>
@@ -147,6 +150,7 @@ RunResult race(Ctrl& ctrl, const std::string& name, double target_speed, const P
   const double t_max = o.max_time_factor * total_laps * track.length() / target_speed;
   double t = 0, solve_sum = 0;
   int steps = 0;
+  double slow_time = 0, backwards_time = 0, s_hint = 0;
   while (static_cast<int>(timer.laps().size()) < total_laps && t < t_max) {
     const auto t0 = std::chrono::steady_clock::now();
     const auto rep = ctrl.step(MS(x.cast<MScalar>()));
@@ -157,8 +161,18 @@ RunResult race(Ctrl& ctrl, const std::string& name, double target_speed, const P
     PState xn = plant.step(x, u, d);
     t += plant.dt;
     bool crashed = !xn.allFinite() || map(xn(0), xn(1)) >= 1.0 || std::abs(xn(3)) > 1.57;
+    if (!crashed) {
+      const Track::Projection pr = track.project_near(xn.head<2>(), s_hint, 10.0);
+      s_hint = pr.s;
+      slow_time = std::hypot(xn(4), xn(5)) < 1.0 ? slow_time + plant.dt : 0.0;
+      const double heading_error = std::abs(std::remainder(xn(2) - track.heading(pr.s), 2.0 * 3.141592653589793));
+      backwards_time = heading_error > 2.0944 ? backwards_time + plant.dt : 0.0;
+      crashed = slow_time > 2.0 || backwards_time > 1.0;
+    }
     if (crashed) {
+      slow_time = backwards_time = 0.0;
       xn = reset_after_crash(track, xn.allFinite() ? xn : x, 2.0);
+      s_hint = track.project(xn.head<2>()).s;
       reset_controller(ctrl, MS(xn.cast<MScalar>()));
       ++res.crashes;
       if (static_cast<int>(timer.laps().size()) >= o.warmup_laps) ++res.crashes_timed;
@@ -394,7 +408,8 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
      << o.lambda << ", noise std (steering, throttle) = (" << o.steer_std << ", " << o.throttle_std << "), alpha " << o.alpha
      << ", RMPPI " << o.candidates << " candidates x " << o.candidate_samples << " samples, " << o.threads << " threads, seed "
      << o.seed << ". Rolling start at the target speed; " << o.warmup_laps << " warm-up lap(s) excluded from the table; "
-     << "crash = leaving the track or |roll| > 1.57 rad (the car is then put back on the centre line).\n\n";
+     << "crash = leaving the track, |roll| > 1.57 rad, or stranded (< 1 m/s for 2 s, or > 120 deg off the driving direction for 1 s); "
+     << "the car is then put back on the centre line at 2 m/s.\n\n";
   md << table.str() << "\n";
   md << "Mean speed and its std are over all timed samples (as in the paper); lap time and distance stds are over laps.\n\n";
   for (const auto& p : pngs) md << "![" << p << "](" << p << ")\n\n";

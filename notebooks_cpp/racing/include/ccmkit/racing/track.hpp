@@ -12,12 +12,13 @@ namespace ccmkit::racing {
 /// Settings of the generated track. The centre line is the polar curve
 ///   r(theta) = 1 + a2 cos(2 theta) + a3 sin(3 theta + phase3) + a5 cos(5 theta + phase5)
 /// scaled so that its length equals `length`; the harmonics give straights and corners of
-/// different radii. Defaults: a 175 m lap (the paper's laps are 173-186 m), 4 m wide.
+/// different radii (defaults: radii from 8.9 m, left and right bends). Defaults: a 175 m lap (the
+/// paper's laps are 173-186 m), 4 m wide.
 struct TrackSettings {
   double length = 175.0;      // centre-line length [m]
   double half_width = 2.0;    // distance from the centre line to either boundary [m]
-  double a2 = 0.28;           // second harmonic (elongation) [-]
-  double a3 = 0.10;           // third harmonic [-]
+  double a2 = 0.22;           // second harmonic (elongation) [-]
+  double a3 = 0.08;           // third harmonic [-]
   double phase3 = 0.6;        // [rad]
   double a5 = 0.025;          // fifth harmonic (small bumps in curvature) [-]
   double phase5 = 1.3;        // [rad]
