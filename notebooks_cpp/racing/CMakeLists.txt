@@ -12,11 +12,11 @@ target_link_libraries(ccmkit_racing_lib PUBLIC ccmkit::systems PRIVATE nlohmann_
 target_compile_features(ccmkit_racing_lib PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_racing_lib)
 
-# The race program (needs the MPPI family of rmppi/ and CLI11).
-find_package(CLI11 CONFIG QUIET)
+# The race as a library function run_racing(settings, out_dir) (the notebooks convention, so the
+# main job can call it) and its thin command-line main.
+add_library(ccmkit_racing_run STATIC src/race.cpp)
+target_link_libraries(ccmkit_racing_run PUBLIC ccmkit_racing_lib ccmkit::rmppi ccmkit_notebook_common)
+ccmkit_target_warnings(ccmkit_racing_run)
 add_executable(ccmkit_racing ccmkit_racing.cpp)
-target_link_libraries(ccmkit_racing PRIVATE ccmkit_racing_lib ccmkit::rmppi)
-if(TARGET CLI11::CLI11)
-  target_link_libraries(ccmkit_racing PRIVATE CLI11::CLI11)
-endif()
+target_link_libraries(ccmkit_racing PRIVATE ccmkit_racing_run CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_racing)

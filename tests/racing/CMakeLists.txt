@@ -6,3 +6,6 @@ if(TARGET ccmkit_racing_lib)
   ccmkit_add_test(test_racing SOURCES test_track.cpp test_laps.cpp test_costs.cpp test_training.cpp test_lqr.cpp
                   LIBS ccmkit_racing_lib LABELS racing)
 endif()
+if(TARGET ccmkit_racing_run)
+  ccmkit_add_test(test_racing_program SOURCES test_race.cpp LIBS ccmkit_racing_run LABELS racing)
+endif()
