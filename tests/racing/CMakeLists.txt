@@ -9,3 +9,8 @@ endif()
 if(TARGET ccmkit_racing_run)
   ccmkit_add_test(test_racing_program SOURCES test_race.cpp LIBS ccmkit_racing_run LABELS racing)
 endif()
+if(CCMKIT_ENABLE_CUDA)
+  # Header-only racing pieces (costs, cost-map view) are used directly from notebooks_cpp/racing/include.
+  ccmkit_add_gpu_test(test_racing_gpu SOURCES test_racing_gpu.cu LIBS ccmkit::systems)
+  target_include_directories(test_racing_gpu PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/include)
+endif()

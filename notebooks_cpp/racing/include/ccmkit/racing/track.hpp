@@ -4,7 +4,7 @@
 // (s = 0) in the driving direction; lateral offsets are positive to the LEFT of the driving
 // direction (towards the inside of a counter-clockwise loop).
 
-#include <Eigen/Core>
+#include "ccmkit/systems/config.hpp"  // Eigen/Core (with nvcc's Eigen warning handled)
 #include <vector>
 
 namespace ccmkit::racing {
