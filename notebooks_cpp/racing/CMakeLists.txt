@@ -8,7 +8,7 @@ add_library(ccmkit_racing_lib STATIC
   src/training.cpp
   src/plot.cpp)
 target_include_directories(ccmkit_racing_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/include)
-target_link_libraries(ccmkit_racing_lib PUBLIC ccmkit::systems PRIVATE nlohmann_json::nlohmann_json)
+target_link_libraries(ccmkit_racing_lib PUBLIC ccmkit::systems ccmkit::ilqg PRIVATE nlohmann_json::nlohmann_json)
 target_compile_features(ccmkit_racing_lib PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_racing_lib)
 

@@ -1,16 +1,16 @@
 #pragma once
-// iLQG-style tracking feedback for general discrete-time models x_{t+1} = step(x_t, u_t) (the
-// racing car models are not control affine, so ilqg's control-affine gain computation does not
-// apply): along the nominal trajectory handed over by Tube-MPPI / RMPPI before every sampling
-// pass, the step map is linearised by central differences,
+// iLQG tracking feedback for general discrete-time models x_{t+1} = step(x_t, u_t) (the racing
+// car models are not control affine and have no analytic Jacobians): along the nominal
+// trajectory handed over by Tube-MPPI / RMPPI before every sampling pass, the step map is
+// linearised by central differences (in double),
 //   A_t = d step / dx (x*_t, u*_t),  B_t = d step / du (x*_t, u*_t),
-// and the time-varying LQR problem  min sum_t 1/2 (e_t^T Q e_t + k_t^T R k_t) + 1/2 e_T^T Qf e_T
-// is solved by the backward Riccati recursion
-//   K_t = -(R + B_t^T P_{t+1} B_t)^{-1} B_t^T P_{t+1} A_t,
-//   P_t = Q + A_t^T P_{t+1} (A_t + B_t K_t),  P_T = Qf,
-// giving the feedback k(t, x, x*, u*) = K_t (x - x*) ADDED to u* (systems/feedback.hpp; K already
-// contains the minus sign). This is the local-linearisation (iLQG) tracking controller of the
-// paper (Williams et al. 2019). Heading errors are wrapped into [-pi, pi) before the gain acts.
+// and the gains of the time-varying LQR problem
+//   min sum_t 1/2 (e_t^T Q e_t + k_t^T R k_t) + 1/2 e_T^T Qf e_T
+// come from ilqg::compute_tracking_gains (the project's one Riccati backward pass), i.e.
+//   K_t = -(R + B_t^T P_{t+1} B_t)^{-1} B_t^T P_{t+1} A_t,  P_t = Q + A_t^T P_{t+1} (A_t + B_t K_t).
+// The feedback is k(t, x, x*, u*) = K_t (x - x*) ADDED to u* (systems/feedback.hpp; K contains the
+// minus sign): the local-linearisation (iLQG) tracking controller of the paper (Williams et al.
+// 2019). Unlike ilqg::GainScheduleFeedback the view below wraps the heading error into [-pi, pi).
 
 #include <Eigen/Cholesky>
 #include <cmath>
@@ -18,7 +18,9 @@
 #include <string>
 #include <vector>
 
+#include "ccmkit/ilqg/tracking_gains.hpp"
 #include "ccmkit/systems/config.hpp"
+#include "ccmkit/systems/discrete_model.hpp"
 
 namespace ccmkit::racing {
 
@@ -74,24 +76,46 @@ class LqrTrackingProvider {
                                   ", " + std::to_string(w.control_step));
   }
 
-  /// xs: T+1 nominal states, us: T nominal controls.
-  void update(const State* xs, const Control* us, int T) {
-    if (!valid_ || T <= 0) {
-      gains_.assign(static_cast<std::size_t>(T > 0 ? T : 0), Gain::Zero());
-      return;
+  /// The model seen by ilqg: double precision, step of M, central-difference jacobians().
+  struct LinearisedModel {
+    using Scalar = double;
+    static constexpr int kNX = NX;
+    static constexpr int kNU = NU;
+    using State = Vec<double, NX>;
+    using Control = Vec<double, NU>;
+    const LqrTrackingProvider* self = nullptr;
+    State step(const State& x, const Control& u) const {
+      return self->model_.step(typename M::State(x.template cast<S>()), typename M::Control(u.template cast<S>())).template cast<double>();
     }
-    gains_.resize(static_cast<std::size_t>(T));
-    Mat<double, NX, NX> P = w_.Qf;
-    for (int t = T - 1; t >= 0; --t) {
-      Mat<double, NX, NX> A;
-      Mat<double, NX, NU> B;
-      linearise(xs[t], us[t], A, B);
-      const Mat<double, NU, NU> H = w_.R + B.transpose() * P * B;
-      const Mat<double, NU, NX> G = B.transpose() * P * A;
-      const Mat<double, NU, NX> K = -Eigen::LLT<Mat<double, NU, NU>>(H).solve(G);
-      Mat<double, NX, NX> Pn = w_.Q + A.transpose() * P * (A + B * K);
-      P = 0.5 * (Pn + Pn.transpose());
-      gains_[static_cast<std::size_t>(t)] = K.allFinite() ? Gain(K.template cast<S>()) : Gain::Zero();
+    StepJacobians<LinearisedModel> jacobians(const State& x, const Control& u) const {
+      StepJacobians<LinearisedModel> J;
+      self->linearise(typename M::State(x.template cast<S>()), typename M::Control(u.template cast<S>()), J.A, J.B);
+      return J;
+    }
+  };
+
+  /// xs: T+1 nominal states, us: T nominal controls. A nominal trajectory that is not finite
+  /// (a diverged model rollout) gives zero gains for this pass instead of an exception.
+  void update(const State* xs, const Control* us, int T) {
+    gains_.assign(static_cast<std::size_t>(T > 0 ? T : 0), Gain::Zero());
+    if (!valid_ || T <= 0) return;
+    std::vector<Vec<double, NX>> xd(static_cast<std::size_t>(T) + 1);
+    std::vector<Vec<double, NU>> ud(static_cast<std::size_t>(T));
+    for (int t = 0; t <= T; ++t) xd[static_cast<std::size_t>(t)] = xs[t].template cast<double>();
+    for (int t = 0; t < T; ++t) ud[static_cast<std::size_t>(t)] = us[t].template cast<double>();
+    for (const auto& x : xd)
+      if (!x.allFinite()) return;
+    for (const auto& u : ud)
+      if (!u.allFinite()) return;
+    try {
+      const auto g = ilqg::compute_tracking_gains(LinearisedModel{this}, xd, ud, w_.Q, w_.R, w_.Qf);
+      for (int t = 0; t < T; ++t) {
+        const auto& K = g.K[static_cast<std::size_t>(t)];
+        gains_[static_cast<std::size_t>(t)] = K.allFinite() ? Gain(K.template cast<S>()) : Gain::Zero();
+      }
+    } catch (const std::exception&) {
+      // Non-finite Jacobians (FD across a model singularity): keep zero gains for this pass.
+      gains_.assign(static_cast<std::size_t>(T), Gain::Zero());
     }
   }
 
