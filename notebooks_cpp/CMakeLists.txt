@@ -39,3 +39,6 @@ add_executable(ccmkit_main_job main_job.cpp)
 target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib
   ccmkit_controller_comparison_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_main_job)
+
+# AutoRally-style racing benchmark (issue 7): support library, ccmkit_racing.
+add_subdirectory(racing)

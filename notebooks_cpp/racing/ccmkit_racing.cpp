@@ -1,0 +1,69 @@
+// ccmkit_racing: the paper's Table I in simulation (issue 7).
+//
+// MPPI, Tube-MPPI and RMPPI (both with the iLQG-style LQR tracking feedback of lqr_feedback.hpp)
+// race an AutoRally-like plant (autorally_plant.hpp: Pacejka tyres, roll) around a generated
+// ~175 m track, planning with a deliberately mismatched model: a 6-32-32-4 tanh network trained
+// here on logged plant data (or the simpler analytic model, --model analytic). Friction patches
+// and lateral pushes (seeded) disturb the plant only. For every controller and target speed the
+// program drives warm-up + timed laps and writes
+//   <out>/racing_<ctrl>_<speed>.csv   time series (state, control, free energies, candidate, ...)
+//   <out>/racing_laps.csv             every lap of every run
+//   <out>/racing_summary.csv          Table I columns + crashes per run
+//   <out>/racing_report.md            the markdown report (Table I, settings, model errors)
+//   <out>/racing_track_<speed>.png    the track with the driven lines
+//   <out>/racing_free_energy_<ctrl>_<speed>.png   F_MC at the real and nominal states
+// Crash (counted, then the car is put back on the centre line at 2 m/s): the plant leaves the
+// track (cost map >= 1, i.e. beyond the boundary), |roll| > 1.57 rad, or the car is stranded
+// (slower than 1 m/s for 2 s, or pointing more than 120 degrees away from the driving direction
+// for 1 s: after a spin the short-horizon controllers cannot find the three-point turn, and a
+// marshal would reset the car).
+// CPU only for now: rmppi has no CUDA back end yet (the defaults are the CPU's "fewer samples").
+
+#include <CLI/CLI.hpp>
+#include <iostream>
+
+#include "ccmkit/racing/race.hpp"
+
+int main(int argc, char** argv) {
+  ccmkit::racing::RacingSettings o;
+  std::string out = "out/racing";
+  CLI::App app{"ccmkit_racing: MPPI, Tube-MPPI and RMPPI race an AutoRally-like car (the paper's Table I)"};
+  app.add_option("--out", out, "output directory")->capture_default_str();
+  app.add_option("--laps", o.laps, "timed laps per run")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--warmup-laps", o.warmup_laps, "laps excluded from the table (the start is rolling)")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--speeds", o.speeds, "target speeds [m/s]")->capture_default_str()->delimiter(',');
+  app.add_option("--controllers", o.controllers, "controllers to race (mppi,tube,rmppi)")->capture_default_str()->delimiter(',')
+      ->check(CLI::IsMember({"mppi", "tube", "rmppi"}));
+  app.add_option("--model", o.model, "controller model: neural or analytic")->capture_default_str()->check(CLI::IsMember({"neural", "analytic"}));
+  app.add_option("--cost", o.cost, "robust or standard AutoRally cost")->capture_default_str()->check(CLI::IsMember({"robust", "standard"}));
+  app.add_option("--samples", o.samples, "rollouts per iteration")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--horizon", o.horizon, "horizon in 0.02 s steps")->capture_default_str()->check(CLI::Range(2, 1000));
+  app.add_option("--candidates", o.candidates, "RMPPI candidates (odd)")->capture_default_str();
+  app.add_option("--candidate-samples", o.candidate_samples, "RMPPI samples per candidate")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--lambda", o.lambda, "temperature")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--alpha", o.alpha, "free-energy threshold (Tube-MPPI, RMPPI)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--steer-std", o.steer_std, "steering noise std")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--throttle-std", o.throttle_std, "throttle noise std")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--slip-limit", o.slip_limit, "slip-angle limit of the cost [rad]")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--threads", o.threads, "CPU threads")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--seed", o.seed, "noise and disturbance seed")->capture_default_str();
+  app.add_option("--disturbances", o.disturbances, "friction patches and lateral pushes on/off")->capture_default_str();
+  app.add_option("--push-rate", o.push_rate, "lateral pushes per second")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--friction-patches", o.friction_patches, "number of friction patches")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--train-seconds", o.train_seconds, "seconds of logged plant driving to train on")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--epochs", o.epochs, "training epochs")->capture_default_str()->check(CLI::NonNegativeNumber);
+  app.add_option("--network", o.network, "load this network (JSON) instead of training")->check(CLI::ExistingFile);
+  app.add_option("--max-time-factor", o.max_time_factor, "give up a run after this many times the ideal race time")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--plots", o.plots, "render PNGs with gnuplot")->capture_default_str();
+  CLI11_PARSE(app, argc, argv);
+
+  try {
+    const auto summary = ccmkit::racing::run_racing(o, out);
+    for (const auto& h : summary.headlines) std::cout << "  " << h << "\n";
+    return summary.ok ? 0 : 1;
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_racing: error: " << e.what() << "\n";
+    return 1;
+  }
+  return 0;
+}

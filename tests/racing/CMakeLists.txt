@@ -1,0 +1,16 @@
+# The car models are header-only systems code: their tests build in every configuration.
+ccmkit_add_test(test_racing_models SOURCES test_car_models.cpp LIBS ccmkit::systems LABELS racing)
+# The racing support library lives in notebooks_cpp/ (absent with CCMKIT_BUILD_NOTEBOOKS=OFF or
+# CCMKIT_GPU_ONLY).
+if(TARGET ccmkit_racing_lib)
+  ccmkit_add_test(test_racing SOURCES test_track.cpp test_laps.cpp test_costs.cpp test_training.cpp test_lqr.cpp
+                  LIBS ccmkit_racing_lib LABELS racing)
+endif()
+if(TARGET ccmkit_racing_run)
+  ccmkit_add_test(test_racing_program SOURCES test_race.cpp LIBS ccmkit_racing_run LABELS racing)
+endif()
+if(CCMKIT_ENABLE_CUDA)
+  # Header-only racing pieces (costs, cost-map view) are used directly from notebooks_cpp/racing/include.
+  ccmkit_add_gpu_test(test_racing_gpu SOURCES test_racing_gpu.cu LIBS ccmkit::systems)
+  target_include_directories(test_racing_gpu PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/include)
+endif()
