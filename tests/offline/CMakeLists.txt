@@ -1,5 +1,5 @@
 ccmkit_add_test(test_offline
-  SOURCES test_nlp.cpp test_certifier.cpp test_synthesis.cpp test_cli.cpp
+  SOURCES test_nlp.cpp test_certifier.cpp test_synthesis.cpp test_cli.cpp test_geodesic_tool.cpp
   LIBS ccmkit::offline
   LABELS offline)
 # Internal headers (the NLP's derivative test hook) and paths the tests need.
