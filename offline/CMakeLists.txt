@@ -24,3 +24,7 @@ add_executable(ccmkit src/cli/main.cpp)
 target_link_libraries(ccmkit PRIVATE ccmkit::offline CLI11::CLI11 nlohmann_json::nlohmann_json)
 ccmkit_target_warnings(ccmkit)
 install(TARGETS ccmkit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+if(CCMKIT_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
