@@ -141,3 +141,29 @@ TEST_CASE("Infeasible lambda is reported, not thrown", "[offline][synthesis]") {
   CHECK_FALSE(r.certified);
   CHECK_FALSE(r.message.empty());
 }
+
+TEST_CASE("rho-form synthesis (integral law) passes ccm's rho-form check", "[offline][synthesis]") {
+  const SystemModel model = system_model_by_name("manchester3");
+  SynthesisSettings s = default_synthesis_settings("manchester3");
+  s.lambda = 0.5;
+  s.rho_form = true;
+  s.rho_degree = 2;
+  s.region_lower = Eigen::VectorXd::Constant(3, -1.0);
+  s.region_upper = Eigen::VectorXd::Constant(3, 1.0);
+  s.initial_grid = 3;
+  s.bound_grid = 4;
+  s.certify.quasi_random_points = 10000;
+  s.verbosity = 0;
+  const SynthesisResult r = synthesize(model, s);
+  REQUIRE(r.certified);
+  REQUIRE(r.metric.has_rho());
+  ccm::MetricFileData data = to_metric_file_data(r, model);
+  REQUIRE(data.rho.has_value());
+  const CertificateResult c = certify_file_data(data, CertifySettings{}, "test");
+  INFO("worst " << c.worst_margin << " cond " << c.worst_condition_margin << " lo " << c.worst_lower_margin << " hi "
+                << c.worst_upper_margin << " at " << c.worst_point.transpose());
+  CHECK(c.passed());
+  // Removing rho must break the rho-form condition (C - rho B B^T <= 0 needs rho > 0 somewhere).
+  for (auto& v : data.rho->coefficients) v = 0.0;
+  CHECK_FALSE(verify_metric(data, CertifySettings{}).passed());
+}
