@@ -67,7 +67,7 @@ class CcmTnlp : public Ipopt::TNLP {
     x_l[w_index_] = d_.w_lower;
     x_u[w_index_] = d_.w_upper_cap;
     auto diag_bounds = [&](int off, int p) {
-      for (int r = 0; r < p; ++r) x_l[off + tri_index(r, r)] = 0.0;
+      for (int r = 0; r < p; ++r) x_l[off + tri_index(r, r)] = d_.slack_diagonal_min;
     };
     for (int k = 0; k < n_c1_; ++k) diag_bounds(c1_slack(k), d_.m);
     for (int j = 0; j < n_b_; ++j) {

@@ -27,6 +27,7 @@ struct NlpData {
   double w_lower = 1.0;      // lower bound imposed on W at the bound samples
   double w_upper_cap = 1e6;  // upper bound on the variable w_upper (condition cap)
   double regularization = 1e-4;  // weight of sum c^2 (and rho^2) in the objective
+  double slack_diagonal_min = 0.0;  // lower bound delta on diag(L) of every slack factor
   std::vector<Eigen::MatrixXd> cond_maps;   // per C1 sample: tm x (n_coef + n_rho)
   std::vector<Eigen::VectorXd> bound_monomials;  // per bound sample: monomial values m_i(x_j)
   // Initial guess of the coefficient variables (n_coef + n_rho, c then rho).

@@ -289,6 +289,7 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       d.w_lower = s.w_lower * s.nlp_w_lower_factor;
       d.w_upper_cap = s.condition_cap * s.w_lower;
       d.regularization = s.regularization;
+      d.slack_diagonal_min = s.slack_diagonal_min;
       d.max_iterations = s.ipopt_max_iterations;
       d.print_level = s.verbosity >= 2 ? 5 : 0;
       for (const auto& x : c1_samples) d.cond_maps.push_back(condition_map(model, basis, rho_basis, lambda, x));

@@ -35,6 +35,7 @@ struct SynthOptions {
   bool rho_form = false;
   int rho_degree = -1;
   int initial_grid = -1, bound_grid = -1, max_rounds = -1;
+  double slack_delta = -1;
   long points = 100000;
   int threads = 2;
   bool quiet = false, ipopt_verbose = false;
@@ -71,6 +72,7 @@ int run_synthesize(const SynthOptions& o, const std::string& command) {
   if (o.initial_grid > 0) s.initial_grid = o.initial_grid;
   if (o.bound_grid > 0) s.bound_grid = o.bound_grid;
   if (o.max_rounds > 0) s.max_exchange_rounds = o.max_rounds;
+  if (o.slack_delta >= 0) s.slack_diagonal_min = o.slack_delta;
   s.certify.quasi_random_points = o.points;
   s.certify.threads = o.threads;
   s.verbosity = o.quiet ? 0 : (o.ipopt_verbose ? 2 : 1);
@@ -181,6 +183,7 @@ int main(int argc, char** argv) {
   syn->add_option("--initial-grid", so.initial_grid, "Initial C1 samples per relevant state");
   syn->add_option("--bound-grid", so.bound_grid, "W-bound samples per metric state");
   syn->add_option("--max-rounds", so.max_rounds, "Exchange rounds (NLP solves) per lambda");
+  syn->add_option("--slack-delta", so.slack_delta, "Lower bound on the diagonal of the Cholesky slacks (default 0.1)");
   syn->add_option("--points", so.points, "Halton points of the dense check (>= 1e5 for a certificate)");
   syn->add_option("--threads", so.threads, "Threads of the dense check")->check(CLI::Range(1, 64));
   syn->add_flag("-q,--quiet", so.quiet, "No progress output");

@@ -34,6 +34,10 @@ struct SynthesisSettings {
   double nlp_eps_factor = 3.0;      // the NLP imposes eps * factor at the samples (room between samples)
   double nlp_w_lower_factor = 1.02; // and W >= w_lower * factor
   double regularization = 1e-4;     // weight of |coefficients|^2 in the objective (scaled basis)
+  // Lower bound delta on diag(L) of the Cholesky slacks. 0 admits every PSD matrix; delta > 0
+  // keeps the constraint Jacobian (which is linear in L) away from rank deficiency where a matrix
+  // is nearly singular, at the price of a tiny extra margin (diagonal entries >= delta^2).
+  double slack_diagonal_min = 0.1;
   int initial_grid = 5;             // initial C1 samples: this many per relevant state (tensor grid, vertices included)
   int bound_grid = 7;               // W-bound samples: this many per metric state
   int max_exchange_rounds = 12;     // NLP solves per lambda
