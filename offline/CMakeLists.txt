@@ -4,6 +4,7 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
+set(CCMKIT_HAVE_OFFLINE ON CACHE INTERNAL "ccmkit::offline is built (its dependencies go into ccmkitConfig.cmake)")
 
 ccmkit_add_module(offline
   SOURCES
@@ -24,3 +25,7 @@ add_executable(ccmkit src/cli/main.cpp)
 target_link_libraries(ccmkit PRIVATE ccmkit::offline CLI11::CLI11 nlohmann_json::nlohmann_json)
 ccmkit_target_warnings(ccmkit)
 install(TARGETS ccmkit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+
+if(CCMKIT_BUILD_BENCHMARKS)
+  add_subdirectory(bench)
+endif()
