@@ -43,4 +43,25 @@ S estimate_lipschitz(const F& f, const Vec<S, N>& lo, const Vec<S, N>& hi, int p
   return best;
 }
 
+/// Lemma 3's gamma and tracking constant for a CCM feedback with contraction rate lambda_ccm [1/s]
+/// and dual-metric bounds w_lower I <= W(x) <= w_upper I (M = W^-1, so cond(M) = w_upper / w_lower).
+/// The CCM guarantees d_geo(t) <= d_geo(0) exp(-lambda_ccm t) (E = d_geo^2 decays at 2 lambda_ccm);
+/// with sqrt(m_lower) ||e|| <= d_geo <= sqrt(m_upper) ||e||, m = 1 / w, the Euclidean error obeys
+/// ||e_t|| <= sqrt(w_upper / w_lower) exp(-lambda_ccm dt t) ||e_0||: gamma = exp(-lambda_ccm dt),
+/// c = sqrt(cond(M)). (Continuous time without input limits; the sampled, saturated loop only
+/// approximates it.)
+struct CcmContractionInputs {
+  double gamma = 1;
+  double tracking_constant = 1;
+};
+inline CcmContractionInputs ccm_contraction_inputs(double w_lower, double w_upper, double lambda_ccm, double dt) {
+  if (!(w_lower > 0) || !(w_upper >= w_lower))
+    throw std::invalid_argument("ccm_contraction_inputs: metric bounds w_lower = " + std::to_string(w_lower) +
+                                ", w_upper = " + std::to_string(w_upper) + ", expected 0 < w_lower <= w_upper");
+  if (!(lambda_ccm > 0) || !(dt > 0))
+    throw std::invalid_argument("ccm_contraction_inputs: lambda_ccm = " + std::to_string(lambda_ccm) + ", dt = " +
+                                std::to_string(dt) + ", expected both > 0");
+  return {std::exp(-lambda_ccm * dt), std::sqrt(w_upper / w_lower)};
+}
+
 }  // namespace ccmkit::rmppi

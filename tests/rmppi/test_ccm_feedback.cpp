@@ -1,0 +1,77 @@
+// RMPPI with CCM feedback (ccm module) on the double integrator: the feedback plugs in through
+// FixedFeedback, real rollouts carry it, Lemma 3 uses gamma = exp(-lambda dt) and c = sqrt(cond(M)).
+#include <catch2/catch.hpp>
+
+#include <Eigen/Eigenvalues>
+
+#include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/rmppi/lemma3.hpp"
+#include "rmppi_test_helpers.hpp"
+
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+using namespace ccmkit::rmppi::test;
+
+namespace {
+using Ccm = ccm::CcmFeedback<DI, 1>;
+// Published constant metric for lambda = 0.8 (REFERENCE.md sec. 1): W = [[a I, b I], [b I, c I]].
+Ccm make_ccm(double& w_lower, double& w_upper) {
+  const double a = 2.0459, b = -1.9129, c = 5.2164;
+  Mat<double, 4, 4> W = Mat<double, 4, 4>::Zero();
+  W.topLeftCorner<2, 2>() = a * Mat<double, 2, 2>::Identity();
+  W.topRightCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
+  W.bottomLeftCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
+  W.bottomRightCorner<2, 2>() = c * Mat<double, 2, 2>::Identity();
+  const Eigen::SelfAdjointEigenSolver<Mat<double, 4, 4>> eig(W);
+  w_lower = eig.eigenvalues()(0);
+  w_upper = eig.eigenvalues()(3);
+  auto metric = ccm::PolynomialDualMetric<double, 4, 1>::constant(W, 0.8);
+  metric.w_lower = w_lower;
+  metric.w_upper = w_upper;
+  return Ccm(DI{}, metric);
+}
+}  // namespace
+
+TEST_CASE("RMPPI with CCM feedback on the circle task", "[rmppi][ccm]") {
+  double wl = 0, wu = 0;
+  const Ccm ccm = make_ccm(wl, wu);
+  static_assert(RolloutFeedback<Ccm, DIModel>);
+  const DIModel model = di_model(0.02);
+  CircleCost<double> cost;
+  cost.robust = true;
+  Settings<double, 2> s;
+  s.samples = 64;
+  s.horizon = 30;
+  s.candidate_samples = 8;
+  s.lambda = 5.0;
+  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
+  s.alpha = 1000;
+  s.control_lower = Control2::Constant(-5);
+  s.control_upper = Control2::Constant(5);
+  const auto ci = ccm_contraction_inputs(wl, wu, 0.8, model.dt);
+  s.lemma3.gamma = ci.gamma;
+  s.lemma3.tracking_constant = ci.tracking_constant;
+  s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(6.0, 1.0);
+  s.lemma3.lipschitz_terminal = s.lemma3.lipschitz_running;
+  CHECK(ci.tracking_constant == Approx(std::sqrt(wu / wl)));
+  Rmppi<DIModel, CircleCost<double>, FixedFeedback<Ccm>> rmppi(model, cost, s, FixedFeedback<Ccm>{ccm});
+  // The feedback is non-zero off the nominal and enters the real rollouts.
+  const State4 x = state(2.0, 0.0, 0.0, 2.0), xn = state(2.1, 0.0, 0.0, 1.8);
+  CHECK(ccm(0, x, xn, Control2::Zero()).norm() > 1e-3);
+  rmppi.set_nominal_state(xn);
+  const auto r0 = rmppi.step(x);
+  double max_gap = 0;
+  for (const auto& a : rmppi.last_augmented_costs()) max_gap = std::max(max_gap, std::abs(a.hat - a.real_state));
+  CHECK(max_gap > 0);  // S^ - S(x) = lambda (1 - beta) sum 1/2 k^T Sigma^-1 k > 0
+  CHECK(r0.lemma3.gamma == Approx(ci.gamma));
+  State4 xs = x;
+  for (int k = 0; k < 60; ++k) {
+    const auto r = rmppi.step(xs);
+    REQUIRE(r.u_applied.allFinite());
+    REQUIRE(std::isfinite(r.lemma3.rhs));
+    REQUIRE((r.u_applied.cwiseAbs().array() <= 5.0).all());
+    xs = model.step(xs, r.u_applied);
+    if (k == 30) xs(2) += 1.0;
+  }
+  CHECK(!cost.crashed(xs));
+}
