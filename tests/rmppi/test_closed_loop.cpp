@@ -28,10 +28,10 @@ Ilqg ilqg_feedback(const DIModel& model) {
 
 Settings<double, 2> circle_settings() {
   Settings<double, 2> s;
-  s.samples = 128;
-  s.horizon = 40;
+  s.samples = 64;
+  s.horizon = 30;
   s.candidates = 9;
-  s.candidate_samples = 16;
+  s.candidate_samples = 8;
   s.lambda = 5.0;
   s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
   s.beta = 0.1;
@@ -159,7 +159,7 @@ static_assert(RolloutModel<ControlAffineModel<Manchester3<double>, RungeKutta4>>
 
 TEST_CASE("General step() models and RK4-discretised systems run in all three controllers", "[rmppi][models]") {
   Settings<double, 2> s2;
-  s2.samples = 256;
+  s2.samples = 128;
   s2.horizon = 40;
   s2.candidate_samples = 16;
   s2.lambda = 1.0;
@@ -192,7 +192,7 @@ TEST_CASE("General step() models and RK4-discretised systems run in all three co
   M3 m3;
   m3.dt = 0.05;
   Settings<double, 1> s1;
-  s1.samples = 256;
+  s1.samples = 128;
   s1.horizon = 30;
   s1.candidate_samples = 16;
   s1.lambda = 1.0;

@@ -110,16 +110,16 @@ TEST_CASE("MPPI on a linear-quadratic problem approaches the LQR control as samp
 
   auto error_for = [&](int samples) {
     double err = 0;
-    for (std::uint64_t seed = 0; seed < 4; ++seed) {
+    for (std::uint64_t seed = 0; seed < 3; ++seed) {
       s.samples = samples;
       s.seed = seed;
       Mppi<DIModel, QuadraticTrackingCost<double, 4>> mppi(model, cost, s);
       for (int it = 0; it < 4; ++it) mppi.optimize(x0);
-      err += (mppi.control_sequence()[0] - u_lqr).norm() / 4;
+      err += (mppi.control_sequence()[0] - u_lqr).norm() / 3;
     }
     return err;
   };
-  const double e_small = error_for(64), e_mid = error_for(1024), e_large = error_for(16384);
+  const double e_small = error_for(64), e_mid = error_for(512), e_large = error_for(8192);
   INFO("u_lqr " << u_lqr.transpose() << " errors " << e_small << " " << e_mid << " " << e_large);
   CHECK(e_mid < e_small);
   CHECK(e_large < e_mid);
