@@ -35,7 +35,17 @@ add_executable(ccmkit_controller_comparison controller_comparison/main.cpp)
 target_link_libraries(ccmkit_controller_comparison PRIVATE ccmkit_controller_comparison_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_controller_comparison)
 
+# Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
+add_library(ccmkit_free_energy_bound_lib STATIC free_energy_bound/free_energy_bound.cpp)
+target_include_directories(ccmkit_free_energy_bound_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(ccmkit_free_energy_bound_lib PUBLIC ccmkit::rmppi ccmkit::ccm ccmkit_notebook_common)
+target_compile_definitions(ccmkit_free_energy_bound_lib PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+ccmkit_target_warnings(ccmkit_free_energy_bound_lib)
+add_executable(ccmkit_free_energy_bound free_energy_bound/main.cpp)
+target_link_libraries(ccmkit_free_energy_bound PRIVATE ccmkit_free_energy_bound_lib CLI11::CLI11)
+ccmkit_target_warnings(ccmkit_free_energy_bound)
+
 add_executable(ccmkit_main_job main_job.cpp)
 target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib
-  ccmkit_controller_comparison_lib CLI11::CLI11)
+  ccmkit_controller_comparison_lib ccmkit_free_energy_bound_lib CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_main_job)

@@ -11,6 +11,7 @@
 
 #include "contraction_validation/contraction_validation.hpp"
 #include "controller_comparison/controller_comparison.hpp"
+#include "free_energy_bound/free_energy_bound.hpp"
 #include "ilqg_tracking/ilqg_tracking.hpp"
 
 namespace fs = std::filesystem;
@@ -102,5 +103,19 @@ TEST_CASE("controller_comparison runs small and writes finite outputs", "[notebo
   check_outputs(dir, summary, 5);  // 3 free-energy traces, summary, candidate histogram
   s.samples = 0;
   CHECK_THROWS_WITH(run_controller_comparison(s, dir), Catch::Matchers::Contains("samples"));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("free_energy_bound runs small and writes finite outputs", "[notebooks]") {
+  FreeEnergyBoundSettings s;
+  s.steps = 4;
+  s.samples = 16;
+  s.horizon = 8;
+  s.candidate_samples = 4;
+  const auto dir = fresh_dir("free_energy");
+  const auto summary = run_free_energy_bound(s, dir);
+  check_outputs(dir, summary, 5);  // 4 cases + summary
+  s.steps = 1;
+  CHECK_THROWS_WITH(run_free_energy_bound(s, dir), Catch::Matchers::Contains("steps = 1"));
   fs::remove_all(dir);
 }
