@@ -4,7 +4,6 @@ find_package(PkgConfig REQUIRED)
 pkg_check_modules(IPOPT REQUIRED IMPORTED_TARGET ipopt)
 find_package(CLI11 REQUIRED)
 find_package(Threads REQUIRED)
-set(CCMKIT_HAVE_OFFLINE ON CACHE INTERNAL "ccmkit::offline is built (its dependencies go into ccmkitConfig.cmake)")
 
 ccmkit_add_module(offline
   SOURCES
