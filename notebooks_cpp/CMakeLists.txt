@@ -47,7 +47,7 @@ ccmkit_target_warnings(ccmkit_free_energy_bound)
 
 add_executable(ccmkit_main_job main_job.cpp)
 target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib
-  ccmkit_controller_comparison_lib ccmkit_free_energy_bound_lib CLI11::CLI11)
+  ccmkit_controller_comparison_lib ccmkit_free_energy_bound_lib ccmkit_racing_run CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_main_job)
 
 # AutoRally-style racing benchmark (issue 7): support library, ccmkit_racing.

@@ -7,6 +7,7 @@
 #include "contraction_validation/contraction_validation.hpp"
 #include "controller_comparison/controller_comparison.hpp"
 #include "free_energy_bound/free_energy_bound.hpp"
+#include "ccmkit/racing/race.hpp"
 #include "ilqg_tracking/ilqg_tracking.hpp"
 #include "report.hpp"
 
@@ -19,14 +20,16 @@ int main(int argc, char** argv) {
   std::vector<nb::ProgramSummary> results;
   bool ok = true;
   try {
-    std::cerr << "[main job] 1/4 ilqg_tracking\n";
+    std::cerr << "[main job] 1/5 ilqg_tracking\n";
     results.push_back(nb::run_ilqg_tracking({}, std::filesystem::path(out) / "ilqg_tracking"));
-    std::cerr << "[main job] 2/4 contraction_validation\n";
+    std::cerr << "[main job] 2/5 contraction_validation\n";
     results.push_back(nb::run_contraction_validation({}, std::filesystem::path(out) / "contraction_validation"));
-    std::cerr << "[main job] 3/4 controller_comparison\n";
+    std::cerr << "[main job] 3/5 controller_comparison\n";
     results.push_back(nb::run_controller_comparison({}, std::filesystem::path(out) / "controller_comparison"));
-    std::cerr << "[main job] 4/4 free_energy_bound\n";
+    std::cerr << "[main job] 4/5 free_energy_bound\n";
     results.push_back(nb::run_free_energy_bound({}, std::filesystem::path(out) / "free_energy_bound"));
+    std::cerr << "[main job] 5/5 racing (the longest: about 5-10 minutes on 2 cores)\n";
+    results.push_back(ccmkit::racing::run_racing({}, std::filesystem::path(out) / "racing"));
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_main_job: " << e.what() << "\n";
     return 2;
