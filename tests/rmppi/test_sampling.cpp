@@ -223,3 +223,14 @@ TEST_CASE("Lipschitz estimates for Lemma 3: empirical <= analytic, close for sim
   CHECK(L_est > 0.5 * cost.crash_weight / (0.3 * cost.half_width));
   REQUIRE_THROWS_WITH((estimate_lipschitz<double, 4>(q, hi2, lo2)), Catch::Matchers::Contains("box is empty"));
 }
+
+TEST_CASE("Free energy ignores diverged rollouts and equals the closed form on finite ones", "[rmppi][free_energy]") {
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const double costs[5] = {1.0, nan, 2.0, inf, 1.5};
+  const auto f = free_energy(costs, 5, 0.5);
+  const double expect = -0.5 * std::log((std::exp(-2.0) + std::exp(-4.0) + std::exp(-3.0)) / 5.0);
+  CHECK(f.value == Approx(expect).epsilon(1e-12));
+  CHECK(std::isfinite(f.std_error));
+  const double all_bad[2] = {nan, inf};
+  CHECK(std::isfinite(free_energy(all_bad, 2, 1.0).effective_samples));
+}

@@ -77,8 +77,7 @@ template <class S>
 void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S lambda, std::vector<S>& w) {
   w.resize(costs.size());
   for (std::size_t i = 0; i < costs.size(); ++i) {
-    const S c = std::isfinite(costs[i]) ? costs[i] : std::numeric_limits<S>::max();
-    w[i] = std::exp(-(c - f.min_cost) / lambda) / f.normalizer;
+    w[i] = std::exp(-(sanitized_cost(costs[i]) - f.min_cost) / lambda) / f.normalizer;
   }
 }
 

@@ -174,14 +174,20 @@ struct FreeEnergy {
   S effective_samples = S(0);  ///< ESS = (sum w)^2 / sum w^2
 };
 
+/// A rollout whose cost is not finite (a diverged model) is treated as this cost: weight 0 unless
+/// every rollout diverged (then the weights are uniform).
+template <class S>
+CCMKIT_HD inline S sanitized_cost(S c) {
+  constexpr S kHuge = sizeof(S) >= 8 ? S(1e300) : S(1e30);
+  return (c == c && c < kHuge && c > -kHuge) ? c : kHuge;
+}
+
 template <class S>
 inline FreeEnergy<S> free_energy(const S* costs, int n, S lambda) {
   using std::exp;
   using std::log;
   using std::sqrt;
-  // A rollout whose cost is not finite (a diverged model) gets weight 0 unless all do.
-  constexpr S kHuge = S(1e300) > S(0) && sizeof(S) >= 8 ? S(1e300) : S(1e30);
-  auto finite_cost = [&](int i) { return std::isfinite(costs[i]) ? costs[i] : kHuge; };
+  auto finite_cost = [&](int i) { return sanitized_cost(costs[i]); };
   FreeEnergy<S> f;
   S rho = finite_cost(0);
   for (int i = 1; i < n; ++i)
