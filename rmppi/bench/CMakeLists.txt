@@ -1,3 +1,9 @@
 add_executable(bench_rmppi bench_rmppi.cpp)
 target_link_libraries(bench_rmppi PRIVATE ccmkit::rmppi benchmark::benchmark)
 ccmkit_target_warnings(bench_rmppi)
+# RMPPI with CCM feedback (the ccm module's CcmFeedback), when the module is present.
+if(TARGET ccmkit::ccm AND EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
+  add_executable(bench_rmppi_ccm bench_rmppi_ccm.cpp)
+  target_link_libraries(bench_rmppi_ccm PRIVATE ccmkit::rmppi ccmkit::ccm benchmark::benchmark)
+  ccmkit_target_warnings(bench_rmppi_ccm)
+endif()

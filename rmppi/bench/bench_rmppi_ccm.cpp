@@ -1,0 +1,68 @@
+// One RMPPI iteration with CCM feedback (min-norm law, published constant metric lambda = 0.8)
+// on the planar double integrator: 1024 samples x 100 steps + 9 x 64 candidate samples, 2 threads.
+// Every real-rollout step solves a geodesic (cold start), so this is far from real time on a CPU;
+// real time with CCM is the GPU back end's job. Same settings as bench_rmppi.cpp otherwise.
+#include <benchmark/benchmark.h>
+
+#include <Eigen/Eigenvalues>
+
+#include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/rmppi/controllers.hpp"
+#include "ccmkit/systems/double_integrator.hpp"
+
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+
+namespace {
+using DI = DoubleIntegrator<double>;
+using Model = ControlAffineModel<DI, ForwardEuler>;
+using Ccm = ccm::CcmFeedback<DI, 1>;
+
+Ccm make_ccm() {
+  const double a = 2.0459, b = -1.9129, c = 5.2164;
+  Mat<double, 4, 4> W = Mat<double, 4, 4>::Zero();
+  W.topLeftCorner<2, 2>() = a * Mat<double, 2, 2>::Identity();
+  W.topRightCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
+  W.bottomLeftCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
+  W.bottomRightCorner<2, 2>() = c * Mat<double, 2, 2>::Identity();
+  return Ccm(DI{}, ccm::PolynomialDualMetric<double, 4, 1>::constant(W, 0.8));
+}
+
+void BM_RmppiIteration_Ccm(benchmark::State& st) {
+  Model model;
+  model.dt = 0.02;
+  Settings<double, 2> s;
+  s.samples = 1024;
+  s.horizon = 100;
+  s.candidates = 9;
+  s.candidate_samples = 64;
+  s.lambda = 5.0;
+  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
+  s.alpha = 1000.0;
+  s.control_lower = Vec<double, 2>::Constant(-5);
+  s.control_upper = Vec<double, 2>::Constant(5);
+  s.threads = static_cast<int>(st.range(0));
+  CircleCost<double> cost;
+  cost.robust = true;
+  Rmppi<Model, CircleCost<double>, FixedFeedback<Ccm>> ctrl(model, cost, s, FixedFeedback<Ccm>{make_ccm()});
+  int k = 0;
+  for (auto _ : st) {
+    Vec<double, 4> x;
+    x << 2.0, 0.0, (k++ % 2 == 0 ? 0.0 : 0.3), 2.0;
+    benchmark::DoNotOptimize(ctrl.step(x));
+  }
+}
+BENCHMARK(BM_RmppiIteration_Ccm)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
+
+// One CCM feedback evaluation (cold-start geodesic) for scale.
+void BM_CcmFeedbackCall(benchmark::State& st) {
+  const Ccm fb = make_ccm();
+  Vec<double, 4> x, xn;
+  x << 2.0, 0.1, 0.2, 1.9;
+  xn << 2.0, 0.0, 0.0, 2.0;
+  for (auto _ : st) benchmark::DoNotOptimize(fb(0, x, xn, Vec<double, 2>::Zero()));
+}
+BENCHMARK(BM_CcmFeedbackCall);
+}  // namespace
+
+BENCHMARK_MAIN();
