@@ -31,7 +31,7 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
   s.lambda = 0.8;
   s.beta = 0.3;
   s.sigma << 1.2, 0.4, 0.4, 0.9;
-  s.alpha = 50.0;
+  s.alpha = 54.0;  // about the median of S^ here
   s.control_lower = Control2::Constant(-4);
   s.control_upper = Control2::Constant(4);
   s.seed = 77;
@@ -39,7 +39,16 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
   s.lemma3.lipschitz_terminal = 3.0;
   s.lemma3.gamma = 0.0;  // estimate from the rollouts
   const int T = s.horizon, N = s.samples;
-  const ConstantGains gains(6.0, 3.0, T);
+  // Time-varying gains with cross-coupling between the two control channels, so that a wrong
+  // time index, a transposed gain or a mixed-up channel changes the costs.
+  ConstantGains gains(6.0, 3.0, T);
+  for (int t = 0; t < T; ++t) {
+    Gain& K = gains.gains[static_cast<std::size_t>(t)];
+    K *= 1.0 + 0.05 * t;
+    K(0, 1) = 0.7 - 0.02 * t;
+    K(1, 2) = -0.4;
+    K(0, 3) = 0.3;
+  }
   Rmppi<DIModel, QCost, ConstantGains> rmppi(model, cost, s, gains);
   std::vector<Control2> U0(static_cast<std::size_t>(T));
   for (int t = 0; t < T; ++t) U0[static_cast<std::size_t>(t)] = Control2(0.5 - 0.1 * t, 0.8);
@@ -56,7 +65,6 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
       REQUIRE((eps[static_cast<std::size_t>(n * T + t)] - L * standard_normal<Control2>(NoiseKey{77, 0, 0}, n, t)).norm() < 1e-12);
 
   const Eigen::Matrix2d Si = s.sigma.inverse();
-  const Gain K = gains.gains[0];
   const double c = s.lambda * (1 - s.beta);
   std::vector<double> S_real(static_cast<std::size_t>(N)), S_nom(static_cast<std::size_t>(N)), S_open(static_cast<std::size_t>(N));
   int mixing_active = 0, mixing_clipped = 0;
@@ -68,7 +76,7 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
     for (int t = 0; t < T; ++t) {
       const Control2 e = eps[static_cast<std::size_t>(n * T + t)];
       const Control2 u = U0[static_cast<std::size_t>(t)];
-      const Control2 k = K * (x - xs);
+      const Control2 k = gains.gains[static_cast<std::size_t>(t)] * (x - xs);
       x = model.step(x, clamp2(u + k + e, -4, 4));
       xs = model.step(xs, clamp2(u + e, -4, 4));
       Sh += cost.running(x, t + 1) + 0.5 * c * k.dot(Si * k);
@@ -94,7 +102,7 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
     S_open[static_cast<std::size_t>(n)] = S + (1 - s.beta) * lr;
   }
   INFO("mixing active in " << mixing_active << ", clipped at alpha in " << mixing_clipped << " of " << N);
-  // S ~ 36-40, S^ ~ 49-53 here: the max picks min(S^, alpha) for every sample and alpha clips
+  // S ~ 36-40, S^ ~ 50-58 here: the max picks min(S^, alpha) for every sample and alpha clips
   // part of them (the other branch of the max is covered by the Lemma 1 property test).
   CHECK(mixing_active > N / 10);
   CHECK(mixing_clipped > N / 10);
@@ -117,7 +125,7 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
   const auto w_real = weights(S_real), w_nom = weights(S_nom);
   Control2 d0 = Control2::Zero();
   for (int n = 0; n < N; ++n) d0 += w_real[static_cast<std::size_t>(n)] * eps[static_cast<std::size_t>(n * T)];
-  const Control2 u_expect = clamp2(U0[0] + K * (x0 - xn0) + d0, -4, 4);
+  const Control2 u_expect = clamp2(U0[0] + gains.gains[0] * (x0 - xn0) + d0, -4, 4);
   CHECK((rep.u_applied - u_expect).norm() < 1e-10);
   for (int t = 0; t < T; ++t) {
     Control2 d = Control2::Zero();
