@@ -37,7 +37,12 @@ function(ccmkit_add_gpu_test name)
   set_tests_properties(${name} PROPERTIES LABELS "gpu" SKIP_RETURN_CODE 77)
 endfunction()
 
-foreach(module systems ilqg ccm rmppi offline install notebooks racing)
+set(_ccmkit_test_dirs systems ilqg ccm rmppi racing)
+if(NOT CCMKIT_GPU_ONLY)
+  # offline (Ipopt), the install test and the programs are not part of GPU-only builds.
+  list(APPEND _ccmkit_test_dirs offline install notebooks)
+endif()
+foreach(module ${_ccmkit_test_dirs})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)
     add_subdirectory(${module})
   endif()

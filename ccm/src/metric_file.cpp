@@ -23,10 +23,12 @@ std::string num(double v) {
   return os.str();
 }
 
-const json& member(const json& obj, const std::string& key, const std::string& path) {
+// key and path are C strings, not std::string: every caller passes literals, and binding the returned
+// reference while a std::string temporary argument dies trips GCC 13's -Wdangling-reference.
+const json& member(const json& obj, const char* key, const char* path) {
   if (!obj.is_object()) fail(path, "expected a JSON object");
   const auto it = obj.find(key);
-  if (it == obj.end()) fail(path + "." + key, "missing field");
+  if (it == obj.end()) fail(std::string(path) + "." + key, "missing field");
   return *it;
 }
 
