@@ -217,12 +217,13 @@ TEST_CASE("closed loop, Manchester-3, integral law with rho certified on a dense
   auto metric = ccm::to_polynomial_metric<double, 3, 8>(data);
   const double lambda = data.lambda;
   // Constant rho, certified here: the rho-form matrix C(x) - rho B B^T must be <= 0 on a 31^3 grid
-  // of the sub-box |x_i| <= 1 (the rho needed grows to ~8e4 at the corners of |x_i| <= 2, where
-  // the C1 margin of this metric is tight, which would make the integral law too stiff to test).
+  // of the sub-box |x_i| <= 1. For the committed metric (certified on |x_i| <= 10) rho = 600 is the
+  // smallest power-of-two multiple of 75 that passes on that grid (worst eigenvalue -0.6); 1200
+  // leaves a margin of -2.5. Larger boxes need a much larger rho, which makes the law too stiff.
   metric.has_rho = true;
   metric.rho_basis.n_terms = 1;
   metric.rho_basis.n_dep = 0;
-  metric.rho_coefficient[0] = 75.0;
+  metric.rho_coefficient[0] = 1200.0;
   const int n = 31;
   double worst = -1e300;
   for (int i = 0; i < n; ++i)
