@@ -7,43 +7,33 @@ target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_
 target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_notebook_common)
 
+# ccmkit_add_program(<name> LIBS ... [READS_SOURCE_TREE]): library ccmkit_<name>_lib from
+# <name>/<name>.cpp (the run_<name>() function the main job calls) and the thin command-line program
+# ccmkit_<name> from <name>/main.cpp. READS_SOURCE_TREE defines CCMKIT_SOURCE_DIR for programs that
+# read committed files (metrics) from the source tree.
+function(ccmkit_add_program name)
+  cmake_parse_arguments(ARG "READS_SOURCE_TREE" "" "LIBS" ${ARGN})
+  set(lib ccmkit_${name}_lib)
+  add_library(${lib} STATIC ${name}/${name}.cpp)
+  target_include_directories(${lib} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+  target_link_libraries(${lib} PUBLIC ${ARG_LIBS} ccmkit_notebook_common)
+  if(ARG_READS_SOURCE_TREE)
+    target_compile_definitions(${lib} PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  endif()
+  ccmkit_target_warnings(${lib})
+  add_executable(ccmkit_${name} ${name}/main.cpp)
+  target_link_libraries(ccmkit_${name} PRIVATE ${lib} CLI11::CLI11)
+  ccmkit_target_warnings(ccmkit_${name})
+endfunction()
+
 # iLQG tracking demonstration (PVTOL): nominal trajectory by iLQG, closed loop with the tracking gains.
-add_library(ccmkit_ilqg_tracking_lib STATIC ilqg_tracking/ilqg_tracking.cpp)
-target_include_directories(ccmkit_ilqg_tracking_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ccmkit_ilqg_tracking_lib PUBLIC ccmkit::ilqg ccmkit_notebook_common)
-ccmkit_target_warnings(ccmkit_ilqg_tracking_lib)
-add_executable(ccmkit_ilqg_tracking ilqg_tracking/main.cpp)
-target_link_libraries(ccmkit_ilqg_tracking PRIVATE ccmkit_ilqg_tracking_lib CLI11::CLI11)
-ccmkit_target_warnings(ccmkit_ilqg_tracking)
-
+ccmkit_add_program(ilqg_tracking LIBS ccmkit::ilqg)
 # Exponential-tracking validation: CCM (certified metric) vs iLQG on Manchester-3 and the double integrator.
-add_library(ccmkit_contraction_validation_lib STATIC contraction_validation/contraction_validation.cpp)
-target_include_directories(ccmkit_contraction_validation_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ccmkit_contraction_validation_lib PUBLIC ccmkit::ilqg ccmkit::ccm ccmkit_notebook_common Threads::Threads)
-target_compile_definitions(ccmkit_contraction_validation_lib PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-ccmkit_target_warnings(ccmkit_contraction_validation_lib)
-add_executable(ccmkit_contraction_validation contraction_validation/main.cpp)
-target_link_libraries(ccmkit_contraction_validation PRIVATE ccmkit_contraction_validation_lib CLI11::CLI11)
-ccmkit_target_warnings(ccmkit_contraction_validation)
-
+ccmkit_add_program(contraction_validation LIBS ccmkit::ilqg ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
 # MPPI vs Tube-MPPI vs RMPPI on the double-integrator circle task.
-add_library(ccmkit_controller_comparison_lib STATIC controller_comparison/controller_comparison.cpp)
-target_include_directories(ccmkit_controller_comparison_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ccmkit_controller_comparison_lib PUBLIC ccmkit::rmppi ccmkit_notebook_common)
-ccmkit_target_warnings(ccmkit_controller_comparison_lib)
-add_executable(ccmkit_controller_comparison controller_comparison/main.cpp)
-target_link_libraries(ccmkit_controller_comparison PRIVATE ccmkit_controller_comparison_lib CLI11::CLI11)
-ccmkit_target_warnings(ccmkit_controller_comparison)
-
+ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi)
 # Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
-add_library(ccmkit_free_energy_bound_lib STATIC free_energy_bound/free_energy_bound.cpp)
-target_include_directories(ccmkit_free_energy_bound_lib PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(ccmkit_free_energy_bound_lib PUBLIC ccmkit::rmppi ccmkit::ccm ccmkit_notebook_common)
-target_compile_definitions(ccmkit_free_energy_bound_lib PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
-ccmkit_target_warnings(ccmkit_free_energy_bound_lib)
-add_executable(ccmkit_free_energy_bound free_energy_bound/main.cpp)
-target_link_libraries(ccmkit_free_energy_bound PRIVATE ccmkit_free_energy_bound_lib CLI11::CLI11)
-ccmkit_target_warnings(ccmkit_free_energy_bound)
+ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE)
 
 add_executable(ccmkit_main_job main_job.cpp)
 target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib
