@@ -8,3 +8,8 @@ endif()
 if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_rmppi_gpu SOURCES test_rmppi_gpu.cu LIBS ccmkit::rmppi)
 endif()
+if(CCMKIT_ENABLE_CUDA AND TARGET ccmkit::rmppi_cuda)
+  # The CUDA back end against the CPU controllers (parity), skipped without a GPU.
+  ccmkit_add_gpu_test(test_rmppi_cuda SOURCES test_rmppi_cuda.cu LIBS ccmkit::rmppi_cuda ccmkit::ccm)
+  target_compile_definitions(test_rmppi_cuda PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+endif()

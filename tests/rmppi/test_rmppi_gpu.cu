@@ -64,8 +64,8 @@ TEST_CASE("GPU augmented rollouts (double) reproduce the CPU's noise and costs",
   s.seed = 42;
   validate(s);
   SamplerConstants<double, 2> c;
-  cholesky_lower<double, 2>(s.sigma, c.sigma_chol);
-  c.sigma_inv = spd_inverse_from_cholesky<double, 2>(c.sigma_chol);
+  linalg::cholesky<double, 2>(s.sigma, c.sigma_chol);
+  c.sigma_inv = linalg::cholesky_inverse<double, 2>(c.sigma_chol);
   c.lambda = s.lambda;
   c.control_cost = s.lambda * (1 - s.beta);
   c.nominal_control_cost = s.lambda;

@@ -68,6 +68,9 @@ class CcmFeedback {
   using Solver = GeodesicSolver<S, NX, MaxDegree, MaxNodes>;
   using Geodesic = GeodesicResult<S, NX, MaxDegree>;
   using Result = CcmFeedbackResult<S, NU>;
+  /// What one sampled rollout carries from step to step (rmppi/sampling.hpp): the last geodesic,
+  /// which warm-starts the next solve of the same rollout.
+  using RolloutState = Geodesic;
 
   CcmFeedback(const Sys& sys, const Metric& metric, const GeodesicSettings& geodesic = {},
               const CcmFeedbackSettings& settings = {})

@@ -14,6 +14,7 @@
 #include "ccmkit/ilqg/cost.hpp"
 #include "ccmkit/ilqg/validation.hpp"
 #include "ccmkit/systems/discrete_model.hpp"
+#include "ccmkit/systems/small_linalg.hpp"
 
 namespace ccmkit::ilqg {
 
@@ -49,6 +50,43 @@ struct TrackingGains {
   GainScheduleFeedback<Model> feedback() const { return {K.data(), horizon()}; }
 };
 
+/// The tracking-gain recursion itself: device-safe (CCMKIT_HD, no allocation, no Eigen
+/// decomposition), so the GPU back end recomputes the gains along its nominal trajectory with this
+/// same code. With A_t, B_t the model's Jacobians at (x*_t, u*_t) and the tracking cost
+/// 1/2 dx^T Q dx + 1/2 du^T R du per step, 1/2 dx^T Qf dx at T (its gradient vanishes on the
+/// nominal, so the feed-forward k_t of the iLQG backward pass is 0):
+///   P_T = Qf;  Quu = R + B^T P B;  Qux = B^T P A;  K_t = -Quu^{-1} Qux;
+///   P_t = Q + A^T P A + Qux^T K_t   (symmetrised).
+/// Writes K[0..T-1]; returns false (K partly written) when some Quu is not positive definite or an
+/// input is not finite.
+template <DiscreteModel Model>
+CCMKIT_HD bool tracking_gain_recursion(const Model& model, const typename Model::State* xs_nom,
+                                       const typename Model::Control* us_nom, int T,
+                                       const Mat<typename Model::Scalar, Model::kNX, Model::kNX>& Q,
+                                       const Mat<typename Model::Scalar, Model::kNU, Model::kNU>& R,
+                                       const Mat<typename Model::Scalar, Model::kNX, Model::kNX>& Qf,
+                                       Mat<typename Model::Scalar, Model::kNU, Model::kNX>* K) {
+  using S = typename Model::Scalar;
+  constexpr int NX = Model::kNX;
+  constexpr int NU = Model::kNU;
+  Mat<S, NX, NX> P = Qf;
+  for (int t = T - 1; t >= 0; --t) {
+    const auto J = model.jacobians(xs_nom[t], us_nom[t]);
+    const Mat<S, NX, NX> PA = P * J.A;
+    const Mat<S, NU, NU> Quu = R + J.B.transpose() * P * J.B;
+    const Mat<S, NU, NX> Qux = J.B.transpose() * PA;
+    Mat<S, NU, NU> L = Mat<S, NU, NU>::Zero();
+    if (!linalg::cholesky<S, NU>(Quu, L)) return false;
+    Mat<S, NU, NX> Kt;
+    for (int j = 0; j < NX; ++j) Kt.col(j) = -linalg::cholesky_solve<S, NU>(L, Vec<S, NU>(Qux.col(j)));
+    if (!linalg::all_finite(Kt)) return false;
+    K[t] = Kt;
+    const Mat<S, NX, NX> Pn = Q + J.A.transpose() * PA + Qux.transpose() * Kt;
+    P = S(0.5) * (Pn + Pn.transpose());
+  }
+  return true;
+}
+
 /// Gains along (xs_nom, us_nom) for a discrete model (xs_nom: T + 1 states, us_nom: T controls).
 template <DiscreteModel Model>
 TrackingGains<Model> compute_tracking_gains(const Model& model, const std::vector<typename Model::State>& xs_nom,
@@ -56,27 +94,23 @@ TrackingGains<Model> compute_tracking_gains(const Model& model, const std::vecto
                                             const Mat<typename Model::Scalar, Model::kNX, Model::kNX>& Q,
                                             const Mat<typename Model::Scalar, Model::kNU, Model::kNU>& R,
                                             const Mat<typename Model::Scalar, Model::kNX, Model::kNX>& Qf) {
-  using S = typename Model::Scalar;
   if (us_nom.empty()) throw std::invalid_argument("compute_tracking_gains: us_nom is empty; expected horizon >= 1 controls");
   if (xs_nom.size() != us_nom.size() + 1)
     throw std::invalid_argument("compute_tracking_gains: xs_nom has " + std::to_string(xs_nom.size()) +
                                 " states; expected us_nom.size() + 1 = " + std::to_string(us_nom.size() + 1));
   for (std::size_t t = 0; t < xs_nom.size(); ++t) require_finite(xs_nom[t], "compute_tracking_gains: xs_nom", t);
   for (std::size_t t = 0; t < us_nom.size(); ++t) require_finite(us_nom[t], "compute_tracking_gains: us_nom", t);
-  const QuadraticTrackingCost<S, Model::kNX, Model::kNU> cost(Q, R, Qf, xs_nom, us_nom);
-
-  BackwardPassWorkspace<Model> ws;
-  ws.resize(static_cast<int>(us_nom.size()));
-  for (std::size_t t = 0; t < us_nom.size(); ++t) {
-    ws.jacobians[t] = model.jacobians(xs_nom[t], us_nom[t]);
-    ws.running[t] = cost.running_derivatives(static_cast<int>(t), xs_nom[t], us_nom[t]);
-  }
-  ws.terminal = cost.terminal_derivatives(xs_nom.back());
-  // R is positive definite and Vxx stays positive semidefinite, so Quu = R + B^T Vxx B is positive
-  // definite and no regularisation is needed.
-  if (!riccati_backward_pass(ws, S(0), ControlLimits::kNone, us_nom, us_nom[0], us_nom[0]))
-    throw std::runtime_error("compute_tracking_gains: Quu lost positive definiteness (numerical breakdown)");
-  return TrackingGains<Model>{std::move(ws.K)};
+  require_finite(Q, "compute_tracking_gains: Q", 0);
+  require_finite(R, "compute_tracking_gains: R", 0);
+  require_finite(Qf, "compute_tracking_gains: Qf", 0);
+  TrackingGains<Model> gains;
+  gains.K.resize(us_nom.size());
+  // R is positive definite and P stays positive semidefinite, so Quu = R + B^T P B is positive
+  // definite; a failure is a numerical breakdown (or an R that is not positive definite).
+  if (!tracking_gain_recursion(model, xs_nom.data(), us_nom.data(), static_cast<int>(us_nom.size()), Q, R, Qf, gains.K.data()))
+    throw std::runtime_error("compute_tracking_gains: Quu = R + B^T P B is not positive definite (is R positive definite?) "
+                             "or the gains are not finite");
+  return gains;
 }
 
 /// Convenience overload for a control-affine system with an integrator and time step dt [s].

@@ -56,8 +56,8 @@ SamplerConstants<typename M::Scalar, M::kNU> make_constants(const M& model, cons
   using S = typename M::Scalar;
   validate(s);
   SamplerConstants<S, M::kNU> c;
-  cholesky_lower<S, M::kNU>(s.sigma, c.sigma_chol);
-  c.sigma_inv = spd_inverse_from_cholesky<S, M::kNU>(c.sigma_chol);
+  linalg::cholesky<S, M::kNU>(s.sigma, c.sigma_chol);
+  c.sigma_inv = linalg::cholesky_inverse<S, M::kNU>(c.sigma_chol);
   c.lambda = s.lambda;
   c.control_cost = s.lambda * (S(1) - s.beta);
   c.nominal_control_cost = s.lambda;
@@ -82,6 +82,29 @@ void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S l
 }
 
 }  // namespace detail
+
+/// Lemma 3's right-hand side (settings.hpp, Lemma3Terms) for real state x, nominal x_nom, applied u,
+/// F_MC(x_nom), the estimated Monte-Carlo error and the gamma in use: the one implementation the
+/// CPU and GPU controllers report.
+template <RolloutModel M>
+Lemma3Terms<typename M::Scalar> lemma3_terms(const M& model, const Settings<typename M::Scalar, M::kNU>& settings,
+                                             const typename M::State& x, const typename M::State& x_nom,
+                                             const typename M::Control& u, typename M::Scalar f_nominal,
+                                             typename M::Scalar mc_error, typename M::Scalar gamma) {
+  using S = typename M::Scalar;
+  const auto& l = settings.lemma3;
+  const int T = settings.horizon;
+  Lemma3Terms<S> r;
+  r.alpha_minus_free_energy_nominal = settings.alpha - f_nominal;
+  r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
+  r.gamma = gamma;
+  const S gT = std::pow(gamma, S(T));
+  const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T) : (S(1) - gT) / (S(1) - gamma);
+  r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
+  r.d_f = (model.step(x, u) - x).norm() + (x_nom - x).norm();
+  r.rhs = r.alpha_minus_free_energy_nominal + S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
+  return r;
+}
 
 /// Shared CPU machinery: settings, constants, pool, sequence and buffers.
 template <RolloutModel M, class C>
@@ -119,6 +142,10 @@ class SamplerCore {
   }
   /// The noise of the last sampling pass, sample-major: eps[n * T + t].
   const std::vector<Control>& last_noise() const { return eps_; }
+  /// The normalised weights that produced the last update of the sequence U.
+  const std::vector<S>& last_weights() const { return weights_; }
+  /// Total costs of the last pass from the sampled (MPPI: real, Tube-MPPI: nominal) state.
+  const std::vector<S>& last_costs() const { return costs_; }
   std::uint64_t iteration() const { return iteration_; }
 
  protected:
@@ -172,17 +199,7 @@ class SamplerCore {
 
   /// Lemma 3's right-hand side for real state x, nominal x_nom, applied u, F_MC(x_nom).
   Lemma3Terms<S> lemma3(const State& x, const State& x_nom, const Control& u, S f_nominal, S mc_error, S gamma) const {
-    const auto& l = settings_.lemma3;
-    Lemma3Terms<S> r;
-    r.alpha_minus_free_energy_nominal = settings_.alpha - f_nominal;
-    r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
-    r.gamma = gamma;
-    const S gT = std::pow(gamma, S(T()));
-    const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T()) : (S(1) - gT) / (S(1) - gamma);
-    r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
-    r.d_f = (model_.step(x, u) - x).norm() + (x_nom - x).norm();
-    r.rhs = r.alpha_minus_free_energy_nominal + S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
-    return r;
+    return lemma3_terms(model_, settings_, x, x_nom, u, f_nominal, mc_error, gamma);
   }
 
   M model_;
@@ -263,6 +280,8 @@ class TubeMppi : public SamplerCore<M, C> {
     x_nom_ = x;
     initialised_ = true;
   }
+  /// Total costs of the last pass from the real state (same noise as last_costs()).
+  const std::vector<S>& last_real_costs() const { return costs_real_; }
 
   Report step(const State& x) {
     if (!initialised_) set_nominal_state(x);
@@ -360,16 +379,12 @@ class Rmppi : public SamplerCore<M, C> {
 
   /// Algorithm 3 for the real state x from the current x* (= x*_{t-1}) and U (no side effects).
   Propagation nominal_state_propagation(const State& x) const {
-    const int R = this->settings_.candidates, h = (R - 1) / 2, Nc = this->settings_.candidate_samples;
+    const int R = this->settings_.candidates, Nc = this->settings_.candidate_samples;
     const int T_ = this->T();
     Propagation p;
     const State x_prop = this->model_.step(x_nom_, clamp_box(this->U_[0], this->consts_));
     p.candidates.resize(static_cast<std::size_t>(R));
-    for (int i = 0; i <= h; ++i)
-      p.candidates[static_cast<std::size_t>(i)] = x_nom_ + (S(i) / S(h)) * (x_prop - x_nom_);
-    for (int i = h + 1; i < R; ++i)
-      p.candidates[static_cast<std::size_t>(i)] = x_prop + (S(i - h) / S(h)) * (x - x_prop);
-    p.candidates[static_cast<std::size_t>(R - 1)] = x;  // exactly the real state
+    for (int i = 0; i < R; ++i) p.candidates[static_cast<std::size_t>(i)] = nominal_candidate(x_nom_, x_prop, x, i, R);
     std::vector<Control> shifted = this->U_;
     Base::shift(shifted, this->fill());
     // Common random numbers: sample j of every candidate uses the same noise (stream 1), so the
@@ -386,18 +401,10 @@ class Rmppi : public SamplerCore<M, C> {
       }
     });
     p.free_energies.resize(static_cast<std::size_t>(R));
-    p.chosen = -1;
-    S best = std::numeric_limits<S>::infinity();
-    for (int i = 0; i < R; ++i) {
-      const S Fi = free_energy(costs.data() + i * Nc, Nc, this->settings_.lambda).value;
-      p.free_energies[static_cast<std::size_t>(i)] = Fi;
-      const S dist = (p.candidates[static_cast<std::size_t>(i)] - x).norm();
-      if (Fi <= this->settings_.alpha && dist < best) {
-        best = dist;
-        p.chosen = i;
-      }
-    }
-    if (p.chosen < 0) p.chosen = 0;  // no candidate passes: keep x*_{t-1} and U
+    for (int i = 0; i < R; ++i)
+      p.free_energies[static_cast<std::size_t>(i)] = free_energy(costs.data() + i * Nc, Nc, this->settings_.lambda).value;
+    // No candidate passes: 0, keep x*_{t-1} and U.
+    p.chosen = choose_nominal_candidate(p.free_energies.data(), R, this->settings_.alpha, x_nom_, x_prop, x);
     p.x_nominal = p.candidates[static_cast<std::size_t>(p.chosen)];
     p.sequence = p.chosen == 0 ? this->U_ : shifted;
     return p;

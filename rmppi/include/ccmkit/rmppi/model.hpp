@@ -20,6 +20,7 @@
 #include "ccmkit/systems/discrete_model.hpp"
 #include "ccmkit/systems/discretization.hpp"
 #include "ccmkit/systems/feedback.hpp"
+#include "ccmkit/systems/small_linalg.hpp"
 #include "ccmkit/systems/system.hpp"
 
 namespace ccmkit::rmppi {
@@ -61,47 +62,5 @@ struct NoFeedback {
     return M::Control::Zero();
   }
 };
-
-/// Small dense linear algebra that also runs in device code (Eigen's decompositions do not).
-/// Cholesky A = L L^T of a symmetric matrix; returns false unless A is positive definite.
-template <class S, int N>
-CCMKIT_HD inline bool cholesky_lower(const Mat<S, N, N>& A, Mat<S, N, N>& L) {
-  using std::sqrt;
-  L.setZero();
-  for (int j = 0; j < N; ++j) {
-    S d = A(j, j);
-    for (int k = 0; k < j; ++k) d -= L(j, k) * L(j, k);
-    if (!(d > S(0))) return false;  // also rejects NaN
-    L(j, j) = sqrt(d);
-    for (int i = j + 1; i < N; ++i) {
-      S s = A(i, j);
-      for (int k = 0; k < j; ++k) s -= L(i, k) * L(j, k);
-      L(i, j) = s / L(j, j);
-    }
-  }
-  return true;
-}
-
-/// A^{-1} from the Cholesky factor L of A (A = L L^T): solve L Y = I, then L^T X = Y.
-template <class S, int N>
-CCMKIT_HD inline Mat<S, N, N> spd_inverse_from_cholesky(const Mat<S, N, N>& L) {
-  Mat<S, N, N> Y = Mat<S, N, N>::Zero();
-  for (int c = 0; c < N; ++c) {
-    for (int i = 0; i < N; ++i) {
-      S s = (i == c) ? S(1) : S(0);
-      for (int k = 0; k < i; ++k) s -= L(i, k) * Y(k, c);
-      Y(i, c) = s / L(i, i);
-    }
-  }
-  Mat<S, N, N> X = Mat<S, N, N>::Zero();
-  for (int c = 0; c < N; ++c) {
-    for (int i = N - 1; i >= 0; --i) {
-      S s = Y(i, c);
-      for (int k = i + 1; k < N; ++k) s -= L(k, i) * X(k, c);
-      X(i, c) = s / L(i, i);
-    }
-  }
-  return X;
-}
 
 }  // namespace ccmkit::rmppi

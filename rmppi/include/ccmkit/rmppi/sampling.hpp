@@ -68,6 +68,37 @@ CCMKIT_HD inline Vec<S, NU> clamp_box(const Vec<S, NU>& u, const SamplerConstant
   return u.cwiseMax(c.lower).cwiseMin(c.upper);
 }
 
+/// Algorithm 3's candidate i of R (R odd, h = (R - 1)/2) on the polyline from the previous nominal
+/// x*_{t-1} through its propagation x_prop = step(x*_{t-1}, u_0) to the real state x:
+/// p_i = x*_{t-1} + (i/h)(x_prop - x*_{t-1}) for i <= h, p_i = x_prop + ((i-h)/h)(x - x_prop) beyond,
+/// and p_{R-1} = x exactly.
+template <class S, int NX>
+CCMKIT_HD inline Vec<S, NX> nominal_candidate(const Vec<S, NX>& x_nom_prev, const Vec<S, NX>& x_prop,
+                                              const Vec<S, NX>& x, int i, int R) {
+  const int h = (R - 1) / 2;
+  if (i >= R - 1) return x;
+  if (i <= h) return x_nom_prev + (S(i) / S(h)) * (x_prop - x_nom_prev);
+  return x_prop + (S(i - h) / S(h)) * (x - x_prop);
+}
+
+/// Algorithm 3's choice: the candidate closest to x among those with F_i <= alpha (the first on
+/// ties); 0 (keep x*_{t-1} and U) when none passes.
+template <class S, int NX>
+CCMKIT_HD inline int choose_nominal_candidate(const S* free_energies, int R, S alpha, const Vec<S, NX>& x_nom_prev,
+                                              const Vec<S, NX>& x_prop, const Vec<S, NX>& x) {
+  int chosen = -1;
+  S best = S(0);
+  for (int i = 0; i < R; ++i) {
+    if (!(free_energies[i] <= alpha)) continue;
+    const S dist = (nominal_candidate(x_nom_prev, x_prop, x, i, R) - x).norm();
+    if (chosen < 0 || dist < best) {
+      best = dist;
+      chosen = i;
+    }
+  }
+  return chosen < 0 ? 0 : chosen;
+}
+
 /// Costs of one open-loop rollout (MPPI, Tube-MPPI, RMPPI candidates, Algorithm 3).
 template <class S>
 struct OpenLoopCosts {
@@ -110,6 +141,32 @@ struct AugmentedCosts {
   S contraction = S(-1);   ///< max_t (||x_t - x*_t|| / ||x_0 - x*_0||)^(1/t); -1 if x_0 = x*_0
 };
 
+/// Feedback laws that carry state along one rollout declare `RolloutState` and a 5-argument call
+/// fb(t, x, x_nom, u_nom, state&). The CCM feedback does (its geodesic): each rollout warm-starts
+/// the geodesic of step t from its own step t-1, on the CPU and on the GPU alike. Feedback without
+/// it (gain schedules, NoFeedback) is called with 4 arguments.
+template <class FB>
+struct RolloutFeedbackState {
+  struct None {};
+  using type = None;
+};
+template <class FB>
+  requires requires { typename FB::RolloutState; }
+struct RolloutFeedbackState<FB> {
+  using type = typename FB::RolloutState;
+};
+
+template <class FB, class State, class Control, class St>
+CCMKIT_HD inline Control evaluate_feedback(const FB& fb, int t, const State& x, const State& x_nom, const Control& u,
+                                           St& state) {
+  if constexpr (requires { typename FB::RolloutState; }) {
+    return fb(t, x, x_nom, u, state);
+  } else {
+    (void)state;
+    return fb(t, x, x_nom, u);
+  }
+}
+
 /// One rollout of Algorithm 2 for sample n: the real system with feedback k_t = fb(t, x, x*, u_t)
 /// inside, the nominal system without, both driven by the same noise.
 template <RolloutModel M, class C, class FB>
@@ -129,10 +186,11 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
   // Contraction estimate g = max_t (||e_t|| / ||e_0||)^(1/t) without a pow per step: keep
   // g2pow = g^(2t); a new maximum is only possible where ||e_t||^2 / ||e_0||^2 > g2pow.
   S g = S(0), g2pow = S(0);
+  typename RolloutFeedbackState<FB>::type fb_state{};
   for (int t = 0; t < T; ++t) {
     const Control eps = sample_noise(c, sample, t);
     if (eps_out != nullptr) eps_out[t] = eps;
-    const Control k = fb(t, x, xn, U[t]);
+    const Control k = evaluate_feedback(fb, t, x, xn, U[t], fb_state);
     x = model.step(x, clamp_box(Control(U[t] + eps + k), c));
     xn = model.step(xn, clamp_box(Control(U[t] + eps), c));
     const S qx = cost.running(x, t + 1);
@@ -177,18 +235,36 @@ struct FreeEnergy {
 /// A rollout whose cost is not finite (a diverged model) is treated as this cost: weight 0 unless
 /// every rollout diverged (then the weights are uniform).
 template <class S>
+CCMKIT_HD constexpr S cost_ceiling() {
+  return sizeof(S) >= 8 ? S(1e300) : S(1e30);
+}
+template <class S>
 CCMKIT_HD inline S sanitized_cost(S c) {
-  constexpr S kHuge = sizeof(S) >= 8 ? S(1e300) : S(1e30);
+  constexpr S kHuge = cost_ceiling<S>();
   return (c == c && c < kHuge && c > -kHuge) ? c : kHuge;
+}
+
+/// The free-energy statistics from the baseline rho = min_n S_n and the sums eta = sum_n w_n,
+/// eta2 = sum_n w_n^2 of w_n = exp(-(S_n - rho)/lambda): shared by the CPU loop below and the GPU's
+/// block reductions.
+template <class S>
+CCMKIT_HD inline FreeEnergy<S> free_energy_from_sums(S rho, S eta, S eta2, int n, S lambda) {
+  using std::log;
+  using std::sqrt;
+  FreeEnergy<S> f;
+  f.min_cost = rho;
+  f.normalizer = eta;
+  f.value = rho - lambda * log(eta / S(n));
+  f.effective_samples = eta * eta / eta2;
+  const S v = S(1) / f.effective_samples - S(1) / S(n);
+  f.std_error = lambda * sqrt(v > S(0) ? v : S(0));
+  return f;
 }
 
 template <class S>
 inline FreeEnergy<S> free_energy(const S* costs, int n, S lambda) {
   using std::exp;
-  using std::log;
-  using std::sqrt;
   auto finite_cost = [&](int i) { return sanitized_cost(costs[i]); };
-  FreeEnergy<S> f;
   S rho = finite_cost(0);
   for (int i = 1; i < n; ++i)
     if (finite_cost(i) < rho) rho = finite_cost(i);
@@ -198,13 +274,7 @@ inline FreeEnergy<S> free_energy(const S* costs, int n, S lambda) {
     eta += w;
     eta2 += w * w;
   }
-  f.min_cost = rho;
-  f.normalizer = eta;
-  f.value = rho - lambda * log(eta / S(n));
-  f.effective_samples = eta * eta / eta2;
-  const S v = S(1) / f.effective_samples - S(1) / S(n);
-  f.std_error = lambda * sqrt(v > S(0) ? v : S(0));
-  return f;
+  return free_energy_from_sums(rho, eta, eta2, n, lambda);
 }
 
 }  // namespace ccmkit::rmppi

@@ -93,8 +93,8 @@ void validate(const Settings<S, NU>& s) {
   if (!s.sigma.allFinite() || (s.sigma - s.sigma.transpose()).cwiseAbs().maxCoeff() >
                                    S(1e-12) * (S(1) + s.sigma.cwiseAbs().maxCoeff()))
     fail("sigma", fmt(s.sigma), "a finite symmetric matrix");
-  Mat<S, NU, NU> L;
-  if (!cholesky_lower<S, NU>(s.sigma, L)) fail("sigma", fmt(s.sigma), "a positive definite matrix");
+  Mat<S, NU, NU> L = Mat<S, NU, NU>::Zero();
+  if (!linalg::cholesky<S, NU>(s.sigma, L)) fail("sigma", fmt(s.sigma), "a positive definite matrix");
   for (int i = 0; i < NU; ++i) {
     if (std::isnan(double(s.control_lower(i))) || std::isnan(double(s.control_upper(i))) ||
         s.control_lower(i) > s.control_upper(i))

@@ -1,0 +1,522 @@
+#pragma once
+// MPPI, Tube-MPPI and Robust MPPI on the GPU (the CUDA back end of controllers.hpp).
+//
+// Same algorithms, settings, noise and conventions as the CPU controllers (controllers.hpp); the
+// per-rollout code, the models, costs and feedback laws are the CCMKIT_HD code both back ends
+// share. With the same settings and seed the GPU step reproduces the CPU step (to rounding; tests
+// compare float GPU against double CPU to 1e-4 relative).
+//
+// One iteration (step):
+//   - one host-to-device copy (the measured state and two flags, from pinned memory),
+//   - a fixed chain of kernels (kernels.cuh): rollouts, free energies and weights, weighted noise
+//     sums, a small end-of-step kernel (MPPI: 3, Tube-MPPI: 4, RMPPI: 7 launches),
+//   - one device-to-host copy: the StepOutput (applied control, free energies, candidate, ...).
+// The chain is captured once into a CUDA graph and replayed (GpuSettings::use_graph); all buffers
+// are allocated at construction, none per iteration. The control sequence, nominal state, gains and
+// noise key stay on the device; control_sequence(), last_costs() etc. copy on demand (for tests
+// and plots, not part of an iteration).
+//
+// Pointers inside models, costs and feedback (cost maps, references) must point to device memory.
+// After changing the cost (set_cost) the graph is re-captured at the next step.
+//
+// GPU feedback providers (Tube-MPPI and RMPPI): a host object with
+//   void allocate(int T);      // device memory for a horizon T
+//   View view() const;         // trivially copyable, passed to kernels, with
+//     __device__ bool update(const State* xs, const Control* us, int T) const;  // one thread
+//     CCMKIT_HD <feedback> feedback() const;  // a RolloutFeedback for the rollouts
+// GpuFixedFeedback<FB> (no update: CCM, fixed gains, none) and GpuIlqgFeedback<Model> (the ilqg
+// module's tracking_gain_recursion along the nominal trajectory, as IlqgTrackingFeedback on the CPU).
+
+#include <cuda_runtime.h>
+
+#include <cmath>
+#include <cstdint>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+#include "ccmkit/ilqg/tracking_gains.hpp"
+#include "ccmkit/rmppi/controllers.hpp"
+#include "ccmkit/rmppi/cuda/device_memory.cuh"
+#include "ccmkit/rmppi/cuda/kernels.cuh"
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
+
+namespace ccmkit::rmppi::cuda {
+
+/// Launch configuration of the GPU back end (defaults in brackets, chosen by measurement: see
+/// docs/benchmarks.md).
+struct GpuSettings {
+  int rollout_block = 64;     ///< threads per block of the rollout kernels [64]
+  int reduction_block = 256;  ///< threads per block of the free-energy and update kernels [256]
+  bool use_graph = true;      ///< capture the step into a CUDA graph and replay it [true]
+};
+
+/// A feedback that does not depend on the nominal trajectory (CCM, a fixed gain, none).
+template <class FB>
+struct GpuFixedFeedback {
+  FB fb{};
+  struct View {
+    FB fb;
+    template <class X, class U>
+    __device__ bool update(const X* /*xs*/, const U* /*us*/, int /*T*/) const {
+      return true;
+    }
+    CCMKIT_HD const FB& feedback() const { return fb; }
+  };
+  void allocate(int /*T*/) {}
+  View view() const { return View{fb}; }
+};
+
+/// iLQG tracking gains recomputed on the device along the nominal trajectory every step.
+template <DiscreteModel Model>
+struct GpuIlqgFeedback {
+  using S = typename Model::Scalar;
+  using Gain = Mat<S, Model::kNU, Model::kNX>;
+  Model model{};
+  Mat<S, Model::kNX, Model::kNX> Q = Mat<S, Model::kNX, Model::kNX>::Identity();
+  Mat<S, Model::kNU, Model::kNU> R = Mat<S, Model::kNU, Model::kNU>::Identity();
+  Mat<S, Model::kNX, Model::kNX> Qf = Mat<S, Model::kNX, Model::kNX>::Identity();
+  DeviceBuffer<Gain> gains{};
+
+  struct View {
+    Model model;
+    Mat<S, Model::kNX, Model::kNX> Q;
+    Mat<S, Model::kNU, Model::kNU> R;
+    Mat<S, Model::kNX, Model::kNX> Qf;
+    Gain* gains;
+    int horizon;
+    __device__ bool update(const typename Model::State* xs, const typename Model::Control* us, int T) const {
+      if (ilqg::tracking_gain_recursion(model, xs, us, T, Q, R, Qf, gains)) return true;
+      for (int t = 0; t < T; ++t) gains[t] = Gain::Zero();  // never leave NaN gains behind
+      return false;
+    }
+    CCMKIT_HD ilqg::GainScheduleFeedback<Model> feedback() const { return {gains, horizon}; }
+  };
+
+  GpuIlqgFeedback() = default;
+  /// Same weights and model as a CPU provider (converted to this provider's scalar).
+  template <class CpuModel>
+  static GpuIlqgFeedback like(const IlqgTrackingFeedback<CpuModel>& cpu, const Model& model) {
+    GpuIlqgFeedback g;
+    g.model = model;
+    g.Q = cpu.Q.template cast<S>();
+    g.R = cpu.R.template cast<S>();
+    g.Qf = cpu.Qf.template cast<S>();
+    return g;
+  }
+  void allocate(int T) {
+    if (!Q.allFinite() || !R.allFinite() || !Qf.allFinite())
+      throw std::invalid_argument("GpuIlqgFeedback: Q, R and Qf must be finite");
+    Mat<S, Model::kNU, Model::kNU> L = Mat<S, Model::kNU, Model::kNU>::Zero();
+    if (!linalg::cholesky<S, Model::kNU>(R, L))
+      throw std::invalid_argument("GpuIlqgFeedback: R is not positive definite");
+    gains.resize(static_cast<std::size_t>(T));
+    check(cudaMemset(gains.data(), 0, sizeof(Gain) * static_cast<std::size_t>(T)), "cudaMemset(gains)");
+  }
+  View view() const { return View{model, Q, R, Qf, const_cast<Gain*>(gains.data()), static_cast<int>(gains.size())}; }
+};
+
+/// Buffers, stream, graph and the host API shared by the three GPU controllers.
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+class GpuSamplerCore {
+ public:
+  using Scalar = typename M::Scalar;
+  using S = Scalar;
+  using State = typename M::State;
+  using Control = typename M::Control;
+  using SettingsType = Settings<S, M::kNU>;
+  using Report = StepReport<S, M::kNX, M::kNU>;
+  using Input = StepInput<S, M::kNX>;
+  using Output = StepOutput<S, M::kNX, M::kNU>;
+
+  GpuSamplerCore(const M& model, const C& cost, const SettingsType& settings, const GpuSettings& gpu, int cost_arrays)
+      : model_(model), cost_(cost), settings_(settings), gpu_(gpu),
+        consts_(rmppi::detail::make_constants(model, settings)), h_in_(1), h_out_(1) {
+    if (gpu_.rollout_block < 32 || gpu_.rollout_block > 1024 || gpu_.rollout_block % 32 != 0)
+      throw std::invalid_argument("GpuSettings: rollout_block = " + std::to_string(gpu_.rollout_block) +
+                                  ", expected a multiple of 32 in [32, 1024]");
+    if (gpu_.reduction_block < 32 || gpu_.reduction_block > 1024 || gpu_.reduction_block % 32 != 0)
+      throw std::invalid_argument("GpuSettings: reduction_block = " + std::to_string(gpu_.reduction_block) +
+                                  ", expected a multiple of 32 in [32, 1024]");
+    std::string why;
+    if (!device_available(&why)) throw std::runtime_error("ccmkit CUDA back end: no usable CUDA device (" + why + ")");
+    check(cudaStreamCreateWithFlags(&stream_, cudaStreamNonBlocking), "cudaStreamCreate");
+    const std::size_t T = static_cast<std::size_t>(settings_.horizon), N = static_cast<std::size_t>(settings_.samples);
+    U_.resize(T + 1);
+    U_new_.resize(T);
+    xs_nom_.resize(T + 1);
+    x_nom_.resize(1);
+    costs_.resize(static_cast<std::size_t>(cost_arrays) * N);
+    weights_.resize(static_cast<std::size_t>(cost_arrays) * N);
+    fe_.resize(static_cast<std::size_t>(kMaxCandidates + 3));
+    iteration_dev_.resize(1);
+    d_in_.resize(1);
+    d_out_.resize(1);
+    first_.resize(1);
+    check(cudaMemset(iteration_dev_.data(), 0, sizeof(std::uint32_t)), "cudaMemset(iteration)");
+    check(cudaMemset(costs_.data(), 0, sizeof(S) * costs_.size()), "cudaMemset(costs)");
+    check(cudaMemset(weights_.data(), 0, sizeof(S) * weights_.size()), "cudaMemset(weights)");
+    check(cudaMemset(first_.data(), 0, sizeof(Control)), "cudaMemset(first)");
+    // Kernels write only the output fields that concern them; the rest keeps these defaults.
+    const Output out0{};
+    const Input in0{};
+    check(cudaMemcpy(d_out_.data(), &out0, sizeof(Output), cudaMemcpyHostToDevice), "initialise output");
+    check(cudaMemcpy(d_in_.data(), &in0, sizeof(Input), cudaMemcpyHostToDevice), "initialise input");
+    h_out_[0] = out0;
+    set_control_sequence(std::vector<Control>(T, Control::Zero()));
+    upload_nominal(State::Zero());
+  }
+  GpuSamplerCore(const GpuSamplerCore&) = delete;
+  GpuSamplerCore& operator=(const GpuSamplerCore&) = delete;
+  ~GpuSamplerCore() {
+    if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
+    if (stream_) cudaStreamDestroy(stream_);
+  }
+
+  const SettingsType& settings() const { return settings_; }
+  const GpuSettings& gpu_settings() const { return gpu_; }
+  const M& model() const { return model_; }
+  const C& cost() const { return cost_; }
+  /// Replaces the cost (e.g. a moved reference); the graph is re-captured at the next step.
+  void set_cost(const C& cost) {
+    cost_ = cost;
+    invalidate_graph();
+  }
+  const SamplerConstants<S, M::kNU>& constants() const { return consts_; }
+  std::uint64_t iteration() const { return iteration_; }
+
+  /// Downloads U (T controls).
+  std::vector<Control> control_sequence() const {
+    std::vector<Control> U(static_cast<std::size_t>(settings_.horizon));
+    check(cudaMemcpy(U.data(), U_.data(), sizeof(Control) * U.size(), cudaMemcpyDeviceToHost), "download U");
+    return U;
+  }
+  /// Uploads U (clamped to the box; T controls) and the shift fill behind it.
+  void set_control_sequence(const std::vector<Control>& U) {
+    if (U.size() != static_cast<std::size_t>(settings_.horizon))
+      throw std::invalid_argument("set_control_sequence: got " + std::to_string(U.size()) + " controls, expected horizon = " +
+                                  std::to_string(settings_.horizon));
+    std::vector<Control> h(U.size() + 1);
+    for (std::size_t t = 0; t < U.size(); ++t) {
+      if (!U[t].allFinite())
+        throw std::invalid_argument("set_control_sequence: control " + std::to_string(t) + " is not finite");
+      h[t] = clamp_box(U[t], consts_);
+    }
+    h.back() = clamp_box(settings_.shift_fill, consts_);
+    check(cudaMemcpy(U_.data(), h.data(), sizeof(Control) * h.size(), cudaMemcpyHostToDevice), "upload U");
+  }
+  /// Downloads cost array `array` of the last step (N values; see each controller for the layout).
+  std::vector<S> last_costs(int array = 0) const { return download_array(costs_, array); }
+  /// Downloads the normalised weights of cost array `array` (where the step computed them).
+  std::vector<S> last_weights(int array = 0) const { return download_array(weights_, array); }
+
+ protected:
+  int T() const { return settings_.horizon; }
+  int N() const { return settings_.samples; }
+  SamplerConstants<S, M::kNU> constants_for(std::uint32_t stream) const {
+    SamplerConstants<S, M::kNU> c = consts_;
+    c.key.stream = stream;
+    return c;
+  }
+  int rollout_blocks(int n) const { return (n + gpu_.rollout_block - 1) / gpu_.rollout_block; }
+  void upload_nominal(const State& x) {
+    check(cudaMemcpy(x_nom_.data(), &x, sizeof(State), cudaMemcpyHostToDevice), "upload x_nom");
+  }
+  State download_nominal() const {
+    State x;
+    check(cudaMemcpy(&x, x_nom_.data(), sizeof(State), cudaMemcpyDeviceToHost), "download x_nom");
+    return x;
+  }
+  void invalidate_graph() {
+    if (graph_exec_) cudaGraphExecDestroy(graph_exec_);
+    graph_exec_ = nullptr;
+  }
+
+  /// One iteration: input copy, the controller's kernels (enqueue(stream)), output copy; through
+  /// the captured graph when enabled. Returns the output (pinned host memory).
+  template <class Enqueue>
+  const Output& run(const State& x, bool propagate, Enqueue&& enqueue) {
+    if (!x.allFinite()) {
+      std::string v;
+      for (int i = 0; i < M::kNX; ++i) v += (i ? ", " : "") + std::to_string(double(x(i)));
+      throw std::invalid_argument("GPU controller step: the state (" + v + ") is not finite");
+    }
+    h_in_[0].x = x;
+    h_in_[0].propagate = propagate ? 1 : 0;
+    auto chain = [&]() {
+      check(cudaMemcpyAsync(d_in_.data(), h_in_.data(), sizeof(Input), cudaMemcpyHostToDevice, stream_), "copy input");
+      enqueue(stream_);
+      check(cudaGetLastError(), "kernel launch");
+      check(cudaMemcpyAsync(h_out_.data(), d_out_.data(), sizeof(Output), cudaMemcpyDeviceToHost, stream_), "copy output");
+    };
+    if (gpu_.use_graph) {
+      if (!graph_exec_) {
+        cudaGraph_t graph = nullptr;
+        check(cudaStreamBeginCapture(stream_, cudaStreamCaptureModeThreadLocal), "cudaStreamBeginCapture");
+        chain();
+        check(cudaStreamEndCapture(stream_, &graph), "cudaStreamEndCapture");
+        const cudaError_t e = cudaGraphInstantiate(&graph_exec_, graph, 0);
+        cudaGraphDestroy(graph);
+        check(e, "cudaGraphInstantiate");
+      }
+      check(cudaGraphLaunch(graph_exec_, stream_), "cudaGraphLaunch");
+    } else {
+      chain();
+    }
+    check(cudaStreamSynchronize(stream_), "step (kernels)");
+    ++iteration_;
+    if (!h_out_[0].feedback_ok)
+      throw std::runtime_error("GPU controller step: the feedback provider's update failed (iLQG: Quu not positive "
+                               "definite along the nominal trajectory); the gains were zeroed");
+    return h_out_[0];
+  }
+
+  static Report base_report(const Output& o) {
+    Report r;
+    r.u_applied = o.u_applied;
+    r.x_nominal = o.x_nominal;
+    return r;
+  }
+
+  M model_;
+  C cost_;
+  SettingsType settings_;
+  GpuSettings gpu_;
+  SamplerConstants<S, M::kNU> consts_;
+  cudaStream_t stream_ = nullptr;
+  cudaGraphExec_t graph_exec_ = nullptr;
+  DeviceBuffer<Control> U_, U_new_, first_;
+  DeviceBuffer<State> xs_nom_, x_nom_;
+  DeviceBuffer<S> costs_, weights_;
+  DeviceBuffer<FreeEnergy<S>> fe_;
+  DeviceBuffer<std::uint32_t> iteration_dev_;
+  DeviceBuffer<Input> d_in_;
+  DeviceBuffer<Output> d_out_;
+  PinnedBuffer<Input> h_in_;
+  PinnedBuffer<Output> h_out_;
+  std::uint64_t iteration_ = 0;
+
+ private:
+  std::vector<S> download_array(const DeviceBuffer<S>& b, int array) const {
+    const std::size_t n = static_cast<std::size_t>(N());
+    if (array < 0 || (static_cast<std::size_t>(array) + 1) * n > b.size())
+      throw std::invalid_argument("GPU controller: cost array " + std::to_string(array) + " does not exist");
+    std::vector<S> h(n);
+    check(cudaMemcpy(h.data(), b.data() + static_cast<std::size_t>(array) * n, sizeof(S) * n, cudaMemcpyDeviceToHost),
+          "download costs");
+    return h;
+  }
+};
+
+/// MPPI on the GPU. last_costs(0): total costs; last_weights(0): their weights.
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+class GpuMppi : public GpuSamplerCore<M, C> {
+  using Base = GpuSamplerCore<M, C>;
+
+ public:
+  using typename Base::Report;
+  using typename Base::S;
+  using typename Base::SettingsType;
+  using typename Base::State;
+
+  GpuMppi(const M& model, const C& cost, const SettingsType& settings, const GpuSettings& gpu = {})
+      : Base(model, cost, settings, gpu, 1) {}
+
+  /// One iteration at x, apply U[0], shift (as Mppi::step).
+  Report step(const State& x) {
+    const auto& o = this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
+    Report r = Base::base_report(o);
+    const FreeEnergy<S>& f = o.free_energy[0];
+    r.free_energy_real = r.free_energy_nominal = f.value;
+    r.std_error_real = r.std_error_nominal = f.std_error;
+    r.effective_samples = f.effective_samples;
+    const S gamma = this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1);
+    r.lemma3 = lemma3_terms(this->model_, this->settings_, x, x, r.u_applied, f.value,
+                            this->settings_.lemma3.mc_error_sigmas * f.std_error, gamma);
+    return r;
+  }
+
+ private:
+  void enqueue(cudaStream_t s) {
+    const int T = this->T(), N = this->N();
+    const auto c = this->constants_for(0);
+    open_loop_kernel<<<this->rollout_blocks(N), this->gpu_.rollout_block, 0, s>>>(
+        this->model_, this->cost_, c, this->iteration_dev_.data(), &this->d_in_.data()->x,
+        static_cast<const State*>(nullptr), this->U_.data(), T, N, this->costs_.data());
+    free_energy_kernel<<<1, this->gpu_.reduction_block, 0, s>>>(this->costs_.data(), N, N, this->settings_.lambda,
+                                                                 this->fe_.data(), this->weights_.data(), 1u);
+    weighted_update_kernel<<<T, this->gpu_.reduction_block, 0, s>>>(
+        c, this->iteration_dev_.data(), this->U_.data(), this->weights_.data(),
+        static_cast<const FreeEnergy<S>*>(nullptr), static_cast<const S*>(nullptr), T, N, this->U_new_.data(),
+        static_cast<typename Base::Control*>(nullptr));
+    mppi_finalize_kernel<<<1, 128, 0, s>>>(c, this->iteration_dev_.data(), this->d_in_.data(), this->U_.data(),
+                                          this->U_new_.data(), T, this->fe_.data(), this->d_out_.data());
+  }
+};
+
+/// Tube-MPPI on the GPU. last_costs(0): nominal, last_costs(1): real (same noise).
+template <RolloutModel M, class C, class P>
+  requires RolloutCost<C, M>
+class GpuTubeMppi : public GpuSamplerCore<M, C> {
+  using Base = GpuSamplerCore<M, C>;
+
+ public:
+  using typename Base::Report;
+  using typename Base::S;
+  using typename Base::SettingsType;
+  using typename Base::State;
+
+  GpuTubeMppi(const M& model, const C& cost, const SettingsType& settings, P provider = P{}, const GpuSettings& gpu = {})
+      : Base(model, cost, settings, gpu, 2), provider_(std::move(provider)) {
+    provider_.allocate(settings.horizon);
+  }
+
+  P& provider() { return provider_; }
+  State nominal_state() const { return this->download_nominal(); }
+  void set_nominal_state(const State& x) {
+    this->upload_nominal(x);
+    initialised_ = true;
+  }
+
+  Report step(const State& x) {
+    if (!initialised_) set_nominal_state(x);  // first step: x* = x (a copy outside the iteration)
+    const auto& o = this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
+    Report r = Base::base_report(o);
+    const FreeEnergy<S>&f_nom = o.free_energy[0], &f_real = o.free_energy[1];
+    r.free_energy_nominal = f_nom.value;
+    r.free_energy_real = f_real.value;
+    r.std_error_nominal = f_nom.std_error;
+    r.std_error_real = f_real.std_error;
+    r.nominal_reset = o.nominal_reset != 0;
+    r.effective_samples = r.nominal_reset ? f_real.effective_samples : f_nom.effective_samples;
+    const S mc = this->settings_.lemma3.mc_error_sigmas * std::max(f_nom.std_error, f_real.std_error);
+    r.lemma3 = lemma3_terms(this->model_, this->settings_, x, r.x_nominal, r.u_applied,
+                            r.nominal_reset ? f_real.value : f_nom.value, mc,
+                            this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1));
+    return r;
+  }
+
+ private:
+  void enqueue(cudaStream_t s) {
+    const int T = this->T(), N = this->N();
+    const auto c = this->constants_for(0);
+    open_loop_kernel<<<this->rollout_blocks(N), this->gpu_.rollout_block, 0, s>>>(
+        this->model_, this->cost_, c, this->iteration_dev_.data(), this->x_nom_.data(), &this->d_in_.data()->x,
+        this->U_.data(), T, N, this->costs_.data());
+    free_energy_kernel<<<2, this->gpu_.reduction_block, 0, s>>>(this->costs_.data(), N, N, this->settings_.lambda,
+                                                                 this->fe_.data(), this->weights_.data(), 3u);
+    weighted_update_kernel<<<T, this->gpu_.reduction_block, 0, s>>>(
+        c, this->iteration_dev_.data(), this->U_.data(), this->weights_.data(), this->fe_.data(),
+        static_cast<const S*>(nullptr), T, N, this->U_new_.data(), static_cast<typename Base::Control*>(nullptr));
+    tube_finalize_kernel<<<1, 32, 0, s>>>(this->model_, provider_.view(), c, this->iteration_dev_.data(),
+                                         this->d_in_.data(), this->x_nom_.data(), this->xs_nom_.data(), this->U_.data(),
+                                         this->U_new_.data(), T, this->fe_.data(), this->d_out_.data());
+  }
+
+  P provider_;
+  bool initialised_ = false;
+};
+
+/// Robust MPPI on the GPU (Algorithms 1-3). last_costs(0): S^real, (1): S^nom (mixed),
+/// (2): nominal open loop; last_weights(0) and (1) their weights; last_candidate_costs(): R x Nc.
+template <RolloutModel M, class C, class P>
+  requires RolloutCost<C, M>
+class GpuRmppi : public GpuSamplerCore<M, C> {
+  using Base = GpuSamplerCore<M, C>;
+
+ public:
+  using typename Base::Report;
+  using typename Base::S;
+  using typename Base::SettingsType;
+  using typename Base::State;
+
+  GpuRmppi(const M& model, const C& cost, const SettingsType& settings, P provider = P{}, const GpuSettings& gpu = {})
+      : Base(model, cost, settings, gpu, 3), provider_(std::move(provider)) {
+    if (settings.candidates > kMaxCandidates)
+      throw std::invalid_argument("GpuRmppi: candidates = " + std::to_string(settings.candidates) + ", expected <= " +
+                                  std::to_string(kMaxCandidates));
+    provider_.allocate(settings.horizon);
+    const std::size_t n = static_cast<std::size_t>(settings.candidates * settings.candidate_samples);
+    candidate_costs_.resize(n);
+    contraction_.resize(static_cast<std::size_t>(settings.samples));
+    check(cudaMemset(candidate_costs_.data(), 0, sizeof(S) * n), "cudaMemset(candidate costs)");
+  }
+
+  P& provider() { return provider_; }
+  State nominal_state() const { return this->download_nominal(); }
+  /// Sets x* (and skips the next nominal state propagation, as on the first call).
+  void set_nominal_state(const State& x) {
+    this->upload_nominal(x);
+    initialised_ = true;
+    skip_propagation_ = true;
+  }
+  S gamma_estimate() const { return gamma_estimate_; }
+  /// The candidate free energies F_0..F_{R-1} of the last propagation.
+  std::vector<S> last_candidate_free_energies() const {
+    const auto& o = this->h_out_[0];
+    return std::vector<S>(o.candidate_free_energies, o.candidate_free_energies + this->settings_.candidates);
+  }
+  std::vector<S> last_candidate_costs() const {
+    std::vector<S> h(candidate_costs_.size());
+    check(cudaMemcpy(h.data(), candidate_costs_.data(), sizeof(S) * h.size(), cudaMemcpyDeviceToHost),
+          "download candidate costs");
+    return h;
+  }
+
+  Report step(const State& x) {
+    if (!initialised_) set_nominal_state(x);  // first step: x* = x, no propagation
+    const bool propagate = !skip_propagation_;
+    skip_propagation_ = false;
+    const auto& o = this->run(x, propagate, [this](cudaStream_t s) { enqueue(s); });
+    Report r = Base::base_report(o);
+    r.candidate = o.candidate;
+    r.nominal_reset = o.nominal_reset != 0;
+    const FreeEnergy<S>&f_real = o.free_energy[0], &f_mixed = o.free_energy[1], &f_nom = o.free_energy[2];
+    if (o.contraction >= S(0) && std::isfinite(double(o.contraction))) gamma_estimate_ = o.contraction;
+    r.free_energy_real = f_real.value;
+    r.free_energy_nominal = f_nom.value;
+    r.std_error_real = f_real.std_error;
+    r.std_error_nominal = f_nom.std_error;
+    r.effective_samples = f_mixed.effective_samples;
+    const S gamma = this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : gamma_estimate_;
+    r.lemma3 = lemma3_terms(this->model_, this->settings_, x, r.x_nominal, r.u_applied, f_nom.value,
+                            this->settings_.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
+    return r;
+  }
+
+ private:
+  void enqueue(cudaStream_t s) {
+    const int T = this->T(), N = this->N(), R = this->settings_.candidates, Nc = this->settings_.candidate_samples;
+    const auto c0 = this->constants_for(0), c1 = this->constants_for(1);
+    const auto view = provider_.view();
+    FreeEnergy<S>* fe_cand = this->fe_.data() + 3;
+    candidate_kernel<<<this->rollout_blocks(R * Nc), this->gpu_.rollout_block, 0, s>>>(
+        this->model_, this->cost_, c1, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
+        this->U_.data(), T, R, Nc, candidate_costs_.data());
+    free_energy_kernel<<<R, this->gpu_.reduction_block, 0, s>>>(candidate_costs_.data(), Nc, Nc, this->settings_.lambda,
+                                                                 fe_cand, static_cast<S*>(nullptr), 0u);
+    rmppi_prepare_kernel<<<1, 32, 0, s>>>(this->model_, view, c0, this->d_in_.data(), fe_cand, R, this->x_nom_.data(),
+                                         this->xs_nom_.data(), this->U_.data(), T, this->d_out_.data());
+    augmented_kernel<<<this->rollout_blocks(N), this->gpu_.rollout_block, 0, s>>>(
+        this->model_, this->cost_, view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
+        this->U_.data(), T, N, this->costs_.data(), contraction_.data());
+    free_energy_kernel<<<3, this->gpu_.reduction_block, 0, s>>>(this->costs_.data(), N, N, this->settings_.lambda,
+                                                                 this->fe_.data(), this->weights_.data(), 3u);
+    // U_new from the nominal (mixed) weights; sum_n w^real_n eps^n_0 for the applied control.
+    weighted_update_kernel<<<T, this->gpu_.reduction_block, 0, s>>>(
+        c0, this->iteration_dev_.data(), this->U_.data(), this->weights_.data() + N,
+        static_cast<const FreeEnergy<S>*>(nullptr), this->weights_.data(), T, N, this->U_new_.data(), this->first_.data());
+    rmppi_finalize_kernel<M><<<1, this->gpu_.reduction_block, 0, s>>>(
+        view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(), this->U_.data(),
+        this->U_new_.data(), this->first_.data(), T, N, contraction_.data(), this->fe_.data(), this->d_out_.data());
+  }
+
+  P provider_;
+  bool initialised_ = false, skip_propagation_ = false;
+  DeviceBuffer<S> candidate_costs_, contraction_;
+  S gamma_estimate_ = S(1);
+};
+
+}  // namespace ccmkit::rmppi::cuda

@@ -1,0 +1,73 @@
+#!/usr/bin/env bash
+# One call on the GPU machine: builds the GPU-only configuration (Eigen, CUDA and Catch2 from the
+# carried .deps/include; no Ipopt, NLopt or Ceres), runs every test (GPU tests included), runs the
+# CUDA test binaries under compute-sanitizer memcheck and racecheck, runs the GPU benchmarks and
+# prints a summary table last. Logs and the benchmark table go to $OUT (or /tmp/ccmkit-gpu-out).
+#   scripts/gpu_run.sh [--no-sanitizer] [--no-bench] [--bench-iterations N]
+set -uo pipefail
+here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
+out=${OUT:-/tmp/ccmkit-gpu-out}
+mkdir -p "$out"
+sanitizer=1 bench=1 iters=300
+while (($#)); do
+  case $1 in
+    --no-sanitizer) sanitizer=0 ;;
+    --no-bench) bench=0 ;;
+    --bench-iterations) iters=$2; shift ;;
+    *) echo "unknown argument $1" >&2; exit 2 ;;
+  esac
+  shift
+done
+build=${CCMKIT_GPU_BUILD:-/tmp/ccmkit-gpu-build}
+deps="$here/.deps/include"
+nvcc_bin=$(command -v nvcc || echo /usr/local/cuda/bin/nvcc)
+san=$(command -v compute-sanitizer || echo /usr/local/cuda/bin/compute-sanitizer)
+declare -a summary
+row() { summary+=("$(printf '%-44s %s' "$1" "$2")"); }
+
+nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader > "$out/device.txt" 2>&1
+start=$(date +%s)
+if cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_GPU_ONLY=ON -DCCMKIT_ENABLE_CUDA=ON \
+    -DCMAKE_CUDA_COMPILER="$nvcc_bin" -DCCMKIT_WERROR=ON -DCCMKIT_BUILD_BENCHMARKS=OFF \
+    -DCCMKIT_EIGEN_INCLUDE_DIR="$deps/eigen3" -DCCMKIT_CATCH2_INCLUDE_DIR="$deps" -DCCMKIT_JSON_INCLUDE_DIR="$deps" \
+    > "$out/configure.log" 2>&1 && cmake --build "$build" -j"$(nproc)" > "$out/build.log" 2>&1; then
+  row "build (GPU_ONLY, -Werror)" "ok in $(( $(date +%s) - start )) s"
+else
+  row "build (GPU_ONLY, -Werror)" "FAILED (build.log)"
+  tail -40 "$out/build.log"
+  printf '%s\n' "${summary[@]}"
+  exit 1
+fi
+
+(cd "$build" && ctest --output-on-failure -j4 > "$out/ctest.log" 2>&1)
+rc=$?
+row "ctest (all, GPU included)" "$(grep -E 'tests passed|tests failed' "$out/ctest.log" | tail -1) rc=$rc"
+grep -E "^[0-9]+/[0-9]+ Test" "$out/ctest.log" | grep -v " Passed" | head -20
+for t in $(find "$build/tests" -maxdepth 2 -type f \( -name "test_*_gpu" -o -name "test_*_cuda" \) | sort); do
+  "$t" -s 2>/dev/null | grep -E "worst relative|rel err" | sed 's/^ *//' >> "$out/parity.txt"
+done
+
+if ((sanitizer)); then
+  for t in $(find "$build/tests" -maxdepth 2 -type f \( -name 'test_*_gpu' -o -name 'test_*_cuda' \) | sort); do
+    name=$(basename "$t")
+    for tool in memcheck racecheck; do
+      timeout 240 "$san" --tool "$tool" --error-exitcode 9 "$t" > "$out/sanitizer-$tool-$name.log" 2>&1
+      src=$?
+      errs=$(grep -Eo "ERROR SUMMARY: [0-9]+ error|RACECHECK SUMMARY: [0-9]+ hazard" "$out/sanitizer-$tool-$name.log" | tail -1)
+      row "$tool $name" "rc=$src ${errs:-no summary}"
+    done
+  done
+fi
+
+if ((bench)); then
+  "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
+  row "bench_rmppi_gpu" "rc=$? (bench_rmppi_gpu.md)"
+fi
+
+echo
+echo "== parity (worst relative errors, GPU vs CPU) =="
+cat "$out/parity.txt" 2>/dev/null
+if ((bench)); then echo; echo "== benchmarks =="; cat "$out/bench_rmppi_gpu.md" 2>/dev/null || tail -20 "$out/bench.log"; fi
+echo
+echo "== summary ($(cat "$out/device.txt")) =="
+printf '%s\n' "${summary[@]}"

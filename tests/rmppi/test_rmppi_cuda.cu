@@ -1,0 +1,438 @@
+// The CUDA back end against the CPU controllers: with the same settings and seed, GPU (float) and
+// CPU (double) costs, weights, free energies, applied controls and updated control sequences agree
+// to 1e-4 relative over several steps, for MPPI, Tube-MPPI and RMPPI, with iLQG gains (NU = 2 on the
+// double integrator, NU = 1 on Manchester-3) and CCM feedback (constant metric on the double
+// integrator, the certified polynomial metric on Manchester-3). GPU in double equals the CPU to
+// rounding (1e-9), which checks that both run the same algorithm, not only similar ones.
+#include <catch2/catch.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <random>
+#include <string>
+#include <vector>
+
+#include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/ccm/metric_file.hpp"
+#include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
+#include "ccmkit/systems/double_integrator.hpp"
+#include "ccmkit/systems/manchester3.hpp"
+
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+
+namespace {
+
+template <class S>
+using DIModel = ControlAffineModel<DoubleIntegrator<S>, ForwardEuler>;
+template <class S>
+using M3Model = ControlAffineModel<Manchester3<S>, ForwardEuler>;
+
+/// max_i |a_i - b_i| / max(max_i |b_i|, floor): the normwise relative error of a vector.
+template <class A, class B>
+double rel_err(const std::vector<A>& a, const std::vector<B>& b, double floor = 1e-12) {
+  REQUIRE(a.size() == b.size());
+  double num = 0, den = floor;
+  for (std::size_t i = 0; i < a.size(); ++i) {
+    REQUIRE(std::isfinite(double(a[i])));
+    num = std::max(num, std::abs(double(a[i]) - double(b[i])));
+    den = std::max(den, std::abs(double(b[i])));
+  }
+  return num / den;
+}
+template <class V>
+std::vector<double> flatten(const std::vector<V>& v) {
+  std::vector<double> out;
+  for (const auto& x : v)
+    for (int i = 0; i < x.size(); ++i) out.push_back(double(x(i)));
+  return out;
+}
+template <class V>
+std::vector<double> flatten1(const V& x) {
+  std::vector<double> out;
+  for (int i = 0; i < x.size(); ++i) out.push_back(double(x(i)));
+  return out;
+}
+double scalar_rel(double a, double b) { return std::abs(a - b) / std::max(1.0, std::abs(b)); }
+
+template <class S, int NU>
+Settings<S, NU> cast_settings(const Settings<double, NU>& d) {
+  Settings<S, NU> s;
+  s.samples = d.samples;
+  s.horizon = d.horizon;
+  s.lambda = S(d.lambda);
+  s.sigma = d.sigma.template cast<S>();
+  s.beta = S(d.beta);
+  s.alpha = S(d.alpha);
+  s.candidates = d.candidates;
+  s.candidate_samples = d.candidate_samples;
+  s.control_lower = d.control_lower.template cast<S>();
+  s.control_upper = d.control_upper.template cast<S>();
+  s.shift_fill = d.shift_fill.template cast<S>();
+  s.seed = d.seed;
+  return s;
+}
+
+/// Worst errors over a run, reported with the test.
+struct Worst {
+  double costs = 0, weights = 0, free_energy = 0, sequence = 0, control = 0;
+  void print(const std::string& what) const {
+    WARN(what << ": worst relative errors: costs " << costs << ", weights " << weights << ", free energy " << free_energy
+              << ", U " << sequence << ", u " << control);
+  }
+  void require(double tol) const {
+    CHECK(costs <= tol);
+    CHECK(weights <= tol);
+    CHECK(free_energy <= tol);
+    CHECK(sequence <= tol);
+    CHECK(control <= tol);
+  }
+};
+
+Settings<double, 2> di_settings() {
+  Settings<double, 2> s;
+  s.samples = 1024;
+  s.horizon = 50;
+  s.lambda = 20;
+  s.sigma << 0.5, 0.1, 0.1, 0.4;
+  s.beta = 0.1;
+  s.alpha = 60;
+  s.candidates = 9;
+  s.candidate_samples = 64;
+  s.control_lower = Vec<double, 2>::Constant(-6);
+  s.control_upper = Vec<double, 2>::Constant(6);
+  s.seed = 11;
+  return s;
+}
+
+Settings<double, 1> m3_settings() {
+  Settings<double, 1> s;
+  s.samples = 1024;
+  s.horizon = 50;
+  s.lambda = 5;
+  s.sigma(0, 0) = 0.8;
+  s.alpha = 30;
+  s.candidates = 9;
+  s.candidate_samples = 64;
+  s.seed = 5;
+  return s;
+}
+
+template <class S>
+CircleCost<S> circle_cost() {
+  CircleCost<S> c;
+  c.robust = true;
+  return c;
+}
+
+template <class S>
+QuadraticTrackingCost<S, 3> m3_cost() {
+  QuadraticTrackingCost<S, 3> c;
+  c.Q = Mat<S, 3, 3>::Identity();
+  c.Qf = S(5) * Mat<S, 3, 3>::Identity();
+  return c;
+}
+
+/// Runs `steps` steps of a CPU and a GPU controller from the same states (the CPU's closed loop
+/// with a deterministic disturbance), comparing after each step; `compare(cpu, gpu, worst)` adds
+/// controller-specific comparisons.
+template <class Cpu, class Gpu, class Compare>
+Worst run_pair(Cpu& cpu, Gpu& gpu, typename Cpu::State x, int steps, Compare compare) {
+  using SG = typename Gpu::S;
+  Worst w;
+  const auto& model = cpu.model();
+  for (int k = 0; k < steps; ++k) {
+    const auto rc = cpu.step(x);
+    const auto rg = gpu.step(x.template cast<SG>());
+    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
+    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal));
+    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+    compare(cpu, gpu, w);
+    auto xn = model.step(x, rc.u_applied);
+    for (int i = 0; i < xn.size(); ++i) xn(i) += 0.02 * std::sin(1.7 * k + i);  // a disturbance
+    x = xn;
+  }
+  return w;
+}
+
+// ---- feedback fixtures ----------------------------------------------------------------------
+
+template <class S>
+ccm::CcmFeedback<DoubleIntegrator<S>, 1> di_ccm() {
+  // The published constant dual metric for lambda = 0.8 (REFERENCE.md sec. 1), read from the file
+  // the offline module certified.
+  const auto data = ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/double_integrator.json");
+  return ccm::CcmFeedback<DoubleIntegrator<S>, 1>(DoubleIntegrator<S>{}, ccm::to_polynomial_metric<S, 4, 1>(data));
+}
+
+template <class S>
+ccm::CcmFeedback<Manchester3<S>, 8> m3_ccm() {
+  const auto data = ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json");
+  ccm::GeodesicSettings g;
+  if (sizeof(S) == 4) g.tolerance = 1e-7;
+  return ccm::CcmFeedback<Manchester3<S>, 8>(Manchester3<S>{}, ccm::to_polynomial_metric<S, 3, 8>(data), g);
+}
+
+template <class Model>
+IlqgTrackingFeedback<Model> ilqg_provider(const Model& model, double q, double r) {
+  IlqgTrackingFeedback<Model> p;
+  p.model = model;
+  p.Q = q * decltype(p.Q)::Identity();
+  p.R = r * decltype(p.R)::Identity();
+  p.Qf = p.Q;
+  return p;
+}
+
+// ---- comparisons ----------------------------------------------------------------------------
+
+auto compare_mppi = [](auto& cpu, auto& gpu, Worst& w) {
+  w.costs = std::max(w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()));
+  w.weights = std::max(w.weights, rel_err(gpu.last_weights(0), cpu.last_weights()));
+};
+auto compare_rmppi = [](auto& cpu, auto& gpu, Worst& w) {
+  std::vector<double> real, nom, open;
+  for (const auto& a : cpu.last_augmented_costs()) {
+    real.push_back(a.real);
+    nom.push_back(a.nominal);
+    open.push_back(a.nominal_open_loop);
+  }
+  w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), real), rel_err(gpu.last_costs(1), nom), rel_err(gpu.last_costs(2), open)});
+  w.weights = std::max(w.weights, rel_err(gpu.last_weights(1), cpu.last_weights()));  // nominal (mixed) weights
+  const auto& p = cpu.last_propagation();
+  if (!p.free_energies.empty()) {
+    const auto fg = gpu.last_candidate_free_energies();
+    for (std::size_t i = 0; i < fg.size(); ++i) w.free_energy = std::max(w.free_energy, scalar_rel(fg[i], p.free_energies[i]));
+  }
+};
+
+}  // namespace
+
+// ---- MPPI -----------------------------------------------------------------------------------
+
+TEMPLATE_TEST_CASE("GPU MPPI reproduces the CPU MPPI (double integrator)", "[rmppi][gpu]", float, double) {
+  using S = TestType;
+  const auto sd = di_settings();
+  DIModel<double> md;
+  md.dt = 0.02;
+  DIModel<S> mg;
+  mg.dt = S(0.02);
+  Mppi<DIModel<double>, CircleCost<double>> cpu(md, circle_cost<double>(), sd);
+  cuda::GpuMppi<DIModel<S>, CircleCost<S>> gpu(mg, circle_cost<S>(), cast_settings<S>(sd));
+  Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
+  const Worst w = run_pair(cpu, gpu, x0, 4, compare_mppi);
+  w.print(sizeof(S) == 4 ? "MPPI float" : "MPPI double");
+  w.require(sizeof(S) == 4 ? 1e-4 : 1e-9);
+  CHECK(gpu.iteration() == 4);
+}
+
+TEST_CASE("GPU MPPI: graph replay equals direct launches; bad input throws", "[rmppi][gpu]") {
+  const auto s = cast_settings<float>(di_settings());
+  DIModel<float> m;
+  m.dt = 0.02f;
+  cuda::GpuSettings direct;
+  direct.use_graph = false;
+  cuda::GpuMppi<DIModel<float>, CircleCost<float>> a(m, circle_cost<float>(), s), b(m, circle_cost<float>(), s, direct);
+  Vec<float, 4> x(2.0f, 0.1f, 0.0f, 1.5f);
+  for (int k = 0; k < 3; ++k) {
+    const auto ra = a.step(x), rb = b.step(x);
+    REQUIRE(ra.u_applied == rb.u_applied);
+    REQUIRE(ra.free_energy_real == rb.free_energy_real);
+    x = m.step(x, ra.u_applied);
+  }
+  REQUIRE(a.control_sequence() == b.control_sequence());
+  Vec<float, 4> bad = x;
+  bad(2) = NAN;
+  CHECK_THROWS_WITH(a.step(bad), Catch::Contains("not finite"));
+  cuda::GpuSettings odd;
+  odd.rollout_block = 48;
+  CHECK_THROWS_WITH((cuda::GpuMppi<DIModel<float>, CircleCost<float>>(m, circle_cost<float>(), s, odd)),
+                    Catch::Contains("rollout_block = 48"));
+}
+
+// ---- Tube-MPPI ------------------------------------------------------------------------------
+
+TEMPLATE_TEST_CASE("GPU Tube-MPPI with iLQG gains (NU = 2) reproduces the CPU", "[rmppi][gpu]", float, double) {
+  using S = TestType;
+  auto sd = di_settings();
+  sd.alpha = 5;  // some steps reset the nominal, some do not
+  DIModel<double> md;
+  md.dt = 0.02;
+  DIModel<S> mg;
+  mg.dt = S(0.02);
+  const auto pc = ilqg_provider(md, 10.0, 1.0);
+  using CpuP = IlqgTrackingFeedback<DIModel<double>>;
+  using GpuP = cuda::GpuIlqgFeedback<DIModel<S>>;
+  TubeMppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, pc);
+  cuda::GpuTubeMppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), cast_settings<S>(sd), GpuP::like(pc, mg));
+  Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
+  int resets_cpu = 0, resets_gpu = 0;
+  Worst w;
+  for (int k = 0; k < 5; ++k) {
+    const auto rc = cpu.step(x0);
+    const auto rg = gpu.step(x0.cast<S>());
+    resets_cpu += rc.nominal_reset;
+    resets_gpu += rg.nominal_reset;
+    REQUIRE(rc.nominal_reset == rg.nominal_reset);
+    w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()), rel_err(gpu.last_costs(1), cpu.last_real_costs())});
+    w.weights = std::max(w.weights, rel_err(gpu.last_weights(rc.nominal_reset ? 1 : 0), cpu.last_weights()));
+    w.free_energy = std::max({w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real),
+                              scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal)});
+    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+    REQUIRE(rel_err(flatten1(gpu.nominal_state()), flatten1(cpu.nominal_state()), 1e-3) < 1e-4);
+    x0 = md.step(x0, rc.u_applied) + Vec<double, 4>(0.05, -0.03, 0.2, 0.1);  // pushes the real state off
+  }
+  w.print(sizeof(S) == 4 ? "Tube-MPPI iLQG float" : "Tube-MPPI iLQG double");
+  w.require(sizeof(S) == 4 ? 1e-4 : 1e-9);
+  INFO("nominal resets: " << resets_cpu);
+  CHECK(resets_gpu == resets_cpu);
+}
+
+TEST_CASE("GPU Tube-MPPI with CCM feedback (Manchester-3, NU = 1) reproduces the CPU", "[rmppi][gpu][ccm]") {
+  const auto sd = m3_settings();
+  M3Model<double> md;
+  md.dt = 0.02;
+  M3Model<float> mg;
+  mg.dt = 0.02f;
+  using CpuP = FixedFeedback<ccm::CcmFeedback<Manchester3<double>, 8>>;
+  using GpuP = cuda::GpuFixedFeedback<ccm::CcmFeedback<Manchester3<float>, 8>>;
+  TubeMppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, CpuP{m3_ccm<double>()});
+  cuda::GpuTubeMppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
+                                                                             GpuP{m3_ccm<float>()});
+  Vec<double, 3> x0(1.0, -0.5, 0.8);
+  Worst w;
+  for (int k = 0; k < 4; ++k) {
+    const auto rc = cpu.step(x0);
+    const auto rg = gpu.step(x0.cast<float>());
+    REQUIRE(rc.nominal_reset == rg.nominal_reset);
+    w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()), rel_err(gpu.last_costs(1), cpu.last_real_costs())});
+    w.weights = std::max(w.weights, rel_err(gpu.last_weights(rc.nominal_reset ? 1 : 0), cpu.last_weights()));
+    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
+    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+    x0 = md.step(x0, rc.u_applied) + Vec<double, 3>(0.05, 0.02, -0.04);
+  }
+  w.print("Tube-MPPI CCM float");
+  w.require(1e-4);
+}
+
+// ---- RMPPI ----------------------------------------------------------------------------------
+
+TEMPLATE_TEST_CASE("GPU RMPPI with iLQG gains (NU = 2) reproduces the CPU", "[rmppi][gpu]", float, double) {
+  using S = TestType;
+  const auto sd = di_settings();
+  DIModel<double> md;
+  md.dt = 0.02;
+  DIModel<S> mg;
+  mg.dt = S(0.02);
+  const auto pc = ilqg_provider(md, 10.0, 1.0);
+  using CpuP = IlqgTrackingFeedback<DIModel<double>>;
+  using GpuP = cuda::GpuIlqgFeedback<DIModel<S>>;
+  Rmppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, pc);
+  cuda::GpuRmppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), cast_settings<S>(sd), GpuP::like(pc, mg));
+  Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
+  std::vector<int> chosen_cpu, chosen_gpu;
+  Worst w;
+  for (int k = 0; k < 6; ++k) {
+    const auto rc = cpu.step(x0);
+    const auto rg = gpu.step(x0.cast<S>());
+    chosen_cpu.push_back(rc.candidate);
+    chosen_gpu.push_back(rg.candidate);
+    compare_rmppi(cpu, gpu, w);
+    w.free_energy = std::max({w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real),
+                              scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal)});
+    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+    REQUIRE(rel_err(flatten1(gpu.nominal_state()), flatten1(cpu.nominal_state()), 1e-3) < 1e-4);
+    CHECK(scalar_rel(gpu.gamma_estimate(), cpu.gamma_estimate()) < 1e-3);
+    x0 = md.step(x0, rc.u_applied) + (k % 2 ? Vec<double, 4>(0.15, -0.1, 0.6, 0.3) : Vec<double, 4>::Zero());
+  }
+  CHECK(chosen_gpu == chosen_cpu);
+  w.print(sizeof(S) == 4 ? "RMPPI iLQG float" : "RMPPI iLQG double");
+  w.require(sizeof(S) == 4 ? 1e-4 : 1e-9);
+}
+
+TEST_CASE("GPU RMPPI with iLQG gains (Manchester-3, NU = 1) reproduces the CPU", "[rmppi][gpu]") {
+  const auto sd = m3_settings();
+  M3Model<double> md;
+  md.dt = 0.02;
+  M3Model<float> mg;
+  mg.dt = 0.02f;
+  const auto pc = ilqg_provider(md, 5.0, 1.0);
+  using CpuP = IlqgTrackingFeedback<M3Model<double>>;
+  using GpuP = cuda::GpuIlqgFeedback<M3Model<float>>;
+  Rmppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, pc);
+  cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
+                                                                          GpuP::like(pc, mg));
+  Vec<double, 3> x0(1.0, -0.5, 0.8);
+  Worst w;
+  for (int k = 0; k < 5; ++k) {
+    const auto rc = cpu.step(x0);
+    const auto rg = gpu.step(x0.cast<float>());
+    REQUIRE(rc.candidate == rg.candidate);
+    compare_rmppi(cpu, gpu, w);
+    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
+    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+    x0 = md.step(x0, rc.u_applied) + Vec<double, 3>(0.05, 0.02, -0.04);
+  }
+  w.print("RMPPI iLQG Manchester-3 float");
+  w.require(1e-4);
+}
+
+TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and Manchester-3)", "[rmppi][gpu][ccm]") {
+  SECTION("double integrator, constant metric") {
+    const auto sd = di_settings();
+    DIModel<double> md;
+    md.dt = 0.02;
+    DIModel<float> mg;
+    mg.dt = 0.02f;
+    using CpuP = FixedFeedback<ccm::CcmFeedback<DoubleIntegrator<double>, 1>>;
+    using GpuP = cuda::GpuFixedFeedback<ccm::CcmFeedback<DoubleIntegrator<float>, 1>>;
+    Rmppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, CpuP{di_ccm<double>()});
+    cuda::GpuRmppi<DIModel<float>, CircleCost<float>, GpuP> gpu(mg, circle_cost<float>(), cast_settings<float>(sd),
+                                                                GpuP{di_ccm<float>()});
+    Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
+    Worst w;
+    for (int k = 0; k < 5; ++k) {
+      const auto rc = cpu.step(x0);
+      const auto rg = gpu.step(x0.cast<float>());
+      REQUIRE(rc.candidate == rg.candidate);
+      compare_rmppi(cpu, gpu, w);
+      w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
+      w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+      w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+      x0 = md.step(x0, rc.u_applied) + (k % 2 ? Vec<double, 4>(0.15, -0.1, 0.6, 0.3) : Vec<double, 4>::Zero());
+    }
+    w.print("RMPPI CCM double integrator float");
+    w.require(1e-4);
+  }
+  SECTION("Manchester-3, polynomial metric (a warm-started geodesic per sample and step)") {
+    auto sd = m3_settings();
+    sd.samples = 512;
+    M3Model<double> md;
+    md.dt = 0.02;
+    M3Model<float> mg;
+    mg.dt = 0.02f;
+    using CpuP = FixedFeedback<ccm::CcmFeedback<Manchester3<double>, 8>>;
+    using GpuP = cuda::GpuFixedFeedback<ccm::CcmFeedback<Manchester3<float>, 8>>;
+    Rmppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, CpuP{m3_ccm<double>()});
+    cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
+                                                                            GpuP{m3_ccm<float>()});
+    Vec<double, 3> x0(1.0, -0.5, 0.8);
+    Worst w;
+    for (int k = 0; k < 4; ++k) {
+      const auto rc = cpu.step(x0);
+      const auto rg = gpu.step(x0.cast<float>());
+      REQUIRE(rc.candidate == rg.candidate);
+      compare_rmppi(cpu, gpu, w);
+      w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
+      w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+      w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+      x0 = md.step(x0, rc.u_applied) + Vec<double, 3>(0.05, 0.02, -0.04);
+    }
+    w.print("RMPPI CCM Manchester-3 float");
+    w.require(1e-4);
+  }
+}
