@@ -184,6 +184,11 @@ int main(int argc, char** argv) {
   try {
     cuda::GpuSettings def;
     bench_rmppi(def, "", true, 2048);
+    for (int g : {4, 8, 16}) {
+      cuda::GpuSettings gs = def;
+      gs.ccm_group_size = g;
+      bench_rmppi(gs, ", " + std::to_string(g) + " lanes per sample", true, 2048);
+    }
     for (int b : {32, 128}) {
       cuda::GpuSettings g = def;
       g.rollout_block = b;

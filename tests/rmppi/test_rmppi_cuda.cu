@@ -420,13 +420,23 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
     Rmppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, CpuP{m3_ccm<double>()});
     cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
                                                                             GpuP{m3_ccm<float>()});
+    // The same with 8 lanes per sample sharing the geodesic's quadrature nodes.
+    cuda::GpuSettings grouped;
+    grouped.ccm_group_size = 8;
+    cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu8(
+        mg, m3_cost<float>(), cast_settings<float>(sd), GpuP{m3_ccm<float>()}, grouped);
     Vec<double, 3> x0(1.0, -0.5, 0.8);
-    Worst w;
+    Worst w, w8;
     for (int k = 0; k < 4; ++k) {
       const auto rc = cpu.step(x0);
       const auto rg = gpu.step(x0.cast<float>());
+      const auto r8 = gpu8.step(x0.cast<float>());
       REQUIRE(rc.candidate == rg.candidate);
+      REQUIRE(rc.candidate == r8.candidate);
       compare_rmppi(cpu, gpu, w);
+      compare_rmppi(cpu, gpu8, w8);
+      w8.sequence = std::max(w8.sequence, rel_err(flatten(gpu8.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+      w8.control = std::max(w8.control, rel_err(flatten1(r8.u_applied), flatten1(rc.u_applied), 1e-3));
       w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
       w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
       w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
@@ -434,5 +444,7 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
     }
     w.print("RMPPI CCM Manchester-3 float");
     w.require(1e-4);
+    w8.print("RMPPI CCM Manchester-3 float, 8 lanes per sample");
+    w8.require(1e-4);
   }
 }

@@ -98,21 +98,24 @@ class CcmFeedback {
   }
 
   /// Same, warm-started from and updating `geodesic` (a caller-owned state, e.g. per rollout).
-  CCMKIT_HD Control operator()(int /*t*/, const State& x, const State& x_nom, const Control& u_nom,
-                               Geodesic& geodesic) const {
+  /// `group` (geodesic.hpp) lets cooperating threads share the geodesic's quadrature nodes.
+  template <class Group = SerialNodes>
+  CCMKIT_HD Control operator()(int /*t*/, const State& x, const State& x_nom, const Control& u_nom, Geodesic& geodesic,
+                               const Group& group = Group{}) const {
     Result r;
     const Geodesic warm = geodesic;
-    evaluate(x, x_nom, u_nom, warm.degree > 0 ? &warm : nullptr, r, geodesic);
+    evaluate(x, x_nom, u_nom, warm.degree > 0 ? &warm : nullptr, r, geodesic, group);
     return r.k;
   }
 
   /// Full computation; never throws. warm may be null; geodesic receives the curve used.
+  template <class Group = SerialNodes>
   CCMKIT_HD void evaluate(const State& x, const State& x_nom, const Control& u_nom, const Geodesic* warm, Result& out,
-                          Geodesic& geodesic) const {
+                          Geodesic& geodesic, const Group& group = Group{}) const {
     out = Result{};
     out.out_of_region = !metric_.in_region(x) || !metric_.in_region(x_nom);
     if (!(all_finite(x) && all_finite(x_nom) && all_finite(u_nom))) return;
-    solver_.solve(metric_, x_nom, x, warm, geodesic);
+    solver_.solve(metric_, x_nom, x, warm, geodesic, group);
     out.energy = geodesic.energy;
     out.validity = geodesic.validity;
     out.geodesic_iterations = geodesic.iterations;

@@ -88,6 +88,28 @@ struct GeodesicResult {
   }
 };
 
+/// How the quadrature nodes of one geodesic are shared among cooperating threads. The solver's
+/// per-node sums (energy, gradient, Hessian, node speeds) run over k = first(), first() + stride(),
+/// ... and are then combined with sum() / min() / max() / all(), after which every participant holds
+/// the same totals and runs the same Newton iteration (redundantly, so no participant waits for a
+/// broadcast). SerialNodes, one thread doing every node, is the CPU's and the one-thread-per-sample
+/// GPU mapping; the CUDA back end supplies a warp-group version (rmppi/cuda/node_group.cuh).
+struct SerialNodes {
+  CCMKIT_HD int first() const { return 0; }
+  CCMKIT_HD int stride() const { return 1; }
+  template <class S>
+  CCMKIT_HD void sum(S* /*values*/, int /*n*/) const {}
+  template <class S>
+  CCMKIT_HD S min(S v) const {
+    return v;
+  }
+  template <class S>
+  CCMKIT_HD S max(S v) const {
+    return v;
+  }
+  CCMKIT_HD bool all(bool ok) const { return ok; }
+};
+
 /// Built-in Newton geodesic solver. Construct on the host (validates settings, tabulates nodes,
 /// weights and basis values); the object is trivially copyable and its solve() is CCMKIT_HD.
 template <class S, int NX, int MaxDegree = 5, int MaxNodes = 12>
@@ -170,22 +192,25 @@ class GeodesicSolver {
   template <int MaxTerms>
   CCMKIT_HD bool energy_and_gradient(const PolynomialDualMetric<S, NX, MaxTerms>& metric, const State& x_start,
                                      const State& x_end, const S* a, S& energy, S* grad) const {
-    return evaluate_<MaxTerms, false>(metric, x_start, x_end, a, energy, grad, nullptr, nullptr, nullptr, nullptr);
+    return evaluate_<MaxTerms, false>(SerialNodes{}, metric, x_start, x_end, a, energy, grad, nullptr, nullptr, nullptr,
+                                      nullptr);
   }
 
   /// E, gradient and exact Hessian (row-major n x n, n = unknowns()).
   template <int MaxTerms>
   CCMKIT_HD bool energy_gradient_hessian(const PolynomialDualMetric<S, NX, MaxTerms>& metric, const State& x_start,
                                          const State& x_end, const S* a, S& energy, S* grad, S* hess) const {
-    return evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, nullptr, nullptr, nullptr);
+    return evaluate_<MaxTerms, true>(SerialNodes{}, metric, x_start, x_end, a, energy, grad, hess, nullptr, nullptr,
+                                     nullptr);
   }
 
   /// Solves for the geodesic from x_start (nominal) to x_end (actual). warm (may be null): a
   /// previous geodesic whose interior coefficients start the iteration (same degree required,
   /// otherwise ignored); the straight line otherwise. Never throws.
-  template <int MaxTerms>
+  /// `group` shares the node sums among cooperating threads (SerialNodes: this thread alone).
+  template <int MaxTerms, class Group = SerialNodes>
   CCMKIT_HD void solve(const PolynomialDualMetric<S, NX, MaxTerms>& metric, const State& x_start, const State& x_end,
-                       const Result* warm, Result& out) const {
+                       const Result* warm, Result& out, const Group& group = Group{}) const {
     const int n = unknowns();
     out.degree = degree_;
     out.start = x_start;
@@ -206,7 +231,7 @@ class GeodesicSolver {
       for (int u = 0; u < kMaxUnknowns; ++u) a[u] = S(0);
       S e;
       S spread_lo, spread_hi;
-      out.metric_positive_definite = evaluate_<MaxTerms, false>(metric, x_start, x_end, a, e, nullptr, nullptr,
+      out.metric_positive_definite = evaluate_<MaxTerms, false>(group, metric, x_start, x_end, a, e, nullptr, nullptr,
                                                                  nullptr, &spread_lo, &spread_hi);
       store_(a, out);
       out.energy = e;
@@ -222,10 +247,10 @@ class GeodesicSolver {
     S trial[kMaxUnknowns];
     S energy = S(0);
     S lo = S(0), hi = S(0);  // node speeds of the current iterate (validity)
-    bool ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
+    bool ok = evaluate_<MaxTerms, true>(group, metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
     if (!ok && use_warm) {  // a bad warm start: fall back to the straight line
       for (int u = 0; u < kMaxUnknowns; ++u) a[u] = S(0);
-      ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
+      ok = evaluate_<MaxTerms, true>(group, metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
     }
     if (!ok) {
       out.metric_positive_definite = false;
@@ -260,7 +285,7 @@ class GeodesicSolver {
       S e_trial = S(0);
       for (int ls = 0; ls < 30; ++ls) {
         for (int u = 0; u < n; ++u) trial[u] = a[u] + t * step[u];
-        if (evaluate_<MaxTerms, false>(metric, x_start, x_end, trial, e_trial, nullptr, nullptr, nullptr, nullptr,
+        if (evaluate_<MaxTerms, false>(group, metric, x_start, x_end, trial, e_trial, nullptr, nullptr, nullptr, nullptr,
                                        nullptr) &&
             e_trial <= energy + S(1e-4) * t * slope) {
           accepted = true;
@@ -276,7 +301,7 @@ class GeodesicSolver {
         break;
       }
       for (int u = 0; u < n; ++u) a[u] = trial[u];
-      ok = evaluate_<MaxTerms, true>(metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
+      ok = evaluate_<MaxTerms, true>(group, metric, x_start, x_end, a, energy, grad, hess, gn, &lo, &hi);
       if (!ok) break;  // cannot happen: trial was PD at every node
     }
     finish_(a, out, energy, out.converged, lo, hi);
@@ -297,8 +322,9 @@ class GeodesicSolver {
 
   // One pass over the nodes. kSecond: also the Hessian (hess) and, when gn != null, the
   // Gauss-Newton matrix. speed_lo/hi (may be null): min / max of gamma_s^T M gamma_s at the nodes.
-  template <int MaxTerms, bool kSecond>
-  CCMKIT_HD bool evaluate_(const PolynomialDualMetric<S, NX, MaxTerms>& metric, const State& x_start,
+  // Every participant of `group` calls this with the same arguments and returns the same totals.
+  template <int MaxTerms, bool kSecond, class Group>
+  CCMKIT_HD bool evaluate_(const Group& group, const PolynomialDualMetric<S, NX, MaxTerms>& metric, const State& x_start,
                            const State& x_end, const S* a, S& energy, S* grad, S* hess, S* gn, S* speed_lo,
                            S* speed_hi) const {
     const int n = unknowns();
@@ -313,7 +339,9 @@ class GeodesicSolver {
       if (gn)
         for (int u = 0; u < n * n; ++u) gn[u] = S(0);
     }
-    for (int k = 0; k < n_nodes_; ++k) {
+    bool pd = true;  // W positive definite at this participant's nodes
+    S lo = S(3.0e38), hi = S(-3.0e38);  // identities of min / max (finite in float and double)
+    for (int k = group.first(); k < n_nodes_; k += group.stride()) {
       State gamma = x_start + s_[k] * dx;
       State g = dx;
       for (int j = 2; j <= D; ++j)
@@ -331,17 +359,19 @@ class GeodesicSolver {
       Mat<S, NX, NX> W = Mat<S, NX, NX>::Zero();
       for (int t = 0; t < metric.basis.n_terms; ++t) W += metric.coefficient[t] * m[t];
       Mat<S, NX, NX> L;
-      if (!cholesky(W, L)) return false;
+      if (!cholesky(W, L)) {
+        pd = false;  // E is undefined; keep going so that every participant reaches the sums
+        continue;
+      }
       const State v = cholesky_solve(L, g);  // v = M g
       const S e_k = g.dot(v);
       energy += w_[k] * e_k;
-      if (speed_lo) {
-        if (k == 0 || e_k < *speed_lo) *speed_lo = e_k;
-        if (k == 0 || e_k > *speed_hi) *speed_hi = e_k;
-      }
+      lo = e_k < lo ? e_k : lo;
+      hi = e_k > hi ? e_k : hi;
       if (!grad && !kSecond) continue;
       // u_al = dW/dx_{dep[al]} v, r_al = v^T dW_al v.
       State Cv[MaxTerms];
+      for (auto& c : Cv) c.setZero();  // (only n_terms are used; zeroed so GCC can see that)
       S vCv[MaxTerms] = {};
       for (int t = 0; t < metric.basis.n_terms; ++t) {
         Cv[t] = metric.coefficient[t] * v;
@@ -394,6 +424,17 @@ class GeodesicSolver {
               if (gn) gn[row * n + col] += gn_term;
             }
         }
+    }
+    if (!group.all(pd)) return false;
+    group.sum(&energy, 1);
+    if (grad) group.sum(grad, n);
+    if (kSecond) {
+      group.sum(hess, n * n);
+      if (gn) group.sum(gn, n * n);
+    }
+    if (speed_lo) {
+      *speed_lo = group.min(lo);
+      *speed_hi = group.max(hi);
     }
     return energy == energy;  // false for NaN inputs
   }

@@ -33,6 +33,7 @@
 #include <cstdint>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "ccmkit/ilqg/tracking_gains.hpp"
@@ -49,6 +50,9 @@ struct GpuSettings {
   int rollout_block = 64;     ///< threads per block of the rollout kernels [64]
   int reduction_block = 256;  ///< threads per block of the free-energy and update kernels [256]
   bool use_graph = true;      ///< capture the step into a CUDA graph and replay it [true]
+  /// RMPPI with a feedback that accepts a node group (CCM): lanes per sample sharing the geodesic's
+  /// quadrature nodes, 1 (one thread per sample), 4, 8 or 16 [1; see docs/benchmarks.md].
+  int ccm_group_size = 1;
 };
 
 /// A feedback that does not depend on the nominal trajectory (CCM, a fixed gain, none).
@@ -136,6 +140,9 @@ class GpuSamplerCore {
     if (gpu_.rollout_block < 32 || gpu_.rollout_block > 1024 || gpu_.rollout_block % 32 != 0)
       throw std::invalid_argument("GpuSettings: rollout_block = " + std::to_string(gpu_.rollout_block) +
                                   ", expected a multiple of 32 in [32, 1024]");
+    if (gpu_.ccm_group_size != 1 && gpu_.ccm_group_size != 4 && gpu_.ccm_group_size != 8 && gpu_.ccm_group_size != 16)
+      throw std::invalid_argument("GpuSettings: ccm_group_size = " + std::to_string(gpu_.ccm_group_size) +
+                                  ", expected 1, 4, 8 or 16");
     if (gpu_.reduction_block < 32 || gpu_.reduction_block > 1024 || gpu_.reduction_block % 32 != 0)
       throw std::invalid_argument("GpuSettings: reduction_block = " + std::to_string(gpu_.reduction_block) +
                                   ", expected a multiple of 32 in [32, 1024]");
@@ -499,9 +506,7 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
                                                                  fe_cand, static_cast<S*>(nullptr), 0u);
     rmppi_prepare_kernel<<<1, 32, 0, s>>>(this->model_, view, c0, this->d_in_.data(), fe_cand, R, this->x_nom_.data(),
                                          this->xs_nom_.data(), this->U_.data(), T, this->d_out_.data());
-    augmented_kernel<<<this->rollout_blocks(N), this->gpu_.rollout_block, 0, s>>>(
-        this->model_, this->cost_, view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
-        this->U_.data(), T, N, this->costs_.data(), contraction_.data());
+    launch_augmented(s, view, c0);
     free_energy_kernel<<<3, this->gpu_.reduction_block, 0, s>>>(this->costs_.data(), N, N, this->settings_.lambda,
                                                                  this->fe_.data(), this->weights_.data(), 3u);
     // U_new from the nominal (mixed) weights; sum_n w^real_n eps^n_0 for the applied control.
@@ -511,6 +516,27 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
     rmppi_finalize_kernel<M><<<1, this->gpu_.reduction_block, 0, s>>>(
         view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(), this->U_.data(),
         this->U_new_.data(), this->first_.data(), T, N, contraction_.data(), this->fe_.data(), this->d_out_.data());
+  }
+
+  template <class View>
+  void launch_augmented(cudaStream_t s, const View& view, const SamplerConstants<S, M::kNU>& c0) {
+    const int T = this->T(), N = this->N();
+    using FB = std::decay_t<decltype(view.feedback())>;
+    if constexpr (GroupableFeedback<FB>) {
+      const int G = this->gpu_.ccm_group_size;
+      auto grouped = [&](auto g) {
+        constexpr int kG = decltype(g)::value;
+        augmented_group_kernel<kG><<<this->rollout_blocks(N * kG), this->gpu_.rollout_block, 0, s>>>(
+            this->model_, this->cost_, view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
+            this->U_.data(), T, N, this->costs_.data(), contraction_.data());
+      };
+      if (G == 4) return grouped(std::integral_constant<int, 4>{});
+      if (G == 8) return grouped(std::integral_constant<int, 8>{});
+      if (G == 16) return grouped(std::integral_constant<int, 16>{});
+    }
+    augmented_kernel<<<this->rollout_blocks(N), this->gpu_.rollout_block, 0, s>>>(
+        this->model_, this->cost_, view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
+        this->U_.data(), T, N, this->costs_.data(), contraction_.data());
   }
 
   P provider_;

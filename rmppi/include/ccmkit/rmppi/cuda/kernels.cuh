@@ -14,7 +14,9 @@
 #include <cuda_runtime.h>
 
 #include <cstdint>
+#include <type_traits>
 
+#include "ccmkit/rmppi/cuda/node_group.cuh"
 #include "ccmkit/rmppi/sampling.hpp"
 
 namespace ccmkit::rmppi::cuda {
@@ -126,6 +128,29 @@ __global__ void augmented_kernel(M model, C cost, Provider provider, SamplerCons
   if (n >= N) return;
   c.key.iteration = *iteration;
   const auto r = augmented_rollout(model, cost, provider.feedback(), c, in->x, *x_nom, U, T, n, nullptr);
+  costs[n] = r.real;
+  costs[N + n] = r.nominal;
+  costs[2 * N + n] = r.nominal_open_loop;
+  contraction[n] = r.contraction;
+}
+
+/// The same with G lanes per sample sharing each geodesic's quadrature nodes (node_group.cuh):
+/// thread i serves sample i / G; every lane of a group runs the rollout, lane 0 writes.
+/// blockDim.x must be a multiple of G (it is a multiple of 32).
+template <int G, class M, class C, class Provider>
+__global__ void augmented_group_kernel(M model, C cost, Provider provider, SamplerConstants<typename M::Scalar, M::kNU> c,
+                                       const std::uint32_t* iteration, const StepInput<typename M::Scalar, M::kNX>* in,
+                                       const typename M::State* x_nom, const typename M::Control* U, int T, int N,
+                                       typename M::Scalar* costs, typename M::Scalar* contraction) {
+  const int i = blockIdx.x * blockDim.x + threadIdx.x;
+  const int n = i / G;
+  if (n >= N) return;  // whole groups leave together: N * G threads in all, groups aligned to G
+  c.key.iteration = *iteration;
+  const auto& fb = provider.feedback();
+  using FB = std::decay_t<decltype(fb)>;
+  const GroupedFeedback<FB, WarpNodeGroup<G>> grouped{fb, WarpNodeGroup<G>::of_this_thread()};
+  const auto r = augmented_rollout(model, cost, grouped, c, in->x, *x_nom, U, T, n, nullptr);
+  if (grouped.group.lane != 0) return;
   costs[n] = r.real;
   costs[N + n] = r.nominal;
   costs[2 * N + n] = r.nominal_open_loop;
