@@ -51,7 +51,7 @@ if ((sanitizer)); then
   for t in $(find "$build/tests" -maxdepth 2 -type f \( -name 'test_*_gpu' -o -name 'test_*_cuda' \) | sort); do
     name=$(basename "$t")
     for tool in memcheck racecheck; do
-      timeout 240 "$san" --tool "$tool" --error-exitcode 9 "$t" > "$out/sanitizer-$tool-$name.log" 2>&1
+      CCMKIT_GPU_TEST_SAMPLES=64 timeout 240 "$san" --tool "$tool" --error-exitcode 9 "$t" > "$out/sanitizer-$tool-$name.log" 2>&1
       src=$?
       errs=$(grep -Eo "ERROR SUMMARY: [0-9]+ error|RACECHECK SUMMARY: [0-9]+ hazard" "$out/sanitizer-$tool-$name.log" | tail -1)
       row "$tool $name" "rc=$src ${errs:-no summary}"

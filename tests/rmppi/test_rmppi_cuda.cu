@@ -7,6 +7,7 @@
 #include <catch2/catch.hpp>
 
 #include <algorithm>
+#include <cstdlib>
 #include <cmath>
 #include <random>
 #include <string>
@@ -89,16 +90,26 @@ struct Worst {
   }
 };
 
+/// Sample counts can be lowered for the compute-sanitizer runs (scripts/gpu_run.sh), which slow
+/// every kernel down by one or two orders of magnitude: CCMKIT_GPU_TEST_SAMPLES=N.
+int test_samples(int n) {
+  if (const char* e = std::getenv("CCMKIT_GPU_TEST_SAMPLES")) {
+    const int m = std::atoi(e);
+    if (m > 0) return std::min(m, n);
+  }
+  return n;
+}
+
 Settings<double, 2> di_settings() {
   Settings<double, 2> s;
-  s.samples = 1024;
+  s.samples = test_samples(1024);
   s.horizon = 50;
   s.lambda = 20;
   s.sigma << 0.5, 0.1, 0.1, 0.4;
   s.beta = 0.1;
   s.alpha = 60;
   s.candidates = 9;
-  s.candidate_samples = 64;
+  s.candidate_samples = test_samples(64);
   s.control_lower = Vec<double, 2>::Constant(-6);
   s.control_upper = Vec<double, 2>::Constant(6);
   s.seed = 11;
@@ -107,13 +118,13 @@ Settings<double, 2> di_settings() {
 
 Settings<double, 1> m3_settings() {
   Settings<double, 1> s;
-  s.samples = 1024;
+  s.samples = test_samples(1024);
   s.horizon = 50;
   s.lambda = 5;
   s.sigma(0, 0) = 0.8;
   s.alpha = 30;
   s.candidates = 9;
-  s.candidate_samples = 64;
+  s.candidate_samples = test_samples(64);
   s.seed = 5;
   return s;
 }
@@ -410,7 +421,7 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
   }
   SECTION("Manchester-3, polynomial metric (a warm-started geodesic per sample and step)") {
     auto sd = m3_settings();
-    sd.samples = 512;
+    sd.samples = test_samples(512);
     M3Model<double> md;
     md.dt = 0.02;
     M3Model<float> mg;
