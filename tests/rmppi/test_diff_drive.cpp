@@ -312,7 +312,7 @@ TEST_CASE("diff drive: CPU MPPI keeps out of an obstacle core it is driving at",
     mppi.set_control_sequence(std::vector<Control>(100, control(0.5, 0.0)));
     State x = pose(o.x - 0.8, o.y - 0.8, kPi / 4);  // 1.13 m from the centre, 0.85 m from the core
     double min_clearance = std::numeric_limits<double>::infinity();
-    for (int k = 0; k < 200; ++k) {
+    for (int k = 0; k < 150; ++k) {  // 3 s; without braking or steering the core is reached after 85 steps
       x = model.step(x, mppi.step(x).u_applied);
       min_clearance = std::min(min_clearance, std::hypot(x(0) - o.x, x(1) - o.y) - o.radius);
     }
