@@ -180,7 +180,8 @@ enum class HeadingCostForm : int {
 /// Benchmark state cost, for DiffDriveModel<S>:
 ///   q(x) = goal_weight |p - p_goal| + heading_weight h(theta - theta_goal) + obstacle_weight map.at(p),
 ///   running(x, t) = q(x) for t = 1..T, terminal(x) = terminal_weight q(x) (0 in the benchmark).
-/// The distance is Euclidean (MPPI-Generic's goal cost with power 1), not squared.
+/// The distance is Euclidean (MPPI-Generic's goal cost with power 1), not squared; the heading term
+/// is left out where heading_radius > 0 and |p - p_goal| >= heading_radius.
 template <class S>
 struct DiffDriveCost {
   using State = Vec<S, 3>;
