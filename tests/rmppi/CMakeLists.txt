@@ -7,6 +7,7 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
 endif()
 if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_rmppi_gpu SOURCES test_rmppi_gpu.cu LIBS ccmkit::rmppi)
+  ccmkit_add_gpu_test(test_diff_drive_gpu SOURCES test_diff_drive_gpu.cu LIBS ccmkit::rmppi)
 endif()
 # The differential-drive benchmark problem. Its start-to-goal closed loop (about 3800 MPPI iterations
 # of 1024 x 100 rollouts) is a hidden Catch2 test run as its own ctest entry, labelled closed_loop
