@@ -19,6 +19,7 @@
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/metric_file.hpp"
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
+#include "ccmkit/rmppi/diff_drive_benchmark.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
 
@@ -140,6 +141,21 @@ void bench_rmppi(const cuda::GpuSettings& gpu, const std::string& tag, bool with
   }
 }
 
+/// The differential-drive MPPI benchmark of REFERENCE.md sec. 4 (diff_drive_benchmark.hpp): MPPI
+/// step time at 128 .. 16384 samples; the cost map lives in device memory.
+void bench_diff_drive(const cuda::GpuSettings& gpu, const std::string& tag) {
+  const DiffDriveBenchmark<float> b;
+  cuda::DeviceBuffer<float> cells(b.cells().size());
+  cuda::check(cudaMemcpy(cells.data(), b.cells().data(), sizeof(float) * b.cells().size(), cudaMemcpyHostToDevice),
+              "upload cost map");
+  auto cost = b.cost();
+  cost.map.cells = cells.data();
+  for (int n : {128, 2048, 8192, 16384}) {
+    cuda::GpuMppi<DiffDriveModel<float>, DiffDriveCost<float>> c(b.model(), cost, b.settings(n), gpu);
+    time_controller("MPPI differential drive" + tag, n, c, b.model(), b.start(), 0.0, 150);
+  }
+}
+
 /// The CPU controller on this machine's cores, same problem, for the ratio.
 void bench_cpu_rmppi(int samples) {
   M3Model<double> m;
@@ -183,6 +199,17 @@ int main(int argc, char** argv) {
   std::printf("device: %s, %d SMs\n", prop.name, prop.multiProcessorCount);
   try {
     cuda::GpuSettings def;
+    bench_diff_drive(def, "");
+    for (int b : {32, 128, 256}) {
+      cuda::GpuSettings g = def;
+      g.rollout_block = b;
+      bench_diff_drive(g, ", block " + std::to_string(b));
+    }
+    {
+      cuda::GpuSettings g = def;
+      g.use_graph = false;
+      bench_diff_drive(g, ", no graph");
+    }
     bench_rmppi(def, "", true, 2048);
     for (int g : {4, 8, 16}) {
       cuda::GpuSettings gs = def;

@@ -11,6 +11,7 @@
 #include <cstdio>
 #include <vector>
 
+#include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/rmppi/diff_drive_benchmark.hpp"
 #include "ccmkit/rmppi/sampling.hpp"
 
@@ -36,14 +37,7 @@ double max_gpu_cpu_difference(HeadingCostForm form, double* max_obstacle_share) 
   auto settings = bench.settings(N, 1, 17);
   settings.beta = S(0.5);
   validate(settings);
-  SamplerConstants<S, 2> c;  // as detail::make_constants (controllers.hpp) builds them
-  REQUIRE(cholesky_lower<S, 2>(settings.sigma, c.sigma_chol));
-  c.sigma_inv = spd_inverse_from_cholesky<S, 2>(c.sigma_chol);
-  c.lambda = settings.lambda;
-  c.control_cost = settings.lambda * (S(1) - settings.beta);
-  c.nominal_control_cost = settings.lambda;
-  c.lower = bench.model().control_lower();
-  c.upper = bench.model().control_upper();
+  SamplerConstants<S, 2> c = rmppi::detail::make_constants(bench.model(), settings);  // what the controllers use
   c.key = NoiseKey{17, 3, 0};
   std::vector<Vec<S, 2>> U(T);
   for (int t = 0; t < T; ++t) U[t] << S(0.45), S(0.5) * std::sin(S(0.05) * S(t));
