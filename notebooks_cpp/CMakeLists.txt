@@ -30,8 +30,9 @@ endfunction()
 ccmkit_add_program(ilqg_tracking LIBS ccmkit::ilqg)
 # Exponential-tracking validation: CCM (certified metric) vs iLQG on Manchester-3 and the double integrator.
 ccmkit_add_program(contraction_validation LIBS ccmkit::ilqg ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
-# MPPI vs Tube-MPPI vs RMPPI on the double-integrator circle task.
-ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi)
+# MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback) on the double-integrator circle task and
+# Manchester-3 regulation.
+ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
 # Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
 ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE)
 

@@ -1,4 +1,5 @@
-// ccmkit_controller_comparison: MPPI vs Tube-MPPI vs RMPPI on the circle task (see the header).
+// ccmkit_controller_comparison: MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback) on the circle task
+// and on Manchester-3 regulation (see the header).
 #include <CLI/CLI.hpp>
 #include <iostream>
 
@@ -7,18 +8,43 @@
 int main(int argc, char** argv) {
   ccmkit::notebooks::ControllerComparisonSettings s;
   std::string out = "out/controller_comparison";
-  CLI::App app{"MPPI vs Tube-MPPI vs RMPPI on the double-integrator circle task"};
+  bool no_di = false, no_m3 = false;
+  CLI::App app{"MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback): double-integrator circle task and Manchester-3 regulation"};
   app.add_option("--out", out, "output folder")->capture_default_str();
-  app.add_option("--seeds", s.seeds, "runs per cell")->capture_default_str();
-  app.add_option("--steps", s.steps, "control steps per run")->capture_default_str();
-  app.add_option("--samples", s.samples, "rollouts per iteration")->capture_default_str();
-  app.add_option("--horizon", s.horizon, "rollout horizon")->capture_default_str();
-  app.add_option("--candidate-samples", s.candidate_samples, "RMPPI samples per candidate")->capture_default_str();
-  app.add_option("--noise-ratio", s.noise_ratio, "true / assumed control-noise variance")->capture_default_str();
-  app.add_option("--kick", s.kick_std, "velocity kick std [m/s]")->capture_default_str();
-  app.add_option("--threads", s.threads, "worker threads")->capture_default_str();
+  app.add_option("--seeds", s.seeds, "runs per cell (both tasks)")->capture_default_str();
+  app.add_option("--threads", s.threads, "seeds run in parallel")->capture_default_str();
   app.add_option("--seed", s.seed, "base seed")->capture_default_str();
+  // Circle task (the original flags keep their names).
+  app.add_flag("--no-double-integrator", no_di, "skip the circle task");
+  app.add_option("--steps", s.steps, "circle: control steps per run")->capture_default_str();
+  app.add_option("--samples", s.samples, "circle: rollouts per iteration")->capture_default_str();
+  app.add_option("--horizon", s.horizon, "circle: rollout horizon")->capture_default_str();
+  app.add_option("--candidate-samples", s.candidate_samples, "circle: RMPPI samples per candidate")->capture_default_str();
+  app.add_option("--noise-ratio", s.noise_ratio, "circle: true / assumed control-noise variance")->capture_default_str();
+  app.add_option("--kick", s.kick_std, "circle: velocity kick std [m/s]")->capture_default_str();
+  app.add_option("--kick-period", s.kick_period, "circle: steps between kicks (0: none)")->capture_default_str();
+  app.add_option("--harder-noise-ratio", s.harder_noise_ratio, "circle, harder setting: noise ratio")->capture_default_str();
+  app.add_option("--harder-kick", s.harder_kick_std, "circle, harder setting: kick std [m/s]")->capture_default_str();
+  app.add_option("--di-metric", s.double_integrator_metric, "circle: CCM metric file (default: the committed one)");
+  // Manchester-3 regulation.
+  app.add_flag("--no-manchester", no_m3, "skip Manchester-3 regulation");
+  app.add_option("--m3-steps", s.m3_steps, "Manchester-3: control steps per run (dt 0.05 s)")->capture_default_str();
+  app.add_option("--m3-samples", s.m3_samples, "Manchester-3: rollouts per iteration")->capture_default_str();
+  app.add_option("--m3-horizon", s.m3_horizon, "Manchester-3: rollout horizon")->capture_default_str();
+  app.add_option("--m3-candidate-samples", s.m3_candidate_samples, "Manchester-3: RMPPI samples per candidate")->capture_default_str();
+  app.add_option("--m3-sigma", s.m3_sigma, "Manchester-3: control-noise variance the controllers assume")->capture_default_str();
+  app.add_option("--m3-initial-box", s.m3_initial_box, "Manchester-3: initial states uniform in [-box, box]^3")->capture_default_str();
+  app.add_option("--m3-goal-radius", s.m3_goal_radius, "Manchester-3: regulated when mean |x| over the last second <= this")
+      ->capture_default_str();
+  app.add_option("--m3-noise-ratio", s.m3_noise_ratio, "Manchester-3: true / assumed control-noise variance")->capture_default_str();
+  app.add_option("--m3-kick", s.m3_kick_std, "Manchester-3: state kick std per coordinate")->capture_default_str();
+  app.add_option("--m3-kick-period", s.m3_kick_period, "Manchester-3: steps between kicks (0: none)")->capture_default_str();
+  app.add_option("--m3-harder-noise-ratio", s.m3_harder_noise_ratio, "Manchester-3, harder setting: noise ratio")->capture_default_str();
+  app.add_option("--m3-harder-kick", s.m3_harder_kick_std, "Manchester-3, harder setting: kick std")->capture_default_str();
+  app.add_option("--m3-metric", s.manchester_metric, "Manchester-3: CCM metric file (default: the committed one)");
   CLI11_PARSE(app, argc, argv);
+  s.double_integrator = !no_di;
+  s.manchester = !no_m3;
   try {
     const auto summary = ccmkit::notebooks::run_controller_comparison(s, out);
     for (const auto& line : summary.headlines) std::cout << line << "\n";

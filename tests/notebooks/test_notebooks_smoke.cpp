@@ -5,6 +5,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iterator>
 #include <sstream>
 #include <string>
 #include <unistd.h>
@@ -98,11 +99,41 @@ TEST_CASE("controller_comparison runs small and writes finite outputs", "[notebo
   s.samples = 64;
   s.horizon = 20;
   s.candidate_samples = 8;
+  s.m3_steps = 8;
+  s.m3_samples = 16;
+  s.m3_horizon = 8;
+  s.m3_candidate_samples = 4;
   const auto dir = fresh_dir("comparison");
   const auto summary = run_controller_comparison(s, dir);
-  check_outputs(dir, summary, 5);  // 3 free-energy traces, summary, candidate histogram
+  // Circle: 3 free-energy traces, summary, candidate histogram; Manchester-3: 2 distance and
+  // 2 free-energy traces, summary, candidate histogram.
+  check_outputs(dir, summary, 11);
+  for (const char* f : {"summary.csv", "candidates.csv", "candidates.png", "free_energy_robust.csv", "manchester3_summary.csv",
+                        "manchester3_candidates.csv", "manchester3_candidates.png", "manchester3_distance_standard.csv",
+                        "manchester3_distance_harder.png", "manchester3_free_energy_harder.csv"})
+    CHECK(fs::exists(dir / f));
+  // Four controllers x (3 circle settings, 2 Manchester-3 settings); 9 candidates x 6 RMPPI columns.
+  CHECK(check_csv_finite(dir / "summary.csv") == 12);
+  CHECK(check_csv_finite(dir / "manchester3_summary.csv") == 8);
+  CHECK(check_csv_finite(dir / "candidates.csv") == 9);
+  std::ifstream report(summary.report);
+  const std::string text((std::istreambuf_iterator<char>(report)), std::istreambuf_iterator<char>());
+  CHECK(text.find("RMPPI-CCM") != std::string::npos);
+  CHECK(text.find("Failures per controller") != std::string::npos);
+  fs::remove_all(dir);
+
   s.samples = 0;
   CHECK_THROWS_WITH(run_controller_comparison(s, dir), Catch::Matchers::Contains("samples"));
+  s.samples = 64;
+  s.m3_goal_radius = -1;
+  CHECK_THROWS_WITH(run_controller_comparison(s, dir), Catch::Matchers::Contains("m3_goal_radius = -1"));
+  s.m3_goal_radius = 1.5;
+  s.manchester_metric = (dir / "missing.json").string();
+  s.double_integrator = false;
+  CHECK_THROWS(run_controller_comparison(s, dir));
+  s.manchester_metric.clear();
+  s.manchester = false;
+  CHECK_THROWS_WITH(run_controller_comparison(s, dir), Catch::Matchers::Contains("at least one part"));
   fs::remove_all(dir);
 }
 

@@ -1,0 +1,102 @@
+#pragma once
+// Set-ups shared by the RMPPI comparison programs (controller_comparison, free_energy_bound) and the
+// contraction validation: the committed CCM metrics, the tracking feedbacks of the paper's two
+// systems (double integrator, Manchester-3) and the sampler settings. Header-only; a program that
+// includes it links ccmkit::rmppi and ccmkit::ccm.
+
+#include <cmath>
+#include <string>
+#include <vector>
+
+#include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/ccm/metric_file.hpp"
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/rmppi/lemma3.hpp"
+#include "ccmkit/rmppi/settings.hpp"
+
+namespace ccmkit::notebooks {
+
+/// `override_path` when non-empty, else the committed <source_dir>/offline/metrics/<file_name>.
+inline std::string metric_path(const std::string& source_dir, const std::string& override_path, const std::string& file_name) {
+  return override_path.empty() ? source_dir + "/offline/metrics/" + file_name : override_path;
+}
+
+/// Loads a certified metric file for Sys. Throws ccm::MetricFileError (naming the field) for a file
+/// that is missing, invalid, for another system or larger than MaxTerms monomials.
+template <class Sys, int MaxTerms>
+ccm::PolynomialDualMetric<double, Sys::kNX, MaxTerms> load_metric(const std::string& path) {
+  return ccm::to_polynomial_metric<double, Sys::kNX, MaxTerms>(ccm::load_metric_file(path, ccm::signature_of<Sys>()));
+}
+
+/// CCM feedback for controllers that clamp the total control themselves: the min-norm law with
+/// the metric's certified lambda, no saturation inside the law (geodesic: degree 3, 8 nodes unless given).
+template <class Sys, int MaxTerms>
+ccm::CcmFeedback<Sys, MaxTerms> unsaturated_ccm_feedback(const ccm::PolynomialDualMetric<double, Sys::kNX, MaxTerms>& metric,
+                                                         const ccm::GeodesicSettings& geodesic = {}) {
+  ccm::CcmFeedbackSettings fs;
+  fs.saturate = false;
+  return ccm::CcmFeedback<Sys, MaxTerms>(Sys{}, metric, geodesic, fs);
+}
+
+/// Lemma 3 inputs of a certified metric (gamma = exp(-lambda dt), c = sqrt(w_upper / w_lower)),
+/// written into s.lemma3; returns them for the report.
+template <int NU, class Metric>
+rmppi::CcmContractionInputs set_ccm_lemma3(rmppi::Settings<double, NU>& s, const Metric& metric, double dt) {
+  const auto ci = rmppi::ccm_contraction_inputs(double(metric.w_lower), double(metric.w_upper), double(metric.lambda), dt);
+  s.lemma3.gamma = ci.gamma;
+  s.lemma3.tracking_constant = ci.tracking_constant;
+  return ci;
+}
+
+/// iLQG tracking gains for the double-integrator circle task: Q = diag(20, 20, 2, 2), R = 0.2 I, Qf = Q.
+template <class Model>
+rmppi::IlqgTrackingFeedback<Model> double_integrator_ilqg(const Model& model) {
+  rmppi::IlqgTrackingFeedback<Model> fb;
+  fb.model = model;
+  fb.Q = Vec<double, 4>(20.0, 20.0, 2.0, 2.0).asDiagonal();
+  fb.R = 0.2 * Mat<double, 2, 2>::Identity();
+  fb.Qf = fb.Q;
+  return fb;
+}
+
+/// iLQG tracking gains for Manchester-3 regulation: Q = 10 I, R = 1, Qf = Q.
+template <class Model>
+rmppi::IlqgTrackingFeedback<Model> manchester3_ilqg(const Model& model) {
+  rmppi::IlqgTrackingFeedback<Model> fb;
+  fb.model = model;
+  fb.Q = 10 * Mat<double, 3, 3>::Identity();
+  fb.R = Mat<double, 1, 1>::Identity();
+  fb.Qf = fb.Q;
+  return fb;
+}
+
+/// Initial control sequence of the circle task (radius 2 m, 2 m/s counter-clockwise from (2, 0)):
+/// the reference circle's centripetal acceleration, omega = 1 rad/s, so that runs start on the task.
+inline std::vector<Vec<double, 2>> circle_initial_sequence(int horizon, double dt) {
+  std::vector<Vec<double, 2>> U(static_cast<std::size_t>(horizon > 0 ? horizon : 0));
+  for (std::size_t t = 0; t < U.size(); ++t) {
+    const double th = double(t) * dt;
+    U[t] = -2.0 * Vec<double, 2>(std::cos(th), std::sin(th));
+  }
+  return U;
+}
+
+/// Sampler settings of the comparison programs: Sigma = sigma2 I, beta = 0.1, |u_i| <= u_max.
+template <int NU>
+rmppi::Settings<double, NU> sampler_settings(int samples, int horizon, int candidate_samples, double lambda, double sigma2,
+                                             double u_max, int threads) {
+  rmppi::Settings<double, NU> s;
+  s.samples = samples;
+  s.horizon = horizon;
+  s.candidates = 9;
+  s.candidate_samples = candidate_samples;
+  s.lambda = lambda;
+  s.sigma = sigma2 * Mat<double, NU, NU>::Identity();
+  s.beta = 0.1;
+  s.control_lower = Vec<double, NU>::Constant(-u_max);
+  s.control_upper = Vec<double, NU>::Constant(u_max);
+  s.threads = threads;
+  return s;
+}
+
+}  // namespace ccmkit::notebooks
