@@ -1,42 +1,20 @@
 #pragma once
-// Set-ups shared by the RMPPI comparison programs (controller_comparison, free_energy_bound) and the
-// contraction validation: the committed CCM metrics, the tracking feedbacks of the paper's two
-// systems (double integrator, Manchester-3) and the sampler settings. Header-only; a program that
-// includes it links ccmkit::rmppi and ccmkit::ccm.
+// Set-ups shared by the RMPPI comparison programs (controller_comparison, free_energy_bound): the
+// tracking feedbacks of the paper's two systems (double integrator, Manchester-3), the CCM inputs of
+// Lemma 3, the circle task's initial sequence and the sampler settings (metrics.hpp: the committed
+// metrics and the CCM feedback). Header-only; a program that includes it links ccmkit::rmppi and
+// ccmkit::ccm.
 
 #include <cmath>
 #include <string>
 #include <vector>
 
-#include "ccmkit/ccm/ccm_feedback.hpp"
-#include "ccmkit/ccm/metric_file.hpp"
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
 #include "ccmkit/rmppi/lemma3.hpp"
 #include "ccmkit/rmppi/settings.hpp"
+#include "metrics.hpp"
 
 namespace ccmkit::notebooks {
-
-/// `override_path` when non-empty, else the committed <source_dir>/offline/metrics/<file_name>.
-inline std::string metric_path(const std::string& source_dir, const std::string& override_path, const std::string& file_name) {
-  return override_path.empty() ? source_dir + "/offline/metrics/" + file_name : override_path;
-}
-
-/// Loads a certified metric file for Sys. Throws ccm::MetricFileError (naming the field) for a file
-/// that is missing, invalid, for another system or larger than MaxTerms monomials.
-template <class Sys, int MaxTerms>
-ccm::PolynomialDualMetric<double, Sys::kNX, MaxTerms> load_metric(const std::string& path) {
-  return ccm::to_polynomial_metric<double, Sys::kNX, MaxTerms>(ccm::load_metric_file(path, ccm::signature_of<Sys>()));
-}
-
-/// CCM feedback for controllers that clamp the total control themselves: the min-norm law with
-/// the metric's certified lambda, no saturation inside the law (geodesic: degree 3, 8 nodes unless given).
-template <class Sys, int MaxTerms>
-ccm::CcmFeedback<Sys, MaxTerms> unsaturated_ccm_feedback(const ccm::PolynomialDualMetric<double, Sys::kNX, MaxTerms>& metric,
-                                                         const ccm::GeodesicSettings& geodesic = {}) {
-  ccm::CcmFeedbackSettings fs;
-  fs.saturate = false;
-  return ccm::CcmFeedback<Sys, MaxTerms>(Sys{}, metric, geodesic, fs);
-}
 
 /// Lemma 3 inputs of a certified metric (gamma = exp(-lambda dt), c = sqrt(w_upper / w_lower)),
 /// written into s.lemma3; returns them for the report.

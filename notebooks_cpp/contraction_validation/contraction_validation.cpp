@@ -8,13 +8,11 @@
 #include <stdexcept>
 #include <thread>
 
-#include <Eigen/Eigenvalues>
-
 #include "ccmkit/ccm/ccm_feedback.hpp"
-#include "ccmkit/ccm/metric_file.hpp"
 #include "ccmkit/ilqg/ilqg.hpp"
 #include "ccmkit/systems/systems.hpp"
 #include "report.hpp"
+#include "metrics.hpp"
 
 #ifndef CCMKIT_SOURCE_DIR
 #error "CCMKIT_SOURCE_DIR must be defined (the committed metric files are read from the source tree)"
@@ -305,10 +303,8 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
   // --- Manchester-3 with the certified polynomial metric; nominal: an iLQG manoeuvre to the origin.
   Experiment<Manchester3<double>> m3;
   m3.name = "manchester3";
-  const std::string metric_path =
-      s.manchester_metric.empty() ? std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json" : s.manchester_metric;
-  const auto data = ccm::load_metric_file(metric_path, ccm::signature_of<Manchester3<double>>());
-  m3.metric = ccm::to_polynomial_metric<double, 3, kMaxTerms>(data);
+  const std::string m3_path = metric_path(CCMKIT_SOURCE_DIR, s.manchester_metric, "manchester3.json");
+  m3.metric = load_metric<Manchester3<double>, kMaxTerms>(m3_path);
   m3.condition_number = condition_number_of(m3.metric);
   {
     using Model = DiscretizedSystem<Manchester3<double>, RungeKutta4>;
@@ -324,21 +320,13 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
     m3.xs = nominal.xs;
     m3.us = nominal.us;
   }
-  // --- Double integrator with the published constant metric for lambda = 0.8; nominal: a circle of radius 2 at 1 m/s.
+  // --- Double integrator with the committed constant metric (lambda = 0.8); nominal: a circle of radius 2 at 1 m/s.
   Experiment<DoubleIntegrator<double>> di;
   di.name = "double_integrator";
+  const std::string di_path = metric_path(CCMKIT_SOURCE_DIR, s.double_integrator_metric, "double_integrator.json");
   {
-    const double a = 2.0459, b = -1.9129, c = 5.2164, lambda = 0.8;
-    Eigen::Matrix4d W = Eigen::Matrix4d::Zero();
-    W.topLeftCorner<2, 2>() = a * Eigen::Matrix2d::Identity();
-    W.topRightCorner<2, 2>() = b * Eigen::Matrix2d::Identity();
-    W.bottomLeftCorner<2, 2>() = b * Eigen::Matrix2d::Identity();
-    W.bottomRightCorner<2, 2>() = c * Eigen::Matrix2d::Identity();
-    di.metric = Experiment<DoubleIntegrator<double>>::Metric::constant(W, lambda);
-    const Eigen::Vector4d ev = Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d>(W).eigenvalues();
-    di.metric.w_lower = ev.minCoeff();
-    di.metric.w_upper = ev.maxCoeff();
-    di.condition_number = ev.maxCoeff() / ev.minCoeff();
+    di.metric = load_metric<DoubleIntegrator<double>, kMaxTerms>(di_path);
+    di.condition_number = condition_number_of(di.metric);
     const double radius = 2.0, omega = 0.5;
     Eigen::Vector4d x0(radius, 0.0, 0.0, radius * omega);
     di.xs = {x0};
@@ -375,11 +363,13 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
       "8 nodes). A bound counts as held at a step when the ratio is within (1 + " + format_number(s.tolerance) +
       ") of it: the geodesic energy is converged to 1e-12 relative, so the slack covers the zero-order hold of "
       "the continuous-time law at dt, whose per-step error is O(dt^2).");
-  report.paragraph("Manchester-3 metric: " + metric_path + " (lambda = " + format_number(double(m3.metric.lambda)) +
-                   ", w_upper / w_lower = " + format_number(m3.condition_number) + ", region |x_i| <= 2). Nominal: iLQG "
+  report.paragraph("Manchester-3 metric: " + m3_path + " (lambda = " + format_number(double(m3.metric.lambda)) +
+                   ", w_upper / w_lower = " + format_number(m3.condition_number) + ", region |x_i| <= " +
+                   format_number(std::min(-double(m3.metric.region_lower.maxCoeff()), double(m3.metric.region_upper.minCoeff()))) +
+                   "). Nominal: iLQG "
                    "from (1, 0.5, -0.5) to the origin" + std::string(nominal_in_region ? " (inside the region)." : " (LEAVES the region).") +
-                   " Double integrator: published constant metric (a, b, c) = (2.0459, -1.9129, 5.2164), lambda = 0.8, "
-                   "condition number " + format_number(di.condition_number) + "; nominal: circle of radius 2 at 1 m/s. "
+                   " Double integrator: constant metric " + di_path + " (lambda = " + format_number(double(di.metric.lambda)) +
+                   ", w_upper / w_lower = " + format_number(di.condition_number) + "); nominal: circle of radius 2 at 1 m/s. "
                    "iLQG gains: time-varying LQR along the nominal with Q = I, R = 0.1 I, Qf = 10 I. Saturated cases clamp u "
                    "to the nominal's range +- " + format_number(s.saturation_margin) + "; disturbed cases add noise of std " +
                    format_number(s.disturbance_std) + " per sqrt(s) on the actuated states.");

@@ -23,6 +23,7 @@ struct ContractionValidationSettings {
   double tolerance = 0.02;       // relative slack on the bounds (geodesic accuracy and ZOH; see report)
   double rate_fit_window = 1.0;  // [s] from t = 0 used to fit the empirical contraction rate
   std::string manchester_metric;  // metric file; empty: the committed offline/metrics/manchester3.json
+  std::string double_integrator_metric;  // empty: the committed offline/metrics/double_integrator.json
   unsigned seed = 1;
   int threads = 2;
 };

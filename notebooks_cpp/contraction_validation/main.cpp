@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
   app.add_option("--saturation-margin", s.saturation_margin, "saturated box around the nominal controls")->capture_default_str();
   app.add_option("--tolerance", s.tolerance, "relative slack on the bounds")->capture_default_str();
   app.add_option("--metric", s.manchester_metric, "Manchester-3 metric file (default: the committed one)");
+  app.add_option("--di-metric", s.double_integrator_metric, "double-integrator metric file (default: the committed one)");
   app.add_option("--seed", s.seed, "random seed")->capture_default_str();
   app.add_option("--threads", s.threads, "worker threads")->capture_default_str();
   CLI11_PARSE(app, argc, argv);

@@ -8,15 +8,11 @@
 #include <vector>
 
 #include <Eigen/Cholesky>
-#include <Eigen/Eigenvalues>
 
-#include "ccmkit/ccm/ccm_feedback.hpp"
-#include "ccmkit/ccm/metric_file.hpp"
-#include "ccmkit/rmppi/ilqg_feedback.hpp"
-#include "ccmkit/rmppi/lemma3.hpp"
 #include "ccmkit/rmppi/rmppi.hpp"
 #include "ccmkit/systems/systems.hpp"
 #include "report.hpp"
+#include "rmppi_setups.hpp"
 
 #ifndef CCMKIT_SOURCE_DIR
 #error "CCMKIT_SOURCE_DIR must be defined (the committed metric files are read from the source tree)"
@@ -90,16 +86,7 @@ CaseResult run_case(const std::string& name, Controller& ctrl, const Model& mode
 template <class Model>
 rmppi::Settings<double, Model::kNU> base_settings(const FreeEnergyBoundSettings& fs, double lambda, double sigma2,
                                                   double u_max) {
-  rmppi::Settings<double, Model::kNU> s;
-  s.samples = fs.samples;
-  s.horizon = fs.horizon;
-  s.candidate_samples = fs.candidate_samples;
-  s.lambda = lambda;
-  s.sigma = sigma2 * Mat<double, Model::kNU, Model::kNU>::Identity();
-  s.beta = 0.1;
-  s.control_lower = Vec<double, Model::kNU>::Constant(-u_max);
-  s.control_upper = Vec<double, Model::kNU>::Constant(u_max);
-  s.threads = fs.threads;
+  auto s = sampler_settings<Model::kNU>(fs.samples, fs.horizon, fs.candidate_samples, lambda, sigma2, u_max, fs.threads);
   s.seed = fs.seed;
   return s;
 }
@@ -144,13 +131,8 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     Cost cost;
     cost.Q = Mat<double, 3, 3>::Identity();
     cost.Qf = Mat<double, 3, 3>::Identity();
-    const std::string path = fs.manchester_metric.empty() ? std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json"
-                                                          : fs.manchester_metric;
-    const auto data = ccm::load_metric_file(path, ccm::signature_of<Sys>());
-    const auto metric = ccm::to_polynomial_metric<double, 3, 8>(data);
-    ccm::CcmFeedbackSettings cfs;
-    cfs.saturate = false;  // the controllers clamp the total control themselves
-    const Ccm ccm_fb(Sys{}, metric, ccm::GeodesicSettings{}, cfs);
+    const auto metric = load_metric<Sys, 8>(metric_path(CCMKIT_SOURCE_DIR, fs.manchester_metric, "manchester3.json"));
+    const Ccm ccm_fb = unsaturated_ccm_feedback<Sys, 8>(metric);  // the controllers clamp the total control
     // L_q = L_phi: |grad q| = |Q e| <= sqrt(3) * 10 on the certified box |x_i| <= 10 (Q = I).
     const double box = std::min(-metric.region_lower.minCoeff(), metric.region_upper.minCoeff());
     auto s = base_settings<Model>(fs, 10.0, 1.0, 20.0);
@@ -160,9 +142,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     const Model::State x0(2.0, -1.5, 1.5);
     {
       auto sc = s;
-      const auto ci = rmppi::ccm_contraction_inputs(metric.w_lower, metric.w_upper, metric.lambda, model.dt);
-      sc.lemma3.gamma = ci.gamma;
-      sc.lemma3.tracking_constant = ci.tracking_constant;
+      const auto ci = set_ccm_lemma3(sc, metric, model.dt);
       rmppi::Rmppi<Model, Cost, rmppi::FixedFeedback<Ccm>> ctrl(model, cost, sc, rmppi::FixedFeedback<Ccm>{ccm_fb});
       cases.push_back(run_case("manchester3_ccm", ctrl, model, x0, s.sigma, fs.noise_ratio_manchester, fs.steps, fs.seed));
       cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
@@ -171,12 +151,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     {
       auto si = s;
       si.lemma3.gamma = 0;  // estimated every step from the AIS rollouts (no guarantee)
-      rmppi::IlqgTrackingFeedback<Model> fb;
-      fb.model = model;
-      fb.Q = 10 * Mat<double, 3, 3>::Identity();
-      fb.R = Mat<double, 1, 1>::Identity();
-      fb.Qf = fb.Q;
-      rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(model, cost, si, fb);
+      rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(model, cost, si, manchester3_ilqg(model));
       cases.push_back(run_case("manchester3_ilqg", ctrl, model, x0, s.sigma, fs.noise_ratio_manchester, fs.steps, fs.seed));
       cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
     }
@@ -192,47 +167,30 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     model.dt = 0.02;
     Cost cost;
     cost.robust = true;
-    const double a = 2.0459, b = -1.9129, c = 5.2164, lambda = 0.8;
-    Mat<double, 4, 4> W = Mat<double, 4, 4>::Zero();
-    W.topLeftCorner<2, 2>() = a * Mat<double, 2, 2>::Identity();
-    W.topRightCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
-    W.bottomLeftCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
-    W.bottomRightCorner<2, 2>() = c * Mat<double, 2, 2>::Identity();
-    const Eigen::Vector4d ev = Eigen::SelfAdjointEigenSolver<Mat<double, 4, 4>>(W).eigenvalues();
-    auto metric = ccm::PolynomialDualMetric<double, 4, 1>::constant(W, lambda);
-    metric.w_lower = ev.minCoeff();
-    metric.w_upper = ev.maxCoeff();
-    ccm::CcmFeedbackSettings cfs;
-    cfs.saturate = false;
-    const Ccm ccm_fb(Sys{}, metric, ccm::GeodesicSettings{}, cfs);
+    const auto metric =
+        load_metric<Sys, 1>(metric_path(CCMKIT_SOURCE_DIR, fs.double_integrator_metric, "double_integrator.json"));
+    const Ccm ccm_fb = unsaturated_ccm_feedback<Sys, 1>(metric);
     auto s = base_settings<Model>(fs, 5.0, 0.5, 5.0);
     s.alpha = 2000.0;
     s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(6.0, 1.0);
     s.lemma3.lipschitz_terminal = cost.terminal_weight * s.lemma3.lipschitz_running;
     const Model::State x0(2.0, 0.0, 0.0, 2.0);
-    std::vector<Model::Control> U0(static_cast<std::size_t>(fs.horizon));
-    for (int t = 0; t < fs.horizon; ++t) U0[std::size_t(t)] = -2.0 * Model::Control(std::cos(t * model.dt), std::sin(t * model.dt));
+    const std::vector<Model::Control> U0 = circle_initial_sequence(fs.horizon, model.dt);
     {
       auto sc = s;
-      const auto ci = rmppi::ccm_contraction_inputs(metric.w_lower, metric.w_upper, lambda, model.dt);
-      sc.lemma3.gamma = ci.gamma;
-      sc.lemma3.tracking_constant = ci.tracking_constant;
+      const auto ci = set_ccm_lemma3(sc, metric, model.dt);
       rmppi::Rmppi<Model, Cost, rmppi::FixedFeedback<Ccm>> ctrl(model, cost, sc, rmppi::FixedFeedback<Ccm>{ccm_fb});
       ctrl.set_control_sequence(U0);
       cases.push_back(run_case("double_integrator_ccm", ctrl, model, x0, s.sigma, fs.noise_ratio_double_integrator, fs.steps,
                                fs.seed));
       cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
-                                  format_number(ci.tracking_constant, 3) + " (published constant metric, lambda 0.8)";
+                                  format_number(ci.tracking_constant, 3) + " (committed constant metric, lambda " +
+                                  format_number(double(metric.lambda), 3) + ")";
     }
     {
       auto si = s;
       si.lemma3.gamma = 0;
-      rmppi::IlqgTrackingFeedback<Model> fb;
-      fb.model = model;
-      fb.Q = Vec<double, 4>(20.0, 20.0, 2.0, 2.0).asDiagonal();
-      fb.R = 0.2 * Mat<double, 2, 2>::Identity();
-      fb.Qf = fb.Q;
-      rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(model, cost, si, fb);
+      rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(model, cost, si, double_integrator_ilqg(model));
       ctrl.set_control_sequence(U0);
       cases.push_back(run_case("double_integrator_ilqg", ctrl, model, x0, s.sigma, fs.noise_ratio_double_integrator, fs.steps,
                                fs.seed));

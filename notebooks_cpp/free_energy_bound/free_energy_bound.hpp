@@ -19,6 +19,7 @@ struct FreeEnergyBoundSettings {
   double noise_ratio_manchester = 150;  // true / assumed control-noise variance (paper)
   double noise_ratio_double_integrator = 100;
   std::string manchester_metric;  // empty: the committed offline/metrics/manchester3.json
+  std::string double_integrator_metric;  // empty: the committed offline/metrics/double_integrator.json
   int threads = 2;
   unsigned seed = 1;
 };

@@ -14,6 +14,7 @@ int main(int argc, char** argv) {
   app.add_option("--horizon", s.horizon, "rollout horizon")->capture_default_str();
   app.add_option("--candidate-samples", s.candidate_samples, "samples per candidate")->capture_default_str();
   app.add_option("--metric", s.manchester_metric, "Manchester-3 metric file (default: the committed one)");
+  app.add_option("--di-metric", s.double_integrator_metric, "double-integrator metric file (default: the committed one)");
   app.add_option("--threads", s.threads, "worker threads")->capture_default_str();
   app.add_option("--seed", s.seed, "seed")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
