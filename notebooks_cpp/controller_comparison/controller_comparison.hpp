@@ -29,9 +29,9 @@ struct ControllerComparisonSettings {
   // Double-integrator circle task.
   bool double_integrator = true;  // run this part
   int steps = 150;               // control steps per run (dt = 0.02 s: 3 s, about half a lap at 2 m/s)
-  int samples = 256;             // rollouts per iteration (the authors' test used 1024; with the CCM
-                                 // variant, about 1.2 us per rollout step, 1024 takes about 6 minutes
-                                 // on 2 cores instead of the program's 3-minute budget)
+  int samples = 256;             // rollouts per iteration (the authors' test used 1024; the CCM law
+                                 // costs about 1.2 us per rollout step, and 1024 takes about 13
+                                 // CPU-minutes instead of the program's 3-minute budget on 2 cores)
   int horizon = 50;              // steps per rollout
   int candidate_samples = 64;    // RMPPI samples per candidate
   double noise_ratio = 100;      // true control-noise variance / the variance the controllers assume
