@@ -47,6 +47,13 @@ if(CCMKIT_ENABLE_CUDA)
   set(CMAKE_CUDA_STANDARD 20)
   set(CMAKE_CUDA_STANDARD_REQUIRED ON)
   find_package(CUDAToolkit REQUIRED)
+  # Static CUDA runtime: binaries built here also run on a GPU machine with another toolkit.
+  option(CCMKIT_CUDA_STATIC_RUNTIME "Link the CUDA runtime statically" OFF)
+  if(CCMKIT_CUDA_STATIC_RUNTIME)
+    set(CCMKIT_CUDART CUDA::cudart_static)
+  else()
+    set(CCMKIT_CUDART CUDA::cudart)
+  endif()
 endif()
 
 # ---- Dependencies --------------------------------------------------------------------------

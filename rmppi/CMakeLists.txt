@@ -6,7 +6,7 @@ ccmkit_add_module(rmppi SOURCES src/thread_pool.cpp DEPS ccmkit::systems ccmkit:
 # from .cu files). Needs only Eigen, the CUDA runtime and the header parts of ilqg/ccm.
 if(CCMKIT_ENABLE_CUDA)
   add_library(ccmkit_rmppi_cuda INTERFACE)
-  target_link_libraries(ccmkit_rmppi_cuda INTERFACE ccmkit::rmppi CUDA::cudart)
+  target_link_libraries(ccmkit_rmppi_cuda INTERFACE ccmkit::rmppi ${CCMKIT_CUDART})
   # Eigen's fixed-size operations are constexpr host functions; device code calls them.
   target_compile_options(ccmkit_rmppi_cuda INTERFACE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr>)
   set_target_properties(ccmkit_rmppi_cuda PROPERTIES EXPORT_NAME rmppi_cuda)

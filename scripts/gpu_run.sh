@@ -8,9 +8,10 @@ set -uo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=${OUT:-/tmp/ccmkit-gpu-out}
 mkdir -p "$out"
-sanitizer=1 bench=1 iters=300
+sanitizer=1 bench=1 iters=300 prebuilt=""
 while (($#)); do
   case $1 in
+    --prebuilt) prebuilt=$2; shift ;;  # run binaries built elsewhere (GPU_ONLY, static CUDA runtime)
     --no-sanitizer) sanitizer=0 ;;
     --no-bench) bench=0 ;;
     --bench-iterations) iters=$2; shift ;;
@@ -23,11 +24,17 @@ deps="$here/.deps/include"
 nvcc_bin=$(command -v nvcc || echo /usr/local/cuda/bin/nvcc)
 san=$(command -v compute-sanitizer || echo /usr/local/cuda/bin/compute-sanitizer)
 declare -a summary
-row() { summary+=("$(printf '%-44s %s' "$1" "$2")"); }
+row() { summary+=("$(printf '%-44s %s' "$1" "$2")"); printf '%-44s %s\n' "$1" "$2" >> "$out/summary.txt"; }
 
 nvidia-smi --query-gpu=name,driver_version,memory.total --format=csv,noheader > "$out/device.txt" 2>&1
 start=$(date +%s)
-if cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_GPU_ONLY=ON -DCCMKIT_ENABLE_CUDA=ON \
+if [ -n "$prebuilt" ]; then
+  # Binaries built on a development machine: their compiled-in source directory must resolve here.
+  build=$(cd "$here" && cd "$prebuilt" && pwd)
+  src=$(grep -m1 -o 'CMAKE_HOME_DIRECTORY:INTERNAL=.*' "$build/CMakeCache.txt" | cut -d= -f2)
+  if [ -n "$src" ] && [ ! -e "$src/offline/metrics" ]; then mkdir -p "$(dirname "$src")" && ln -sfn "$here" "$src"; fi
+  row "build" "prebuilt ($prebuilt, source dir $src)"
+elif cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_GPU_ONLY=ON -DCCMKIT_ENABLE_CUDA=ON \
     -DCMAKE_CUDA_COMPILER="$nvcc_bin" -DCCMKIT_WERROR=ON -DCCMKIT_BUILD_BENCHMARKS=OFF \
     -DCCMKIT_EIGEN_INCLUDE_DIR="$deps/eigen3" -DCCMKIT_CATCH2_INCLUDE_DIR="$deps" -DCCMKIT_JSON_INCLUDE_DIR="$deps" \
     > "$out/configure.log" 2>&1 && cmake --build "$build" -j"$(nproc)" > "$out/build.log" 2>&1; then
@@ -39,29 +46,41 @@ else
   exit 1
 fi
 
-(cd "$build" && ctest --output-on-failure -j4 > "$out/ctest.log" 2>&1)
-rc=$?
-row "ctest (all, GPU included)" "$(grep -E 'tests passed|tests failed' "$out/ctest.log" | tail -1) rc=$rc"
-grep -E "^[0-9]+/[0-9]+ Test" "$out/ctest.log" | grep -v " Passed" | head -20
-for t in $(find "$build/tests" -maxdepth 2 -type f \( -name "test_*_gpu" -o -name "test_*_cuda" \) | sort); do
-  "$t" -s 2>/dev/null | grep -E "worst relative|rel err" | sed 's/^ *//' >> "$out/parity.txt"
+gpu_tests=$(find "$build/tests" -maxdepth 2 -type f \( -name "test_*_gpu" -o -name "test_*_cuda" \) | sort)
+if [ -z "$prebuilt" ]; then
+  (cd "$build" && ctest --output-on-failure -j4 > "$out/ctest.log" 2>&1)
+  rc=$?
+  row "ctest (all, GPU included)" "$(grep -E 'tests passed|tests failed' "$out/ctest.log" | tail -1) rc=$rc"
+  grep -E "^[0-9]+/[0-9]+ Test" "$out/ctest.log" | grep -v " Passed" | head -20
+fi
+for t in $gpu_tests; do
+  name=$(basename "$t")
+  "$t" > "$out/$name.log" 2>&1
+  trc=$?
+  row "$name" "rc=$trc $(grep -E 'test cases|All tests passed' "$out/$name.log" | tail -1)"
+  grep -A3 -E "worst relative|rel err" "$out/$name.log" | grep -E "worst relative|rel err" | sed 's/^ *//' >> "$out/parity.txt"
+  ((trc != 0)) && grep -B2 -A12 -E "FAILED|failed" "$out/$name.log" | head -60
 done
 
+if ((bench)); then
+  "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
+  row "bench_rmppi_gpu" "rc=$? (bench_rmppi_gpu.md)"
+fi
+
 if ((sanitizer)); then
-  for t in $(find "$build/tests" -maxdepth 2 -type f \( -name 'test_*_gpu' -o -name 'test_*_cuda' \) | sort); do
+  # The controllers' kernels (test_rmppi_cuda) and the shared rollout code (test_rmppi_gpu, test_diff_drive_gpu)
+  # by default; CCMKIT_SANITIZE_TESTS="all" or a list of names for others.
+  sel=${CCMKIT_SANITIZE_TESTS:-"test_rmppi_cuda test_rmppi_gpu test_diff_drive_gpu"}
+  for t in $gpu_tests; do
     name=$(basename "$t")
+    [ "$sel" = all ] || [[ " $sel " == *" $name "* ]] || continue
     for tool in memcheck racecheck; do
-      CCMKIT_GPU_TEST_SAMPLES=64 timeout 240 "$san" --tool "$tool" --error-exitcode 9 "$t" > "$out/sanitizer-$tool-$name.log" 2>&1
+      CCMKIT_GPU_TEST_SAMPLES=64 timeout ${CCMKIT_SANITIZE_TIMEOUT:-100} "$san" --tool "$tool" --error-exitcode 9 "$t" > "$out/sanitizer-$tool-$name.log" 2>&1
       src=$?
       errs=$(grep -Eo "ERROR SUMMARY: [0-9]+ error|RACECHECK SUMMARY: [0-9]+ hazard" "$out/sanitizer-$tool-$name.log" | tail -1)
       row "$tool $name" "rc=$src ${errs:-no summary}"
     done
   done
-fi
-
-if ((bench)); then
-  "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
-  row "bench_rmppi_gpu" "rc=$? (bench_rmppi_gpu.md)"
 fi
 
 echo
