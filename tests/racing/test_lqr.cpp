@@ -3,6 +3,7 @@
 // perturbed car converge to the nominal trajectory where the open loop does not.
 #include <catch2/catch.hpp>
 
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <vector>
@@ -89,4 +90,35 @@ TEST_CASE("LQR feedback brings a perturbed car back to the nominal trajectory", 
   INFO("position error after 2 s: open loop " << pos_err(open) << ", with feedback " << pos_err(closed));
   CHECK(pos_err(closed) < 0.2);
   CHECK(pos_err(open) > 1.0);
+}
+
+TEST_CASE("LQR provider: a non-finite nominal trajectory gives zero gains for the pass", "[racing]") {
+  using Car = AutorallyPlant<float>;
+  const Car car = autorally_mismatched_model<float>();
+  const int T = 20;
+  std::vector<Car::State> xs(T + 1, Car::State::Zero());
+  std::vector<Car::Control> us(T, Car::Control(0.1f, 0.2f));
+  xs[0](4) = 6.0f;
+  for (int t = 0; t < T; ++t) xs[t + 1] = car.step(xs[t], us[t]);
+  LqrTrackingProvider<Car>::Weights w;
+  LqrTrackingProvider<Car> prov(car, w);
+  prov.update(xs.data(), us.data(), T);
+  double norm = 0;
+  for (const auto& g : prov.gains()) norm = std::max(norm, double(g.cwiseAbs().maxCoeff()));
+  CHECK(norm > 0.01);  // finite trajectory: gains
+  // The shared update function (also the GPU provider's) reports the same gains.
+  std::vector<Mat<double, 2, 7>> work(T);
+  std::vector<LqrTrackingProvider<Car>::Gain> gains(T);
+  CHECK(lqr_tracking_gains(car, w, xs.data(), us.data(), T, work.data(), gains.data()));
+  for (int t = 0; t < T; ++t) CHECK(gains[t] == prov.gains()[t]);
+  xs[7](5) = std::numeric_limits<float>::quiet_NaN();
+  prov.update(xs.data(), us.data(), T);
+  REQUIRE(prov.gains().size() == static_cast<std::size_t>(T));
+  for (const auto& g : prov.gains()) CHECK(g.isZero(0.0f));
+  CHECK_FALSE(lqr_tracking_gains(car, w, xs.data(), us.data(), T, work.data(), gains.data()));
+  for (const auto& g : gains) CHECK(g.isZero(0.0f));
+  xs[7](5) = 0.0f;
+  us[3](1) = std::numeric_limits<float>::infinity();
+  prov.update(xs.data(), us.data(), T);
+  for (const auto& g : prov.gains()) CHECK(g.isZero(0.0f));
 }

@@ -6,11 +6,13 @@
 //   A_t = d step / dx (x*_t, u*_t),  B_t = d step / du (x*_t, u*_t),
 // and the gains of the time-varying LQR problem
 //   min sum_t 1/2 (e_t^T Q e_t + k_t^T R k_t) + 1/2 e_T^T Qf e_T
-// come from ilqg::compute_tracking_gains (the project's one Riccati backward pass), i.e.
+// come from ilqg::tracking_gain_recursion (the project's one Riccati backward pass), i.e.
 //   K_t = -(R + B_t^T P_{t+1} B_t)^{-1} B_t^T P_{t+1} A_t,  P_t = Q + A_t^T P_{t+1} (A_t + B_t K_t).
 // The feedback is k(t, x, x*, u*) = K_t (x - x*) ADDED to u* (systems/feedback.hpp; K contains the
 // minus sign): the local-linearisation (iLQG) tracking controller of the paper (Williams et al.
 // 2019). Unlike ilqg::GainScheduleFeedback the view below wraps the heading error into [-pi, pi).
+// The linearisation and the update (finite_difference_jacobians, lqr_tracking_gains) are CCMKIT_HD
+// functions shared with the GPU provider (gpu_lqr_feedback.cuh): one implementation.
 
 #include <Eigen/Cholesky>
 #include <cmath>
@@ -21,6 +23,7 @@
 #include "ccmkit/ilqg/tracking_gains.hpp"
 #include "ccmkit/systems/config.hpp"
 #include "ccmkit/systems/discrete_model.hpp"
+#include "ccmkit/systems/small_linalg.hpp"
 
 namespace ccmkit::racing {
 
@@ -44,6 +47,113 @@ struct GainScheduleView {
   }
 };
 
+/// Weights of the tracking problem and the finite-difference steps (shared by the CPU provider
+/// below and the GPU provider of gpu_lqr_feedback.cuh).
+template <int NX, int NU>
+struct LqrWeights {
+  Mat<double, NX, NX> Q = Mat<double, NX, NX>::Identity();
+  Mat<double, NU, NU> R = Mat<double, NU, NU>::Identity();
+  Mat<double, NX, NX> Qf = Mat<double, NX, NX>::Identity();
+  double state_step = 1e-3;    // central-difference step for x (times max(1, |x_i|)); 1e-3 keeps
+  double control_step = 1e-3;  // float models accurate to ~1e-4 relative ... and for u
+};
+
+/// Throws std::invalid_argument (naming `who`) unless R is positive definite, Q and Qf are
+/// symmetric and the finite-difference steps are positive.
+template <int NX, int NU>
+void validate_lqr_weights(const LqrWeights<NX, NU>& w, const std::string& who) {
+  if (Eigen::LLT<Mat<double, NU, NU>>(w.R).info() != Eigen::Success)
+    throw std::invalid_argument(who + ": R must be positive definite");
+  if ((w.Q - w.Q.transpose()).cwiseAbs().maxCoeff() > 1e-12 || (w.Qf - w.Qf.transpose()).cwiseAbs().maxCoeff() > 1e-12)
+    throw std::invalid_argument(who + ": Q and Qf must be symmetric");
+  if (!(w.state_step > 0 && w.control_step > 0))
+    throw std::invalid_argument(who + ": finite-difference steps must be > 0, got " + std::to_string(w.state_step) + ", " +
+                                std::to_string(w.control_step));
+}
+
+/// Central-difference Jacobians of model.step at (x, u), in double: column j of A is
+/// (step(x + h e_j, u) - step(x - h e_j, u)) / (x_j + h - (x_j - h)) with h = state_step max(1, |x_j|)
+/// (the denominator is the difference actually represented in M's scalar), B likewise with
+/// control_step. The model is evaluated in its own scalar. The one linearisation of the CPU and GPU
+/// providers (CCMKIT_HD).
+template <class M>
+CCMKIT_HD void finite_difference_jacobians(const M& model, const typename M::State& x, const typename M::Control& u,
+                                           double state_step, double control_step, Mat<double, M::kNX, M::kNX>& A,
+                                           Mat<double, M::kNX, M::kNU>& B) {
+  using S = typename M::Scalar;
+  using State = typename M::State;
+  using Control = typename M::Control;
+  for (int j = 0; j < M::kNX; ++j) {
+    const double a = double(x(j)) >= 0.0 ? double(x(j)) : -double(x(j));
+    const double h = state_step * (a > 1.0 ? a : 1.0);
+    State xp = x, xm = x;
+    xp(j) += S(h);
+    xm(j) -= S(h);
+    A.col(j) = (model.step(xp, u) - model.step(xm, u)).template cast<double>() / (double(xp(j)) - double(xm(j)));
+  }
+  for (int j = 0; j < M::kNU; ++j) {
+    const double a = double(u(j)) >= 0.0 ? double(u(j)) : -double(u(j));
+    const double h = control_step * (a > 1.0 ? a : 1.0);
+    Control up = u, um = u;
+    up(j) += S(h);
+    um(j) -= S(h);
+    B.col(j) = (model.step(x, up) - model.step(x, um)).template cast<double>() / (double(up(j)) - double(um(j)));
+  }
+}
+
+/// The model ilqg::tracking_gain_recursion sees (a small CCMKIT_HD adapter): the step of M and its
+/// central-difference jacobians(); Scalar is double (the Jacobians and the Riccati recursion run in
+/// double) while State and Control stay M's, so the recursion reads the nominal trajectory as the
+/// controllers hold it, without a converted copy. Non-owning: `model` must outlive the adapter.
+template <class M>
+struct FiniteDifferenceModel {
+  using Scalar = double;
+  static constexpr int kNX = M::kNX;
+  static constexpr int kNU = M::kNU;
+  using State = typename M::State;
+  using Control = typename M::Control;
+  const M* model = nullptr;
+  double state_step = 1e-3, control_step = 1e-3;
+
+  CCMKIT_HD State step(const State& x, const Control& u) const { return model->step(x, u); }
+  CCMKIT_HD StepJacobians<FiniteDifferenceModel> jacobians(const State& x, const Control& u) const {
+    StepJacobians<FiniteDifferenceModel> J;
+    finite_difference_jacobians(*model, x, u, state_step, control_step, J.A, J.B);
+    return J;
+  }
+};
+
+/// The provider update shared by the CPU and GPU providers (CCMKIT_HD, no allocation): the LQR
+/// tracking gains along the nominal trajectory xs (T + 1 states), us (T controls) into gains[0..T-1]
+/// (M's scalar), with K_work (T double matrices) as scratch for the recursion. Returns false with
+/// all T gains zero when the trajectory or the weights are not finite or the recursion breaks down
+/// (non-finite Jacobians, Quu not positive definite): the provider then runs this pass without feedback.
+template <class M>
+CCMKIT_HD bool lqr_tracking_gains(const M& model, const LqrWeights<M::kNX, M::kNU>& w, const typename M::State* xs,
+                                  const typename M::Control* us, int T, Mat<double, M::kNU, M::kNX>* K_work,
+                                  Mat<typename M::Scalar, M::kNU, M::kNX>* gains) {
+  using S = typename M::Scalar;
+  using Gain = Mat<S, M::kNU, M::kNX>;
+  for (int t = 0; t < T; ++t) gains[t] = Gain::Zero();
+  if (T <= 0) return false;
+  for (int t = 0; t <= T; ++t)
+    if (!linalg::all_finite(xs[t])) return false;
+  for (int t = 0; t < T; ++t)
+    if (!linalg::all_finite(us[t])) return false;
+  if (!linalg::all_finite(w.Q) || !linalg::all_finite(w.R) || !linalg::all_finite(w.Qf)) return false;
+  const FiniteDifferenceModel<M> fd{&model, w.state_step, w.control_step};
+  if (!ilqg::tracking_gain_recursion(fd, xs, us, T, w.Q, w.R, w.Qf, K_work)) return false;
+  for (int t = 0; t < T; ++t) {
+    const Gain K = K_work[t].template cast<S>();
+    if (!linalg::all_finite(K)) {  // a finite double gain beyond M's scalar range
+      for (int i = 0; i < T; ++i) gains[i] = Gain::Zero();
+      return false;
+    }
+    gains[t] = K;
+  }
+  return true;
+}
+
 /// A FeedbackProvider (rmppi/controllers.hpp) for any RolloutModel M.
 template <class M>
 class LqrTrackingProvider {
@@ -54,69 +164,23 @@ class LqrTrackingProvider {
   using State = typename M::State;
   using Control = typename M::Control;
   using Gain = Mat<S, NU, NX>;
-
-  struct Weights {
-    Mat<double, NX, NX> Q = Mat<double, NX, NX>::Identity();
-    Mat<double, NU, NU> R = Mat<double, NU, NU>::Identity();
-    Mat<double, NX, NX> Qf = Mat<double, NX, NX>::Identity();
-    double state_step = 1e-3;    // central-difference step for x (times max(1, |x_i|)); 1e-3 keeps
-    double control_step = 1e-3;  // float models accurate to ~1e-4 relative ... and for u
-  };
+  using Weights = LqrWeights<NX, NU>;
 
   LqrTrackingProvider() = default;
   /// Throws std::invalid_argument unless R is positive definite and Q, Qf are symmetric.
   LqrTrackingProvider(const M& model, const Weights& w, int heading_index = 2)
       : model_(model), w_(w), heading_index_(heading_index), valid_(true) {
-    if (Eigen::LLT<Mat<double, NU, NU>>(w.R).info() != Eigen::Success)
-      throw std::invalid_argument("LqrTrackingProvider: R must be positive definite");
-    if ((w.Q - w.Q.transpose()).cwiseAbs().maxCoeff() > 1e-12 || (w.Qf - w.Qf.transpose()).cwiseAbs().maxCoeff() > 1e-12)
-      throw std::invalid_argument("LqrTrackingProvider: Q and Qf must be symmetric");
-    if (!(w.state_step > 0 && w.control_step > 0))
-      throw std::invalid_argument("LqrTrackingProvider: finite-difference steps must be > 0, got " + std::to_string(w.state_step) +
-                                  ", " + std::to_string(w.control_step));
+    validate_lqr_weights(w, "LqrTrackingProvider");
   }
 
-  /// The model seen by ilqg: double precision, step of M, central-difference jacobians().
-  struct LinearisedModel {
-    using Scalar = double;
-    static constexpr int kNX = NX;
-    static constexpr int kNU = NU;
-    using State = Vec<double, NX>;
-    using Control = Vec<double, NU>;
-    const LqrTrackingProvider* self = nullptr;
-    State step(const State& x, const Control& u) const {
-      return self->model_.step(typename M::State(x.template cast<S>()), typename M::Control(u.template cast<S>())).template cast<double>();
-    }
-    StepJacobians<LinearisedModel> jacobians(const State& x, const Control& u) const {
-      StepJacobians<LinearisedModel> J;
-      self->linearise(typename M::State(x.template cast<S>()), typename M::Control(u.template cast<S>()), J.A, J.B);
-      return J;
-    }
-  };
-
   /// xs: T+1 nominal states, us: T nominal controls. A nominal trajectory that is not finite
-  /// (a diverged model rollout) gives zero gains for this pass instead of an exception.
+  /// (a diverged model rollout), or a breakdown of the recursion (non-finite Jacobians: finite
+  /// differences across a model singularity), gives zero gains for this pass instead of an exception.
   void update(const State* xs, const Control* us, int T) {
     gains_.assign(static_cast<std::size_t>(T > 0 ? T : 0), Gain::Zero());
     if (!valid_ || T <= 0) return;
-    std::vector<Vec<double, NX>> xd(static_cast<std::size_t>(T) + 1);
-    std::vector<Vec<double, NU>> ud(static_cast<std::size_t>(T));
-    for (int t = 0; t <= T; ++t) xd[static_cast<std::size_t>(t)] = xs[t].template cast<double>();
-    for (int t = 0; t < T; ++t) ud[static_cast<std::size_t>(t)] = us[t].template cast<double>();
-    for (const auto& x : xd)
-      if (!x.allFinite()) return;
-    for (const auto& u : ud)
-      if (!u.allFinite()) return;
-    try {
-      const auto g = ilqg::compute_tracking_gains(LinearisedModel{this}, xd, ud, w_.Q, w_.R, w_.Qf);
-      for (int t = 0; t < T; ++t) {
-        const auto& K = g.K[static_cast<std::size_t>(t)];
-        gains_[static_cast<std::size_t>(t)] = K.allFinite() ? Gain(K.template cast<S>()) : Gain::Zero();
-      }
-    } catch (const std::exception&) {
-      // Non-finite Jacobians (FD across a model singularity): keep zero gains for this pass.
-      gains_.assign(static_cast<std::size_t>(T), Gain::Zero());
-    }
+    work_.resize(static_cast<std::size_t>(T));
+    lqr_tracking_gains(model_, w_, xs, us, T, work_.data(), gains_.data());
   }
 
   GainScheduleView<S, NX, NU> feedback() const {
@@ -127,23 +191,13 @@ class LqrTrackingProvider {
     return v;
   }
   const std::vector<Gain>& gains() const { return gains_; }
+  const M& model() const { return model_; }
+  const Weights& weights() const { return w_; }
+  int heading_index() const { return heading_index_; }
 
-  /// Central-difference Jacobians of model.step at (x, u), in double.
+  /// Central-difference Jacobians of model.step at (x, u), in double (finite_difference_jacobians).
   void linearise(const State& x, const Control& u, Mat<double, NX, NX>& A, Mat<double, NX, NU>& B) const {
-    for (int j = 0; j < NX; ++j) {
-      const double h = w_.state_step * std::max(1.0, std::abs(double(x(j))));
-      State xp = x, xm = x;
-      xp(j) += S(h);
-      xm(j) -= S(h);
-      A.col(j) = (model_.step(xp, u) - model_.step(xm, u)).template cast<double>() / (double(xp(j)) - double(xm(j)));
-    }
-    for (int j = 0; j < NU; ++j) {
-      const double h = w_.control_step * std::max(1.0, std::abs(double(u(j))));
-      Control up = u, um = u;
-      up(j) += S(h);
-      um(j) -= S(h);
-      B.col(j) = (model_.step(x, up) - model_.step(x, um)).template cast<double>() / (double(up(j)) - double(um(j)));
-    }
+    finite_difference_jacobians(model_, x, u, w_.state_step, w_.control_step, A, B);
   }
 
  private:
@@ -152,6 +206,7 @@ class LqrTrackingProvider {
   int heading_index_ = 2;
   bool valid_ = false;
   std::vector<Gain> gains_;
+  std::vector<Mat<double, NU, NX>> work_;
 };
 
 }  // namespace ccmkit::racing
