@@ -17,6 +17,14 @@ ccmkit_target_warnings(ccmkit_racing_lib)
 add_library(ccmkit_racing_run STATIC src/race.cpp)
 target_link_libraries(ccmkit_racing_run PUBLIC ccmkit_racing_lib ccmkit::rmppi ccmkit_notebook_common)
 ccmkit_target_warnings(ccmkit_racing_run)
+# The GPU back end (src/race_gpu.cu: the same race loop with rmppi's CUDA controllers), chosen at run
+# time when a device is present (--backend auto|cpu|gpu).
+if(CCMKIT_ENABLE_CUDA AND TARGET ccmkit::rmppi_cuda AND TARGET ccmkit::ccm)
+  target_sources(ccmkit_racing_run PRIVATE src/race_gpu.cu)
+  # rmppi_cuda's headers include the ccm module's geodesic headers (node groups of CCM feedback).
+  target_link_libraries(ccmkit_racing_run PRIVATE ccmkit::rmppi_cuda ccmkit::ccm)
+  target_compile_definitions(ccmkit_racing_run PRIVATE CCMKIT_RACING_CUDA=1)
+endif()
 add_executable(ccmkit_racing ccmkit_racing.cpp)
 target_link_libraries(ccmkit_racing PRIVATE ccmkit_racing_run CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_racing)

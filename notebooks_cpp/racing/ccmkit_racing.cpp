@@ -17,7 +17,11 @@
 // (slower than 1 m/s for 2 s, or pointing more than 120 degrees away from the driving direction
 // for 1 s: after a spin the short-horizon controllers cannot find the three-point turn, and a
 // marshal would reset the car).
-// CPU only for now: rmppi has no CUDA back end yet (the defaults are the CPU's "fewer samples").
+// Back ends (--backend): auto (default) races on the GPU (rmppi::cuda controllers, race_gpu.cu)
+// when the build has CUDA and a device is present at run time, else on the CPU; cpu or gpu force
+// one (gpu fails when no GPU can be used). The sampler sizes default per back end: CPU "fewer
+// samples" (64 samples, 0.8 s horizon: the whole program in under 10 minutes on 2 cores), GPU the
+// paper's settings (2048 samples, 2 s horizon); --samples etc. override either.
 
 #include <CLI/CLI.hpp>
 #include <iostream>
@@ -36,16 +40,30 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"mppi", "tube", "rmppi"}));
   app.add_option("--model", o.model, "controller model: neural or analytic")->capture_default_str()->check(CLI::IsMember({"neural", "analytic"}));
   app.add_option("--cost", o.cost, "robust or standard AutoRally cost")->capture_default_str()->check(CLI::IsMember({"robust", "standard"}));
-  app.add_option("--samples", o.samples, "rollouts per iteration")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--horizon", o.horizon, "horizon in 0.02 s steps")->capture_default_str()->check(CLI::Range(2, 1000));
+  app.add_option("--backend", o.backend, "auto (GPU when available, else CPU), cpu or gpu")->capture_default_str()
+      ->check(CLI::IsMember({"auto", "cpu", "gpu"}));
+  // Sizes left unset take the chosen back end's default (CPU / GPU in the help text).
+  const auto& cpu = ccmkit::racing::kCpuSamplerDefaults;
+  const auto& gpu = ccmkit::racing::kGpuSamplerDefaults;
+  auto per_backend = [](auto c, auto g) { return "[CPU " + std::to_string(c) + ", GPU " + std::to_string(g) + "]"; };
+  int samples = 0, horizon = 0, candidate_samples = 0;
+  double alpha = 0;
+  auto* samples_opt = app.add_option("--samples", samples, "rollouts per iteration " + per_backend(cpu.samples, gpu.samples))
+                          ->check(CLI::PositiveNumber);
+  auto* horizon_opt = app.add_option("--horizon", horizon, "horizon in 0.02 s steps " + per_backend(cpu.horizon, gpu.horizon))
+                          ->check(CLI::Range(2, 1000));
   app.add_option("--candidates", o.candidates, "RMPPI candidates (odd)")->capture_default_str();
-  app.add_option("--candidate-samples", o.candidate_samples, "RMPPI samples per candidate")->capture_default_str()->check(CLI::PositiveNumber);
+  auto* candidate_opt = app.add_option("--candidate-samples", candidate_samples,
+                                       "RMPPI samples per candidate " + per_backend(cpu.candidate_samples, gpu.candidate_samples))
+                            ->check(CLI::PositiveNumber);
   app.add_option("--lambda", o.lambda, "temperature")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--alpha", o.alpha, "free-energy threshold (Tube-MPPI, RMPPI)")->capture_default_str()->check(CLI::PositiveNumber);
+  auto* alpha_opt = app.add_option("--alpha", alpha, "free-energy threshold (Tube-MPPI, RMPPI) " +
+                                                         per_backend(int(cpu.alpha), int(gpu.alpha)))
+                        ->check(CLI::PositiveNumber);
   app.add_option("--steer-std", o.steer_std, "steering noise std")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--throttle-std", o.throttle_std, "throttle noise std")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--slip-limit", o.slip_limit, "slip-angle limit of the cost [rad]")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--threads", o.threads, "CPU threads")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--threads", o.threads, "CPU threads (CPU back end)")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--seed", o.seed, "noise and disturbance seed")->capture_default_str();
   app.add_option("--disturbances", o.disturbances, "friction patches and lateral pushes on/off")->capture_default_str();
   app.add_option("--push-rate", o.push_rate, "lateral pushes per second")->capture_default_str()->check(CLI::NonNegativeNumber);
@@ -56,6 +74,10 @@ int main(int argc, char** argv) {
   app.add_option("--max-time-factor", o.max_time_factor, "give up a run after this many times the ideal race time")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--plots", o.plots, "render PNGs with gnuplot")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (samples_opt->count()) o.samples = samples;
+  if (horizon_opt->count()) o.horizon = horizon;
+  if (candidate_opt->count()) o.candidate_samples = candidate_samples;
+  if (alpha_opt->count()) o.alpha = alpha;
 
   try {
     const auto summary = ccmkit::racing::run_racing(o, out);

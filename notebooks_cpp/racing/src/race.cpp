@@ -24,125 +24,38 @@
 #include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/systems/autorally_plant.hpp"
 #include "ccmkit/systems/neural_car_model.hpp"
+#include "race_loop.hpp"
 
 namespace ccmkit::racing {
 namespace {
 
 namespace fs = std::filesystem;
-using Plant = AutorallyPlant<double>;
-using PState = Plant::State;
-using PControl = Plant::Control;
+using detail::fmt;
+using detail::label;
+using detail::Plant;
+using detail::RaceEnv;
+using detail::RunResult;
 
-struct Sample {
-  double t;
-  PState x;
-  PControl u;
-  double f_real, f_nominal;
-  int candidate;
-  bool nominal_reset, crashed;
-  int lap;
-  double solve_ms;
-};
-
-struct RunResult {
-  std::string controller;
-  double target_speed = 0;
-  std::vector<Sample> samples;
-  std::vector<LapRecord> laps;  // all laps (warm-up included)
-  int crashes = 0;
-  int crashes_timed = 0;
-  int nominal_resets = 0;
-  std::map<int, int> candidate_histogram;
-  double solve_ms_mean = 0, solve_ms_max = 0;
-  double sim_time = 0;
-  bool finished = false;
-};
-
-PState start_state(const Track& track, double s, double speed) {
-  PState x = PState::Zero();
-  const Eigen::Vector2d p = track.position(s);
-  x(0) = p.x();
-  x(1) = p.y();
-  x(2) = track.heading(s);
-  x(4) = speed;
-  return x;
-}
-
-// Puts the car back on the centre line at the projection of x, keeping its heading continuous
-// (yaw stays unwrapped for the nominal-state interpolation of RMPPI).
-PState reset_after_crash(const Track& track, const PState& x, double speed) {
-  const Track::Projection pr = track.project(x.head<2>());
-  PState r = start_state(track, pr.s, speed);
-  r(2) = x(2) + std::remainder(r(2) - x(2), 2.0 * 3.141592653589793);
-  return r;
-}
-
-template <class Ctrl>
-void reset_controller(Ctrl& ctrl, const typename Ctrl::State& x) {
-  using Control = typename Ctrl::Control;
-  ctrl.set_control_sequence(std::vector<Control>(static_cast<std::size_t>(ctrl.settings().horizon), Control::Zero()));
-  if constexpr (requires { ctrl.set_nominal_state(x); }) ctrl.set_nominal_state(x);
-}
-
-template <class Ctrl>
-RunResult race(Ctrl& ctrl, const std::string& name, double target_speed, const Plant& plant, const Track& track,
-               const CostMap& map, const Disturbances& dist, const RacingSettings& o) {
-  using MS = typename Ctrl::State;
-  using MScalar = typename Ctrl::S;
-  RunResult res;
-  res.controller = name;
-  res.target_speed = target_speed;
-  LapTimer timer(track);
-  // Rolling start on the line at the target speed (the paper's laps are flying laps).
-  PState x = start_state(track, 0.0, target_speed);
-  timer.reset(0.0, x);
-  reset_controller(ctrl, MS(x.cast<MScalar>()));
-  const int total_laps = o.laps + o.warmup_laps;
-  const double t_max = o.max_time_factor * total_laps * track.length() / target_speed;
-  double t = 0, solve_sum = 0;
-  int steps = 0;
-  double slow_time = 0, backwards_time = 0, s_hint = 0;
-  while (static_cast<int>(timer.laps().size()) < total_laps && t < t_max) {
-    const auto t0 = std::chrono::steady_clock::now();
-    const auto rep = ctrl.step(MS(x.cast<MScalar>()));
-    const double ms = std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
-    PControl u = rep.u_applied.template cast<double>();
-    if (!u.allFinite()) u.setZero();  // never apply NaN controls
-    const CarDisturbance<double> d = dist.at(t, x.head<2>());
-    PState xn = plant.step(x, u, d);
-    t += plant.dt;
-    bool crashed = !xn.allFinite() || map(xn(0), xn(1)) >= 1.0 || std::abs(xn(3)) > 1.57;
-    if (!crashed) {
-      const Track::Projection pr = track.project_near(xn.head<2>(), s_hint, 10.0);
-      s_hint = pr.s;
-      slow_time = std::hypot(xn(4), xn(5)) < 1.0 ? slow_time + plant.dt : 0.0;
-      const double heading_error = std::abs(std::remainder(xn(2) - track.heading(pr.s), 2.0 * 3.141592653589793));
-      backwards_time = heading_error > 2.0944 ? backwards_time + plant.dt : 0.0;
-      crashed = slow_time > 2.0 || backwards_time > 1.0;
-    }
-    if (crashed) {
-      slow_time = backwards_time = 0.0;
-      xn = reset_after_crash(track, xn.allFinite() ? xn : x, 2.0);
-      s_hint = track.project(xn.head<2>()).s;
-      reset_controller(ctrl, MS(xn.cast<MScalar>()));
-      ++res.crashes;
-      if (static_cast<int>(timer.laps().size()) >= o.warmup_laps) ++res.crashes_timed;
-    }
-    timer.update(t, xn, crashed, crashed);
-    if (rep.nominal_reset) ++res.nominal_resets;
-    if (rep.candidate >= 0) ++res.candidate_histogram[rep.candidate];
-    res.samples.push_back({t, xn, u, double(rep.free_energy_real), double(rep.free_energy_nominal), rep.candidate,
-                           rep.nominal_reset, crashed, static_cast<int>(timer.laps().size()) + 1, ms});
-    solve_sum += ms;
-    res.solve_ms_max = std::max(res.solve_ms_max, ms);
-    ++steps;
-    x = xn;
-  }
-  res.laps = timer.laps();
-  res.solve_ms_mean = steps ? solve_sum / steps : 0.0;
-  res.sim_time = t;
-  res.finished = static_cast<int>(res.laps.size()) >= total_laps;
-  return res;
+/// The CPU back end: rmppi::Mppi / TubeMppi / Rmppi with LqrTrackingProvider, o.threads threads.
+template <class Model>
+std::vector<RunResult> run_all_cpu(const Model& model, const RaceEnv& env) {
+  using S = typename Model::Scalar;
+  using Cost = AutorallyCost<S>;
+  using Prov = LqrTrackingProvider<Model>;
+  return detail::run_all(model, env.map.view<S>(), env,
+                         [&](const std::string& c, double v, const Cost& cost, const rmppi::Settings<S, 2>& st,
+                             const LqrWeights<7, 2>& w) {
+                           if (c == "mppi") {
+                             rmppi::Mppi<Model, Cost> ctrl(model, cost, st);
+                             return detail::race(ctrl, c, v, env);
+                           }
+                           if (c == "tube") {
+                             rmppi::TubeMppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
+                             return detail::race(ctrl, c, v, env);
+                           }
+                           rmppi::Rmppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
+                           return detail::race(ctrl, c, v, env);
+                         });
 }
 
 struct TableRow {
@@ -184,72 +97,8 @@ TableRow table_row(const RunResult& r, int warmup) {
   return row;
 }
 
-std::string label(const std::string& c) {
-  if (c == "mppi") return "MPPI";
-  if (c == "tube") return "Tube-MPPI";
-  return "RMPPI";
-}
-
-std::string fmt(double v, int prec = 2) {
-  std::ostringstream os;
-  os << std::fixed << std::setprecision(prec) << v;
-  return os.str();
-}
-
-template <class Model>
-std::vector<RunResult> run_all(const Model& model, const Plant& plant, const Track& track, const CostMap& map,
-                               const Disturbances& dist, const RacingSettings& o) {
-  using S = typename Model::Scalar;
-  using Cost = AutorallyCost<S>;
-  using Prov = LqrTrackingProvider<Model>;
-  std::vector<RunResult> results;
-  for (double v : o.speeds) {
-    Cost cost;
-    cost.map = map.view<S>();
-    cost.p.target_speed = S(v);
-    cost.p.slip_limit = S(o.slip_limit);
-    cost.robust = o.cost == "robust";
-    rmppi::Settings<S, 2> st;
-    st.samples = o.samples;
-    st.horizon = o.horizon;
-    st.lambda = S(o.lambda);
-    st.alpha = S(o.alpha);
-    st.sigma = Mat<S, 2, 2>::Zero();
-    st.sigma(0, 0) = S(o.steer_std * o.steer_std);
-    st.sigma(1, 1) = S(o.throttle_std * o.throttle_std);
-    st.candidates = o.candidates;
-    st.candidate_samples = o.candidate_samples;
-    st.threads = o.threads;
-    st.seed = o.seed;
-    typename Prov::Weights w;
-    w.Q.diagonal() << 2.0, 2.0, 4.0, 0.0, 1.0, 0.5, 0.2;
-    w.R.diagonal() << 20.0, 20.0;
-    w.Qf = w.Q;
-    for (const auto& c : o.controllers) {
-      std::cout << "  racing " << label(c) << " at " << v << " m/s ..." << std::flush;
-      const auto t0 = std::chrono::steady_clock::now();
-      RunResult r;
-      if (c == "mppi") {
-        rmppi::Mppi<Model, Cost> ctrl(model, cost, st);
-        r = race(ctrl, c, v, plant, track, map, dist, o);
-      } else if (c == "tube") {
-        rmppi::TubeMppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
-        r = race(ctrl, c, v, plant, track, map, dist, o);
-      } else {
-        rmppi::Rmppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
-        r = race(ctrl, c, v, plant, track, map, dist, o);
-      }
-      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::cout << " " << r.laps.size() << " laps, " << r.crashes << " crashes, " << fmt(r.sim_time, 1) << " s simulated in "
-                << fmt(wall, 1) << " s (" << fmt(r.solve_ms_mean, 2) << " ms/step)\n";
-      results.push_back(std::move(r));
-    }
-  }
-  return results;
-}
-
-void write_outputs(const std::vector<RunResult>& runs, const Track& track, const RacingSettings& o, const std::string& model_note,
-                   const std::string& out) {
+void write_outputs(const std::vector<RunResult>& runs, const Track& track, const RacingSettings& o, const SamplerSizes& z,
+                   const std::string& backend_note, const std::string& model_note, const std::string& out) {
   // Time series.
   for (const auto& r : runs) {
     const std::string path = out + "/racing_" + r.controller + "_" + fmt(r.target_speed, 0) + ".csv";
@@ -356,9 +205,10 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
      << fmt(2 * track.half_width(), 1) << " m wide. Cost: " << o.cost << " (slip limit " << o.slip_limit << " rad). "
      << "Disturbances: " << (o.disturbances ? std::to_string(o.friction_patches) + " friction patches (friction x 0.55-0.75), lateral pushes of 4-8 m/s^2 for 0.3 s at " + fmt(o.push_rate, 3) + "/s" : std::string("none"))
      << ". Tube-MPPI and RMPPI use LQR (iLQG-style) tracking gains along the nominal trajectory.\n\n";
-  md << "Settings: " << o.samples << " samples, horizon " << o.horizon << " steps (" << fmt(o.horizon * 0.02, 2) << " s), lambda "
-     << o.lambda << ", noise std (steering, throttle) = (" << o.steer_std << ", " << o.throttle_std << "), alpha " << o.alpha
-     << ", RMPPI " << o.candidates << " candidates x " << o.candidate_samples << " samples, " << o.threads << " threads, seed "
+  md << "Back end: " << backend_note << ".\n\n";
+  md << "Settings: " << z.samples << " samples, horizon " << z.horizon << " steps (" << fmt(z.horizon * 0.02, 2) << " s), lambda "
+     << o.lambda << ", noise std (steering, throttle) = (" << o.steer_std << ", " << o.throttle_std << "), alpha " << z.alpha
+     << ", RMPPI " << o.candidates << " candidates x " << z.candidate_samples << " samples, seed "
      << o.seed << ". Rolling start at the target speed; " << o.warmup_laps << " warm-up lap(s) excluded from the table; "
      << "crash = leaving the track, |roll| > 1.57 rad, or stranded (< 1 m/s for 2 s, or > 120 deg off the driving direction for 1 s); "
      << "the car is then put back on the centre line at 2 m/s.\n\n";
@@ -383,74 +233,120 @@ void validate(const RacingSettings& o) {
   if (!(o.train_seconds > 0)) fail("train_seconds = " + std::to_string(o.train_seconds) + ", expected > 0");
   if (!(o.push_rate >= 0)) fail("push_rate = " + std::to_string(o.push_rate) + ", expected >= 0");
   if (o.friction_patches < 0) fail("friction_patches = " + std::to_string(o.friction_patches) + ", expected >= 0");
+  if (o.backend != "auto" && o.backend != "cpu" && o.backend != "gpu") fail("backend '" + o.backend + "', expected auto, cpu or gpu");
   // Sampler settings (samples, horizon, lambda, alpha, candidates, ...) are validated by rmppi.
 }
 
 }  // namespace
 
+SamplerSizes sampler_sizes(const RacingSettings& o, bool gpu) {
+  SamplerSizes z = gpu ? kGpuSamplerDefaults : kCpuSamplerDefaults;
+  if (o.samples) z.samples = *o.samples;
+  if (o.horizon) z.horizon = *o.horizon;
+  if (o.candidate_samples) z.candidate_samples = *o.candidate_samples;
+  if (o.alpha) z.alpha = *o.alpha;
+  return z;
+}
+
+bool racing_gpu_available(std::string* why) {
+#if defined(CCMKIT_RACING_CUDA)
+  return detail::gpu_backend_available(why);
+#else
+  if (why) *why = "this build has no CUDA back end (configured with CCMKIT_ENABLE_CUDA=OFF or without nvcc)";
+  return false;
+#endif
+}
+
 notebooks::ProgramSummary run_racing(const RacingSettings& o, const std::filesystem::path& out_dir) {
   validate(o);
+  // The back end: auto = the GPU when one can be used, else the CPU.
+  bool gpu = false;
+  if (o.backend != "cpu") {
+    std::string why;
+    gpu = racing_gpu_available(&why);
+    if (!gpu && o.backend == "gpu") throw std::runtime_error("run_racing: backend 'gpu' requested, but " + why);
+    if (!gpu) std::cout << "ccmkit_racing: no GPU back end (" << why << "); racing on the CPU\n";
+  }
+  const SamplerSizes sizes = sampler_sizes(o, gpu);
+  std::string backend_note;
+#if defined(CCMKIT_RACING_CUDA)
+  if (gpu)
+    backend_note = "GPU, " + detail::gpu_device_description() +
+                   " (rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float, CUDA graphs; LQR gains recomputed on the device)";
+#endif
+  if (!gpu)
+    backend_note = "CPU, " + std::to_string(o.threads) + " thread(s) (rmppi::Mppi / TubeMppi / Rmppi in float)" +
+                   (o.backend == "cpu" ? std::string(", forced with backend = cpu") : std::string());
   const std::string out = out_dir.string();
-    const auto t_start = std::chrono::steady_clock::now();
-    fs::create_directories(out_dir);
-    const Track track = Track::generate();
-    const CostMap map = CostMap::build(track);
-    const Plant plant;
-    DisturbanceSettings ds;
-    ds.seed = o.seed + 1000;
-    ds.friction_patches = o.disturbances ? o.friction_patches : 0;
-    ds.push_rate = o.disturbances ? o.push_rate : 0.0;
-    ds.push_accel_min = 4.0;
-    ds.push_accel_max = 8.0;
-    const double horizon_time = o.max_time_factor * (o.laps + o.warmup_laps) * track.length() / 1.0;
-    const Disturbances dist = Disturbances::generate(track, ds, horizon_time);
-    std::cout << "ccmkit_racing: track " << fmt(track.length(), 1) << " m, min radius " << fmt(track.min_radius(), 1) << " m, "
-              << dist.patches().size() << " friction patches\n";
+  const auto t_start = std::chrono::steady_clock::now();
+  fs::create_directories(out_dir);
+  const Track track = Track::generate();
+  const CostMap map = CostMap::build(track);
+  const Plant plant;
+  DisturbanceSettings ds;
+  ds.seed = o.seed + 1000;
+  ds.friction_patches = o.disturbances ? o.friction_patches : 0;
+  ds.push_rate = o.disturbances ? o.push_rate : 0.0;
+  ds.push_accel_min = 4.0;
+  ds.push_accel_max = 8.0;
+  const double horizon_time = o.max_time_factor * (o.laps + o.warmup_laps) * track.length() / 1.0;
+  const Disturbances dist = Disturbances::generate(track, ds, horizon_time);
+  std::cout << "ccmkit_racing: track " << fmt(track.length(), 1) << " m, min radius " << fmt(track.min_radius(), 1) << " m, "
+            << dist.patches().size() << " friction patches\n";
+  std::cout << "ccmkit_racing: back end " << backend_note << "; " << sizes.samples << " samples, horizon " << sizes.horizon
+            << ", RMPPI " << o.candidates << " x " << sizes.candidate_samples << ", alpha " << sizes.alpha << "\n";
+  const RaceEnv env{plant, track, map, dist, o, sizes};
+  auto race_model = [&](const auto& model) {
+#if defined(CCMKIT_RACING_CUDA)
+    if (gpu) return detail::run_all_gpu(model, env);
+#endif
+    return run_all_cpu(model, env);
+  };
 
-    // Held-out data (independent drive) to report model mismatch for both controller models.
-    DataCollectionSettings dc;
-    dc.duration = 60.0;
-    dc.seed = o.seed + 2;
-    const auto holdout = collect_plant_data(plant, track, dc);
-    std::string model_note;
-    std::vector<RunResult> runs;
-    const AutorallyPlant<double> analytic = autorally_mismatched_model<double>();
-    if (o.model == "neural") {
-      NeuralCarModel<double> net;
-      if (!o.network.empty()) {
-        net = load_network(o.network);
-        model_note = "6-32-32-4 tanh network loaded from " + o.network;
-      } else {
-        dc.duration = o.train_seconds;
-        dc.seed = o.seed + 1;
-        const auto train = collect_plant_data(plant, track, dc);
-        TrainingSettings ts;
-        ts.epochs = o.epochs;
-        ts.seed = o.seed + 3;
-        TrainingReport rep;
-        net = train_network(train, holdout, plant.dt, ts, &rep);
-        save_network(net, out + "/network.json");
-        model_note = "6-32-32-4 tanh network trained here (Adam, " + std::to_string(o.epochs) + " epochs) on " +
-                     fmt(o.train_seconds, 0) + " s of logged plant driving";
-      }
-      const Vec<double, 4> scale = target_scale(holdout, plant.dt);
-      const double e_net = one_step_error(net, holdout, plant.dt, scale);
-      const double e_an = one_step_error(analytic, holdout, plant.dt, scale);
-      model_note += "; normalised held-out one-step error " + fmt(e_net, 3) + " (analytic model: " + fmt(e_an, 3) +
-                    ", predicting the mean: 1)";
-      std::cout << "  model: " << model_note << "\n";
-      runs = run_all(net.cast<float>(), plant, track, map, dist, o);
+  // Held-out data (independent drive) to report model mismatch for both controller models.
+  DataCollectionSettings dc;
+  dc.duration = 60.0;
+  dc.seed = o.seed + 2;
+  const auto holdout = collect_plant_data(plant, track, dc);
+  std::string model_note;
+  std::vector<RunResult> runs;
+  const AutorallyPlant<double> analytic = autorally_mismatched_model<double>();
+  if (o.model == "neural") {
+    NeuralCarModel<double> net;
+    if (!o.network.empty()) {
+      net = load_network(o.network);
+      model_note = "6-32-32-4 tanh network loaded from " + o.network;
     } else {
-      const Vec<double, 4> scale = target_scale(holdout, plant.dt);
-      model_note = "analytic mismatched single-track model (linear saturated tyres); normalised held-out one-step error " +
-                   fmt(one_step_error(analytic, holdout, plant.dt, scale), 3);
-      std::cout << "  model: " << model_note << "\n";
-      runs = run_all(autorally_mismatched_model<float>(), plant, track, map, dist, o);
+      dc.duration = o.train_seconds;
+      dc.seed = o.seed + 1;
+      const auto train = collect_plant_data(plant, track, dc);
+      TrainingSettings ts;
+      ts.epochs = o.epochs;
+      ts.seed = o.seed + 3;
+      TrainingReport rep;
+      net = train_network(train, holdout, plant.dt, ts, &rep);
+      save_network(net, out + "/network.json");
+      model_note = "6-32-32-4 tanh network trained here (Adam, " + std::to_string(o.epochs) + " epochs) on " +
+                   fmt(o.train_seconds, 0) + " s of logged plant driving";
     }
-    write_outputs(runs, track, o, model_note, out);
-    const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
-    std::cout << "ccmkit_racing: done in " << fmt(wall, 1) << " s; report " << out << "/racing_report.md\n";
-    std::ofstream(out + "/racing_report.md", std::ios::app) << "Wall time of the whole program: " << fmt(wall, 1) << " s.\n";
+    const Vec<double, 4> scale = target_scale(holdout, plant.dt);
+    const double e_net = one_step_error(net, holdout, plant.dt, scale);
+    const double e_an = one_step_error(analytic, holdout, plant.dt, scale);
+    model_note += "; normalised held-out one-step error " + fmt(e_net, 3) + " (analytic model: " + fmt(e_an, 3) +
+                  ", predicting the mean: 1)";
+    std::cout << "  model: " << model_note << "\n";
+    runs = race_model(net.cast<float>());
+  } else {
+    const Vec<double, 4> scale = target_scale(holdout, plant.dt);
+    model_note = "analytic mismatched single-track model (linear saturated tyres); normalised held-out one-step error " +
+                 fmt(one_step_error(analytic, holdout, plant.dt, scale), 3);
+    std::cout << "  model: " << model_note << "\n";
+    runs = race_model(autorally_mismatched_model<float>());
+  }
+  write_outputs(runs, track, o, sizes, backend_note, model_note, out);
+  const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
+  std::cout << "ccmkit_racing: done in " << fmt(wall, 1) << " s; report " << out << "/racing_report.md\n";
+  std::ofstream(out + "/racing_report.md", std::ios::app) << "Wall time of the whole program: " << fmt(wall, 1) << " s.\n";
   notebooks::ProgramSummary summary;
   summary.name = "racing";
   summary.report = out_dir / "racing_report.md";
@@ -458,7 +354,8 @@ notebooks::ProgramSummary run_racing(const RacingSettings& o, const std::filesys
     const TableRow row = table_row(r, o.warmup_laps);
     summary.headlines.push_back(label(r.controller) + " at " + fmt(r.target_speed, 0) + " m/s: " + std::to_string(row.timed) +
                                 " timed laps, mean lap " + fmt(row.lap_mean) + " s, fastest " + fmt(row.fastest) + " s, " +
-                                std::to_string(r.crashes) + " crashes");
+                                std::to_string(r.crashes) + " crashes (" + (gpu ? "GPU" : "CPU") + ", " +
+                                std::to_string(sizes.samples) + " samples, horizon " + std::to_string(sizes.horizon) + ")");
     summary.ok = summary.ok && r.finished;
   }
   return summary;

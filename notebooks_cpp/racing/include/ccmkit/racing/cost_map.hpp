@@ -91,6 +91,8 @@ class CostMap {
   double x0() const { return x0_; }
   double y0() const { return y0_; }
   const std::vector<float>& values() const { return values_; }
+  const std::vector<float>& tangent_x() const { return tangent_x_; }
+  const std::vector<float>& tangent_y() const { return tangent_y_; }
 
  private:
   std::vector<float> values_, tangent_x_, tangent_y_;

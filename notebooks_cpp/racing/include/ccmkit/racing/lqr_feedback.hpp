@@ -14,7 +14,6 @@
 // The linearisation and the update (finite_difference_jacobians, lqr_tracking_gains) are CCMKIT_HD
 // functions shared with the GPU provider (gpu_lqr_feedback.cuh): one implementation.
 
-#include <Eigen/Cholesky>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -62,7 +61,9 @@ struct LqrWeights {
 /// symmetric and the finite-difference steps are positive.
 template <int NX, int NU>
 void validate_lqr_weights(const LqrWeights<NX, NU>& w, const std::string& who) {
-  if (Eigen::LLT<Mat<double, NU, NU>>(w.R).info() != Eigen::Success)
+  // small_linalg's Cholesky (not Eigen::LLT, whose internals nvcc rejects in __host__ __device__ code).
+  Mat<double, NU, NU> L = Mat<double, NU, NU>::Zero();
+  if (!linalg::all_finite(w.R) || !linalg::cholesky<double, NU>(w.R, L))
     throw std::invalid_argument(who + ": R must be positive definite");
   if ((w.Q - w.Q.transpose()).cwiseAbs().maxCoeff() > 1e-12 || (w.Qf - w.Qf.transpose()).cwiseAbs().maxCoeff() > 1e-12)
     throw std::invalid_argument(who + ": Q and Qf must be symmetric");

@@ -5,6 +5,7 @@
 
 #include <cstdint>
 #include <filesystem>
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -12,8 +13,21 @@
 
 namespace ccmkit::racing {
 
-/// Settings of the race (defaults = the CPU default, "fewer samples"; it finishes in under 10
-/// minutes on the 2-core development machine).
+/// The sampler sizes that depend on the back end (RacingSettings leaves them unset by default).
+struct SamplerSizes {
+  int samples = 0;            // rollouts per iteration
+  int horizon = 0;            // steps of 0.02 s
+  int candidate_samples = 0;  // RMPPI samples per candidate
+  double alpha = 0;           // free-energy threshold (Tube-MPPI, RMPPI)
+};
+/// CPU default ("fewer samples"): the whole program finishes in under 10 minutes on the 2-core
+/// development machine. alpha is above the nominal free energy at 9 m/s (~7500 with T = 40).
+inline constexpr SamplerSizes kCpuSamplerDefaults{64, 40, 8, 12000.0};
+/// GPU default: the paper's settings (about 2000 rollouts, horizon 100 = 2 s at 50 Hz; REFERENCE.md
+/// sec. 4); alpha scaled with the horizon (costs are summed over it: 12000 x 100 / 40).
+inline constexpr SamplerSizes kGpuSamplerDefaults{2048, 100, 64, 30000.0};
+
+/// Settings of the race.
 struct RacingSettings {
   int laps = 15;                    // timed laps per run
   int warmup_laps = 0;              // laps not counted in the table (the start is rolling)
@@ -21,15 +35,19 @@ struct RacingSettings {
   std::vector<std::string> controllers{"mppi", "tube", "rmppi"};
   std::string model = "neural";     // neural | analytic
   std::string cost = "robust";      // robust | standard
-  int samples = 64;                 // CPU default ("fewer samples"; the paper used ~2000 on a GPU)
-  int horizon = 40;                 // steps of 0.02 s
+  /// auto: the GPU when this build has the CUDA back end and a device is present at run time, the
+  /// CPU otherwise; cpu; gpu (an error when no GPU can be used).
+  std::string backend = "auto";
+  // Unset: the chosen back end's default (kCpuSamplerDefaults / kGpuSamplerDefaults).
+  std::optional<int> samples;
+  std::optional<int> horizon;
+  std::optional<int> candidate_samples;
+  std::optional<double> alpha;
   int candidates = 9;
-  int candidate_samples = 8;
   double lambda = 8.0;
-  double alpha = 12000.0;           // above the nominal free energy at 9 m/s (~7500 with T = 40)
-  double steer_std = 0.275, throttle_std = 0.3;
+  double steer_std = 0.275, throttle_std = 0.3;  // the paper's noise (both back ends)
   double slip_limit = 0.5;
-  int threads = 2;
+  int threads = 2;                  // CPU back end only
   std::uint64_t seed = 1;
   bool disturbances = true;
   double push_rate = 0.15;          // per second
@@ -41,9 +59,17 @@ struct RacingSettings {
   bool plots = true;                // render the PNGs with gnuplot
 };
 
-/// Validates the settings (std::invalid_argument naming the bad value), trains or loads the
-/// network, races every controller at every target speed and writes CSV, PNG and
-/// racing_report.md into out_dir. Headlines: one line per run.
+/// The sampler sizes a run uses: the settings where set, else the back end's defaults.
+SamplerSizes sampler_sizes(const RacingSettings& settings, bool gpu);
+
+/// True when run_racing can use the GPU back end: this build has it (CCMKIT_ENABLE_CUDA) and a
+/// CUDA device is present; otherwise `why` (if given) says why not.
+bool racing_gpu_available(std::string* why = nullptr);
+
+/// Validates the settings (std::invalid_argument naming the bad value), chooses the back end
+/// (std::runtime_error when "gpu" is asked for and none can be used), trains or loads the network,
+/// races every controller at every target speed and writes CSV, PNG and racing_report.md (which
+/// names the back end and the settings that ran) into out_dir. Headlines: one line per run.
 notebooks::ProgramSummary run_racing(const RacingSettings& settings, const std::filesystem::path& out_dir);
 
 }  // namespace ccmkit::racing
