@@ -90,9 +90,10 @@ add_subdirectory(ccm)
 add_subdirectory(rmppi)
 if(NOT CCMKIT_GPU_ONLY)
   add_subdirectory(offline)
-  if(CCMKIT_BUILD_NOTEBOOKS)
-    add_subdirectory(notebooks_cpp)
-  endif()
+endif()
+if(CCMKIT_BUILD_NOTEBOOKS)
+  # GPU-only builds get the racing program alone (its GPU back end; notebooks_cpp/CMakeLists.txt).
+  add_subdirectory(notebooks_cpp)
 endif()
 
 if(CCMKIT_BUILD_TESTS)

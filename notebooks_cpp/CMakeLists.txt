@@ -1,11 +1,32 @@
 # Comparison programs. Each program is a library function run_<name>(settings, out_dir) plus a thin
 # command-line main; ccmkit_main_job runs all of them with their embedded defaults and writes an index.
-find_package(CLI11 REQUIRED)
+if(CCMKIT_GPU_ONLY)
+  # GPU-only builds (the GPU machine: no Ipopt, no package manager) build the racing program alone,
+  # for its GPU back end. It needs the header-only CLI11: CCMKIT_CLI11_INCLUDE_DIR (a carried copy,
+  # e.g. .deps/include holding CLI/CLI.hpp) or an installed package; without either it is skipped.
+  set(CCMKIT_CLI11_INCLUDE_DIR "" CACHE PATH "Directory holding CLI/CLI.hpp (empty: find_package)")
+  if(CCMKIT_CLI11_INCLUDE_DIR)
+    add_library(CLI11::CLI11 INTERFACE IMPORTED)
+    set_target_properties(CLI11::CLI11 PROPERTIES INTERFACE_INCLUDE_DIRECTORIES "${CCMKIT_CLI11_INCLUDE_DIR}")
+  else()
+    find_package(CLI11 QUIET)
+  endif()
+  if(NOT TARGET CLI11::CLI11)
+    message(STATUS "notebooks: CLI11 not found (set CCMKIT_CLI11_INCLUDE_DIR): ccmkit_racing is not built")
+    return()
+  endif()
+else()
+  find_package(CLI11 REQUIRED)
+endif()
 
 add_library(ccmkit_notebook_common STATIC common/report.cpp)
 target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_notebook_common)
+if(CCMKIT_GPU_ONLY)
+  add_subdirectory(racing)
+  return()
+endif()
 
 # ccmkit_add_program(<name> LIBS ... [READS_SOURCE_TREE]): library ccmkit_<name>_lib from
 # <name>/<name>.cpp (the run_<name>() function the main job calls) and the thin command-line program

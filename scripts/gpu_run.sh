@@ -3,17 +3,20 @@
 # carried .deps/include; no Ipopt, NLopt or Ceres), runs every test (GPU tests included), runs the
 # CUDA test binaries under compute-sanitizer memcheck and racecheck, runs the GPU benchmarks and
 # prints a summary table last. Logs and the benchmark table go to $OUT (or /tmp/ccmkit-gpu-out).
-#   scripts/gpu_run.sh [--no-sanitizer] [--no-bench] [--bench-iterations N]
+#   scripts/gpu_run.sh [--no-sanitizer] [--no-bench] [--bench-iterations N] [--race]
+# --race: also a short GPU race of ccmkit_racing (1 lap at 7 m/s per controller, analytic model;
+# built when .deps/include holds CLI/CLI.hpp), output in $OUT/racing.
 set -uo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=${OUT:-/tmp/ccmkit-gpu-out}
 mkdir -p "$out"
-sanitizer=1 bench=1 iters=300
+sanitizer=1 bench=1 iters=300 race=0
 while (($#)); do
   case $1 in
     --no-sanitizer) sanitizer=0 ;;
     --no-bench) bench=0 ;;
     --bench-iterations) iters=$2; shift ;;
+    --race) race=1 ;;
     *) echo "unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -30,6 +33,7 @@ start=$(date +%s)
 if cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_GPU_ONLY=ON -DCCMKIT_ENABLE_CUDA=ON \
     -DCMAKE_CUDA_COMPILER="$nvcc_bin" -DCCMKIT_WERROR=ON -DCCMKIT_BUILD_BENCHMARKS=OFF \
     -DCCMKIT_EIGEN_INCLUDE_DIR="$deps/eigen3" -DCCMKIT_CATCH2_INCLUDE_DIR="$deps" -DCCMKIT_JSON_INCLUDE_DIR="$deps" \
+    $([[ -f $deps/CLI/CLI.hpp ]] && echo "-DCCMKIT_CLI11_INCLUDE_DIR=$deps") \
     > "$out/configure.log" 2>&1 && cmake --build "$build" -j"$(nproc)" > "$out/build.log" 2>&1; then
   row "build (GPU_ONLY, -Werror)" "ok in $(( $(date +%s) - start )) s"
 else
@@ -62,6 +66,16 @@ fi
 if ((bench)); then
   "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
   row "bench_rmppi_gpu" "rc=$? (bench_rmppi_gpu.md)"
+fi
+
+if ((race)); then
+  if [[ -x "$build/notebooks_cpp/racing/ccmkit_racing" ]]; then
+    timeout 300 "$build/notebooks_cpp/racing/ccmkit_racing" --backend gpu --model analytic --laps 1 --speeds 7 \
+      --plots false --out "$out/racing" > "$out/racing.log" 2>&1
+    row "ccmkit_racing --backend gpu (1 lap)" "rc=$? (racing.log, racing/racing_report.md)"
+  else
+    row "ccmkit_racing --backend gpu (1 lap)" "not built (no .deps/include/CLI/CLI.hpp)"
+  fi
 fi
 
 echo

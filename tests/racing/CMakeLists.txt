@@ -14,3 +14,9 @@ if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_racing_gpu SOURCES test_racing_gpu.cu LIBS ccmkit::systems)
   target_include_directories(test_racing_gpu PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/include)
 endif()
+if(CCMKIT_ENABLE_CUDA AND TARGET ccmkit::rmppi_cuda AND TARGET ccmkit::ccm)
+  # The racing program's GPU back end against the CPU (GpuLqrTrackingProvider vs LqrTrackingProvider,
+  # GpuMppi vs Mppi on the racing models and cost); header-only racing pieces, GPU_ONLY-friendly.
+  ccmkit_add_gpu_test(test_racing_cuda SOURCES test_racing_cuda.cu LIBS ccmkit::rmppi_cuda ccmkit::ccm)
+  target_include_directories(test_racing_cuda PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/include)
+endif()

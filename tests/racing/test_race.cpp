@@ -76,6 +76,7 @@ TEST_CASE("run_racing: sampler sizes default per back end; bad or unavailable ba
   std::string why;
   if (!racing_gpu_available(&why)) {
     CHECK_FALSE(why.empty());
+    CHECK(why.find("layouts") == std::string::npos);  // a CUDA build's host and nvcc layouts agree
     s.backend = "gpu";
     CHECK_THROWS_WITH(run_racing(s, "unused"), Catch::Contains("backend 'gpu' requested"));
   }

@@ -250,6 +250,12 @@ SamplerSizes sampler_sizes(const RacingSettings& o, bool gpu) {
 
 bool racing_gpu_available(std::string* why) {
 #if defined(CCMKIT_RACING_CUDA)
+  constexpr std::size_t host_layout = detail::layout_signature();
+  if (detail::gpu_layout_signature() != host_layout) {
+    // A build problem (the host compiler and nvcc disagree on the layout of the shared types).
+    if (why) *why = "race.cpp and race_gpu.cu were compiled with different layouts of the shared race types";
+    return false;
+  }
   return detail::gpu_backend_available(why);
 #else
   if (why) *why = "this build has no CUDA back end (configured with CCMKIT_ENABLE_CUDA=OFF or without nvcc)";

@@ -5,6 +5,7 @@
 // map is uploaded once to device memory; the cost the controllers hold points there.
 #include <cuda_runtime.h>
 
+#include <cstddef>
 #include <string>
 #include <vector>
 
@@ -67,6 +68,11 @@ std::vector<RunResult> run_all_gpu_impl(const Model& model, const RaceEnv& env) 
 }
 
 }  // namespace
+
+std::size_t gpu_layout_signature() {
+  constexpr std::size_t s = layout_signature();
+  return s;
+}
 
 bool gpu_backend_available(std::string* why) { return rc::device_available(why); }
 

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstddef>
+#include <initializer_list>
 #include <iomanip>
 #include <iostream>
 #include <map>
@@ -223,8 +224,23 @@ std::vector<RunResult> run_all(const Model& /*model*/, const CostMapView<typenam
   return results;
 }
 
+/// Sizes and alignments of the types that cross from race.cpp (host compiler) to race_gpu.cu (nvcc
+/// and its host compiler): evaluated at compile time in each translation unit, so a difference in
+/// how the two compilations lay them out (Eigen's alignment settings) is caught before any call.
+constexpr std::size_t layout_signature() {
+  std::size_t h = 1469598103934665603ull;
+  for (std::size_t v : {sizeof(Sample), alignof(Sample), sizeof(RunResult), alignof(RunResult), sizeof(RaceEnv),
+                        sizeof(RacingSettings), sizeof(SamplerSizes), sizeof(LapRecord), sizeof(PState), alignof(PState),
+                        sizeof(PControl), alignof(PControl), sizeof(NeuralCarModel<float>), alignof(NeuralCarModel<float>),
+                        sizeof(AutorallyPlant<float>), alignof(AutorallyPlant<float>), sizeof(CostMap), sizeof(Track)})
+    h = (h ^ v) * 1099511628211ull;
+  return h;
+}
+
 #if defined(CCMKIT_RACING_CUDA)
 // The GPU back end (race_gpu.cu, built with CCMKIT_ENABLE_CUDA).
+/// layout_signature() as race_gpu.cu's compilation sees it.
+std::size_t gpu_layout_signature();
 /// True when a CUDA device can be used; otherwise `why` says why not.
 bool gpu_backend_available(std::string* why);
 /// "NVIDIA H100 80GB HBM3 (sm_90)" for the report.
