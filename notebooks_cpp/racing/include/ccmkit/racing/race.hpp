@@ -24,7 +24,9 @@ struct SamplerSizes {
 /// development machine. alpha is above the nominal free energy at 9 m/s (~7500 with T = 40).
 inline constexpr SamplerSizes kCpuSamplerDefaults{64, 40, 8, 12000.0};
 /// GPU default: the paper's settings (about 2000 rollouts, horizon 100 = 2 s at 50 Hz; REFERENCE.md
-/// sec. 4); alpha scaled with the horizon (costs are summed over it: 12000 x 100 / 40).
+/// sec. 4); alpha scaled with the horizon (costs are summed over it: 12000 x 100 / 40). Measured on
+/// the CPU at T = 100 (256 samples, 9 m/s, 10 s of driving, analytic and trained network models):
+/// free energies median ~6600, max ~9200, so 30000 stays above normal driving as 12000 does at T = 40.
 inline constexpr SamplerSizes kGpuSamplerDefaults{2048, 100, 64, 30000.0};
 
 /// Settings of the race.
