@@ -55,6 +55,9 @@ struct LqrWeights {
   Mat<double, NX, NX> Qf = Mat<double, NX, NX>::Identity();
   double state_step = 1e-3;    // central-difference step for x (times max(1, |x_i|)); 1e-3 keeps
   double control_step = 1e-3;  // float models accurate to ~1e-4 relative ... and for u
+  // In float the differences also carry rounding noise of about eps |step(x)| / h: with positions
+  // of ~10 m and h = 1e-3 that is ~1e-3 on Jacobian entries, and the gains move by 1e-3 to 1e-2
+  // relative under one-ulp changes of the model's results (tests/racing/test_racing_cuda.cu).
 };
 
 /// Throws std::invalid_argument (naming `who`) unless R is positive definite, Q and Qf are
