@@ -59,7 +59,7 @@ if [ -z "$prebuilt" ]; then
 fi
 for t in $gpu_tests; do
   name=$(basename "$t")
-  "$t" > "$out/$name.log" 2>&1
+  timeout ${CCMKIT_TEST_TIMEOUT:-300} "$t" > "$out/$name.log" 2>&1
   trc=$?
   row "$name" "rc=$trc $(grep -E 'test cases|All tests passed' "$out/$name.log" | tail -1)"
   grep -A3 -E "worst relative|rel err" "$out/$name.log" | grep -E "worst relative|rel err" | sed 's/^ *//' >> "$out/parity.txt"
@@ -69,6 +69,16 @@ done
 if ((bench)); then
   "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
   row "bench_rmppi_gpu" "rc=$? (bench_rmppi_gpu.md)"
+fi
+
+if ((race)); then
+  if [[ -x "$build/notebooks_cpp/racing/ccmkit_racing" ]]; then
+    timeout 300 "$build/notebooks_cpp/racing/ccmkit_racing" --backend gpu --model analytic --laps 1 --speeds 7 \
+      --plots false --out "$out/racing" > "$out/racing.log" 2>&1
+    row "ccmkit_racing --backend gpu (1 lap)" "rc=$? (racing.log, racing/racing_report.md)"
+  else
+    row "ccmkit_racing --backend gpu (1 lap)" "not built (GPU_ONLY needs CLI11: .deps/include/CLI/CLI.hpp)"
+  fi
 fi
 
 if ((sanitizer)); then
@@ -87,15 +97,6 @@ if ((sanitizer)); then
   done
 fi
 
-if ((race)); then
-  if [[ -x "$build/notebooks_cpp/racing/ccmkit_racing" ]]; then
-    timeout 300 "$build/notebooks_cpp/racing/ccmkit_racing" --backend gpu --model analytic --laps 1 --speeds 7 \
-      --plots false --out "$out/racing" > "$out/racing.log" 2>&1
-    row "ccmkit_racing --backend gpu (1 lap)" "rc=$? (racing.log, racing/racing_report.md)"
-  else
-    row "ccmkit_racing --backend gpu (1 lap)" "not built (GPU_ONLY needs CLI11: .deps/include/CLI/CLI.hpp)"
-  fi
-fi
 
 echo
 echo "== parity (worst relative errors, GPU vs CPU) =="
