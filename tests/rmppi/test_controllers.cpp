@@ -1,5 +1,8 @@
 // RMPPI's Algorithm 2 against an independent re-implementation, the degenerate case where RMPPI
 // is MPPI, nominal state propagation (Algorithm 3), Tube-MPPI's reset rule, reproducibility.
+#include <algorithm>
+#include <limits>
+
 #include <catch2/catch.hpp>
 
 #include "rmppi_test_helpers.hpp"
@@ -188,7 +191,7 @@ TEST_CASE("RMPPI reduces to MPPI: beta = 0, x = x*, no disturbance, candidates f
   CHECK(run(0.5) > 1e-4);  // the beta condition is needed
 }
 
-TEST_CASE("Nominal state propagation: real state when all pass, candidate 0 when none does", "[rmppi][nsp]") {
+TEST_CASE("Nominal state propagation: real state when all pass, least free energy when none does", "[rmppi][nsp]") {
   const DIModel model = di_model(0.05);
   const QCost cost = tracking_cost();
   Settings<double, 2> s;
@@ -243,18 +246,32 @@ TEST_CASE("Nominal state propagation: real state when all pass, candidate 0 when
     CHECK(rep.nominal_reset);
     CHECK((rep.x_nominal - x_kicked).norm() == 0.0);
   }
-  SECTION("no candidate below alpha: candidate 0, the previous nominal state and U unchanged") {
+  SECTION("no candidate below alpha: the candidate of least free energy, with its sequence") {
     auto r = make(1e-6);
     const auto U = r.control_sequence();
-    const State4 xp = r.nominal_state();
     const auto p = r.nominal_state_propagation(x_kicked);
     for (double F : p.free_energies) CHECK(F > 1e-6);
-    CHECK(p.chosen == 0);
-    CHECK((p.x_nominal - xp).norm() == 0.0);
-    for (int t = 0; t < s.horizon; ++t) CHECK((p.sequence[static_cast<std::size_t>(t)] - U[static_cast<std::size_t>(t)]).norm() == 0.0);
+    const auto least = static_cast<int>(std::min_element(p.free_energies.begin(), p.free_energies.end()) - p.free_energies.begin());
+    CHECK(p.chosen == least);
+    CHECK((p.x_nominal - p.candidates[static_cast<std::size_t>(least)]).norm() == 0.0);
+    // Candidate 0 keeps U; every other candidate takes the shifted sequence.
+    for (int t = 0; t + 1 < s.horizon; ++t)
+      CHECK((p.sequence[static_cast<std::size_t>(t)] - U[static_cast<std::size_t>(least == 0 ? t : t + 1)]).norm() == 0.0);
     const auto rep = r.step(x_kicked);
-    CHECK(rep.candidate == 0);
-    CHECK((rep.x_nominal - xp).norm() == 0.0);
+    CHECK(rep.candidate == least);
+    CHECK((rep.x_nominal - p.candidates[static_cast<std::size_t>(least)]).norm() == 0.0);
+  }
+  SECTION("choose_nominal_candidate: feasible nearest, else least free energy, NaN never chosen") {
+    const Eigen::Vector2d a(0, 0), b(1, 0), x(2, 0);  // candidates 0..4 at 0, 0.5, 1, 1.5, 2
+    const double nan = std::numeric_limits<double>::quiet_NaN();
+    const double F1[5] = {1, 2, 3, 4, 5};
+    CHECK(choose_nominal_candidate(F1, 5, 3.5, a, b, x) == 2);   // 0..2 pass, 2 nearest x
+    CHECK(choose_nominal_candidate(F1, 5, 0.5, a, b, x) == 0);   // none passes, 0 least
+    const double F2[5] = {nan, 9, 7, 8, 7};
+    CHECK(choose_nominal_candidate(F2, 5, 1.0, a, b, x) == 2);   // none passes; first of the ties
+    CHECK(choose_nominal_candidate(F2, 5, 8.0, a, b, x) == 4);   // 2 and 4 pass, 4 is x
+    const double F3[3] = {nan, nan, nan};
+    CHECK(choose_nominal_candidate(F3, 3, 1.0, a, b, x) == 2);   // nothing usable: the real state
   }
   SECTION("threshold between the candidates' free energies: the feasible candidate closest to x") {
     auto r = make(1e9);

@@ -339,7 +339,7 @@ template <class S, int NX, int NU>
 struct NominalPropagation {
   std::vector<Vec<S, NX>> candidates;    ///< p_0 = x*_{t-1}, p_h = x*_t (h = (R-1)/2), p_{R-1} = x_t
   std::vector<S> free_energies;          ///< F_i from candidate_samples rollouts each
-  int chosen = 0;                        ///< a (0 when no candidate has F_i <= alpha)
+  int chosen = 0;                        ///< a (least F_i when no candidate has F_i <= alpha)
   Vec<S, NX> x_nominal;                  ///< p_a
   std::vector<Vec<S, NU>> sequence;      ///< U^a (shifted for a > 0)
 };
@@ -403,7 +403,7 @@ class Rmppi : public SamplerCore<M, C> {
     p.free_energies.resize(static_cast<std::size_t>(R));
     for (int i = 0; i < R; ++i)
       p.free_energies[static_cast<std::size_t>(i)] = free_energy(costs.data() + i * Nc, Nc, this->settings_.lambda).value;
-    // No candidate passes: 0, keep x*_{t-1} and U.
+    // No candidate passes: the one of least free energy (choose_nominal_candidate).
     p.chosen = choose_nominal_candidate(p.free_energies.data(), R, this->settings_.alpha, x_nom_, x_prop, x);
     p.x_nominal = p.candidates[static_cast<std::size_t>(p.chosen)];
     p.sequence = p.chosen == 0 ? this->U_ : shifted;

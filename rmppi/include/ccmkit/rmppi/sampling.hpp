@@ -82,21 +82,27 @@ CCMKIT_HD inline Vec<S, NX> nominal_candidate(const Vec<S, NX>& x_nom_prev, cons
 }
 
 /// Algorithm 3's choice: the candidate closest to x among those with F_i <= alpha (the first on
-/// ties); 0 (keep x*_{t-1} and U) when none passes.
+/// ties). The paper leaves open what happens when no candidate passes; we take the candidate of
+/// least free energy (the first on ties), the nominal state nearest to satisfying the constraint.
+/// Keeping x*_{t-1} and U instead (candidate 0) would freeze the nominal system in time for as long
+/// as every candidate stays above alpha, while the real system moves on.
 template <class S, int NX>
 CCMKIT_HD inline int choose_nominal_candidate(const S* free_energies, int R, S alpha, const Vec<S, NX>& x_nom_prev,
                                               const Vec<S, NX>& x_prop, const Vec<S, NX>& x) {
-  int chosen = -1;
+  int chosen = -1, least = -1;
   S best = S(0);
   for (int i = 0; i < R; ++i) {
-    if (!(free_energies[i] <= alpha)) continue;
+    const S F = free_energies[i];
+    if (F == F && (least < 0 || F < free_energies[least])) least = i;  // NaN never least
+    if (!(F <= alpha)) continue;
     const S dist = (nominal_candidate(x_nom_prev, x_prop, x, i, R) - x).norm();
     if (chosen < 0 || dist < best) {
       best = dist;
       chosen = i;
     }
   }
-  return chosen < 0 ? 0 : chosen;
+  if (chosen >= 0) return chosen;
+  return least < 0 ? R - 1 : least;  // every F_i NaN: reset to the real state
 }
 
 /// Costs of one open-loop rollout (MPPI, Tube-MPPI, RMPPI candidates, Algorithm 3).
