@@ -106,6 +106,32 @@ Lemma3Terms<typename M::Scalar> lemma3_terms(const M& model, const Settings<type
   return r;
 }
 
+/// gamma for Lemma 3: settings.lemma3.gamma when set (> 0), else `fallback` (1 for MPPI and
+/// Tube-MPPI, RMPPI's running contraction estimate).
+template <class S, int NU>
+S lemma3_gamma(const Settings<S, NU>& settings, S fallback) {
+  return settings.lemma3.gamma > S(0) ? settings.lemma3.gamma : fallback;
+}
+
+/// Completes a step report whose u_applied and x_nominal are set: F_MC and standard errors of the
+/// real and nominal systems, the effective sample count of the weights that updated U, and Lemma 3
+/// with F_MC(x*) = f_bound (the nominal estimate; the real one after a Tube-MPPI reset) and the
+/// Monte-Carlo error mc_error_sigmas * max(standard errors). One implementation for the CPU and GPU
+/// controllers; MPPI passes its single estimate as both systems.
+template <RolloutModel M>
+void complete_report(const M& model, const Settings<typename M::Scalar, M::kNU>& settings, const typename M::State& x,
+                     const FreeEnergy<typename M::Scalar>& f_real, const FreeEnergy<typename M::Scalar>& f_nom,
+                     typename M::Scalar effective_samples, typename M::Scalar f_bound, typename M::Scalar gamma,
+                     StepReport<typename M::Scalar, M::kNX, M::kNU>& r) {
+  r.free_energy_real = f_real.value;
+  r.free_energy_nominal = f_nom.value;
+  r.std_error_real = f_real.std_error;
+  r.std_error_nominal = f_nom.std_error;
+  r.effective_samples = effective_samples;
+  r.lemma3 = lemma3_terms(model, settings, x, r.x_nominal, r.u_applied, f_bound,
+                          settings.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
+}
+
 /// Shared CPU machinery: settings, constants, pool, sequence and buffers.
 template <RolloutModel M, class C>
   requires RolloutCost<C, M>
@@ -197,10 +223,6 @@ class SamplerCore {
   }
   Control fill() const { return clamp_box(settings_.shift_fill, consts_); }
 
-  /// Lemma 3's right-hand side for real state x, nominal x_nom, applied u, F_MC(x_nom).
-  Lemma3Terms<S> lemma3(const State& x, const State& x_nom, const Control& u, S f_nominal, S mc_error, S gamma) const {
-    return lemma3_terms(model_, settings_, x, x_nom, u, f_nominal, mc_error, gamma);
-  }
 
   M model_;
   C cost_;
@@ -242,16 +264,11 @@ class Mppi : public SamplerCore<M, C> {
     Report r;
     r.u_applied = clamp_box(this->U_[0], this->consts_);
     r.x_nominal = x;
-    r.free_energy_real = r.free_energy_nominal = f.value;
-    r.std_error_real = r.std_error_nominal = f.std_error;
-    r.effective_samples = f.effective_samples;
-    r.lemma3 = this->lemma3(x, x, r.u_applied, f.value, this->settings_.lemma3.mc_error_sigmas * f.std_error, gamma());
+    complete_report(this->model_, this->settings_, x, f, f, f.effective_samples, f.value,
+                    lemma3_gamma(this->settings_, S(1)), r);
     Base::shift(this->U_, this->fill());
     return r;
   }
-
- private:
-  S gamma() const { return this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1); }
 };
 
 /// Tube-MPPI: the sampler runs around a nominal state immune to disturbances; both the nominal and
@@ -291,18 +308,12 @@ class TubeMppi : public SamplerCore<M, C> {
     const FreeEnergy<S> f_nom = free_energy(this->costs_.data(), this->N(), lambda);
     const FreeEnergy<S> f_real = free_energy(costs_real_.data(), this->N(), lambda);
     Report r;
-    r.free_energy_nominal = f_nom.value;
-    r.free_energy_real = f_real.value;
-    r.std_error_nominal = f_nom.std_error;
-    r.std_error_real = f_real.std_error;
     r.nominal_reset = f_real.value - f_nom.value < this->settings_.alpha;
     if (r.nominal_reset) {
       x_nom_ = x;
       detail::normalised_weights(costs_real_, f_real, lambda, this->weights_);
-      r.effective_samples = f_real.effective_samples;
     } else {
       detail::normalised_weights(this->costs_, f_nom, lambda, this->weights_);
-      r.effective_samples = f_nom.effective_samples;
     }
     this->weighted_update(this->U_, this->weights_, this->U_);
     nominal_trajectory();
@@ -311,9 +322,9 @@ class TubeMppi : public SamplerCore<M, C> {
     const Control u0 = this->U_[0];
     r.u_applied = clamp_box(Control(u0 + fb(0, x, x_nom_, u0)), this->consts_);
     r.x_nominal = x_nom_;
-    const S mc = this->settings_.lemma3.mc_error_sigmas * std::max(f_nom.std_error, f_real.std_error);
-    r.lemma3 = this->lemma3(x, x_nom_, r.u_applied, r.nominal_reset ? f_real.value : f_nom.value, mc,
-                            this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1));
+    const FreeEnergy<S>& f_used = r.nominal_reset ? f_real : f_nom;
+    complete_report(this->model_, this->settings_, x, f_real, f_nom, f_used.effective_samples, f_used.value,
+                    lemma3_gamma(this->settings_, S(1)), r);
     x_nom_ = this->model_.step(x_nom_, clamp_box(u0, this->consts_));
     Base::shift(this->U_, this->fill());
     ++this->iteration_;
@@ -467,14 +478,8 @@ class Rmppi : public SamplerCore<M, C> {
     this->weighted_update(this->U_, this->weights_, this->U_);
 
     r.x_nominal = x_nom_;
-    r.free_energy_real = f_real.value;
-    r.free_energy_nominal = f_nom.value;
-    r.std_error_real = f_real.std_error;
-    r.std_error_nominal = f_nom.std_error;
-    r.effective_samples = f_nom_mixed.effective_samples;
-    const S gamma = this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : gamma_estimate_;
-    r.lemma3 = this->lemma3(x, x_nom_, r.u_applied, f_nom.value,
-                            this->settings_.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
+    complete_report(this->model_, this->settings_, x, f_real, f_nom, f_nom_mixed.effective_samples, f_nom.value,
+                    lemma3_gamma(this->settings_, gamma_estimate_), r);
     ++this->iteration_;
     return r;
   }

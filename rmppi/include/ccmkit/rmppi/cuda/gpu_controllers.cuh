@@ -336,12 +336,8 @@ class GpuMppi : public GpuSamplerCore<M, C> {
     const auto& o = this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
     Report r = Base::base_report(o);
     const FreeEnergy<S>& f = o.free_energy[0];
-    r.free_energy_real = r.free_energy_nominal = f.value;
-    r.std_error_real = r.std_error_nominal = f.std_error;
-    r.effective_samples = f.effective_samples;
-    const S gamma = this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1);
-    r.lemma3 = lemma3_terms(this->model_, this->settings_, x, x, r.u_applied, f.value,
-                            this->settings_.lemma3.mc_error_sigmas * f.std_error, gamma);
+    complete_report(this->model_, this->settings_, x, f, f, f.effective_samples, f.value,
+                    lemma3_gamma(this->settings_, S(1)), r);
     return r;
   }
 
@@ -392,16 +388,10 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
     const auto& o = this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
     Report r = Base::base_report(o);
     const FreeEnergy<S>&f_nom = o.free_energy[0], &f_real = o.free_energy[1];
-    r.free_energy_nominal = f_nom.value;
-    r.free_energy_real = f_real.value;
-    r.std_error_nominal = f_nom.std_error;
-    r.std_error_real = f_real.std_error;
     r.nominal_reset = o.nominal_reset != 0;
-    r.effective_samples = r.nominal_reset ? f_real.effective_samples : f_nom.effective_samples;
-    const S mc = this->settings_.lemma3.mc_error_sigmas * std::max(f_nom.std_error, f_real.std_error);
-    r.lemma3 = lemma3_terms(this->model_, this->settings_, x, r.x_nominal, r.u_applied,
-                            r.nominal_reset ? f_real.value : f_nom.value, mc,
-                            this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : S(1));
+    const FreeEnergy<S>& f_used = r.nominal_reset ? f_real : f_nom;
+    complete_report(this->model_, this->settings_, x, f_real, f_nom, f_used.effective_samples, f_used.value,
+                    lemma3_gamma(this->settings_, S(1)), r);
     return r;
   }
 
@@ -482,14 +472,8 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
     r.nominal_reset = o.nominal_reset != 0;
     const FreeEnergy<S>&f_real = o.free_energy[0], &f_mixed = o.free_energy[1], &f_nom = o.free_energy[2];
     if (o.contraction >= S(0) && std::isfinite(double(o.contraction))) gamma_estimate_ = o.contraction;
-    r.free_energy_real = f_real.value;
-    r.free_energy_nominal = f_nom.value;
-    r.std_error_real = f_real.std_error;
-    r.std_error_nominal = f_nom.std_error;
-    r.effective_samples = f_mixed.effective_samples;
-    const S gamma = this->settings_.lemma3.gamma > S(0) ? this->settings_.lemma3.gamma : gamma_estimate_;
-    r.lemma3 = lemma3_terms(this->model_, this->settings_, x, r.x_nominal, r.u_applied, f_nom.value,
-                            this->settings_.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
+    complete_report(this->model_, this->settings_, x, f_real, f_nom, f_mixed.effective_samples, f_nom.value,
+                    lemma3_gamma(this->settings_, gamma_estimate_), r);
     return r;
   }
 
