@@ -144,27 +144,54 @@ QuadraticTrackingCost<S, 3> m3_cost() {
   return c;
 }
 
-/// Runs `steps` steps of a CPU and a GPU controller from the same states (the CPU's closed loop
-/// with a deterministic disturbance), comparing after each step; `compare(cpu, gpu, worst)` adds
-/// controller-specific comparisons.
-template <class Cpu, class Gpu, class Compare>
-Worst run_pair(Cpu& cpu, Gpu& gpu, typename Cpu::State x, int steps, Compare compare) {
+/// One step's comparisons common to every controller: the applied control, F_MC of the real system
+/// and the updated control sequence.
+template <class Rc, class Rg, class Cpu, class Gpu>
+void compare_step(const Rc& rc, const Rg& rg, const Cpu& cpu, const Gpu& gpu, Worst& w) {
+  w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+  w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
+  w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
+}
+
+/// Runs `steps` steps of a CPU and a GPU controller from the same states, comparing after each
+/// step (compare_step, then `extra(rc, rg, w)` for controller-specific checks); the states follow
+/// the CPU's closed loop plus kick(k), a deterministic disturbance.
+template <class Cpu, class Gpu, class Extra, class Kick>
+Worst run_pair(Cpu& cpu, Gpu& gpu, typename Cpu::State x, int steps, Extra extra, Kick kick) {
   using SG = typename Gpu::S;
   Worst w;
   const auto& model = cpu.model();
   for (int k = 0; k < steps; ++k) {
     const auto rc = cpu.step(x);
     const auto rg = gpu.step(x.template cast<SG>());
-    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
-    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
-    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal));
-    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-    compare(cpu, gpu, w);
-    auto xn = model.step(x, rc.u_applied);
-    for (int i = 0; i < xn.size(); ++i) xn(i) += 0.02 * std::sin(1.7 * k + i);  // a disturbance
-    x = xn;
+    compare_step(rc, rg, cpu, gpu, w);
+    extra(rc, rg, w);
+    x = model.step(x, rc.u_applied) + kick(k);
   }
   return w;
+}
+
+template <class Rc, class Rg>
+void compare_nominal_free_energy(const Rc& rc, const Rg& rg, Worst& w) {
+  w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal));
+}
+
+/// Disturbances: a small smooth one on every step, constant pushes, pushes on odd steps.
+template <int NX>
+auto smooth_kick() {
+  return [](int k) {
+    Vec<double, NX> d;
+    for (int i = 0; i < NX; ++i) d(i) = 0.02 * std::sin(1.7 * k + i);
+    return d;
+  };
+}
+template <int NX>
+auto constant_kick(const Vec<double, NX>& d) {
+  return [d](int) { return d; };
+}
+template <int NX>
+auto odd_step_kick(const Vec<double, NX>& d) {
+  return [d](int k) { return k % 2 ? d : Vec<double, NX>(Vec<double, NX>::Zero()); };
 }
 
 // ---- feedback fixtures ----------------------------------------------------------------------
@@ -197,10 +224,6 @@ IlqgTrackingFeedback<Model> ilqg_provider(const Model& model, double q, double r
 
 // ---- comparisons ----------------------------------------------------------------------------
 
-auto compare_mppi = [](auto& cpu, auto& gpu, Worst& w) {
-  w.costs = std::max(w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()));
-  w.weights = std::max(w.weights, rel_err(gpu.last_weights(0), cpu.last_weights()));
-};
 auto compare_rmppi = [](auto& cpu, auto& gpu, Worst& w) {
   std::vector<double> real, nom, open;
   for (const auto& a : cpu.last_augmented_costs()) {
@@ -217,6 +240,22 @@ auto compare_rmppi = [](auto& cpu, auto& gpu, Worst& w) {
   }
 };
 
+/// RMPPI: the same candidate, then compare_rmppi.
+template <class Cpu, class Gpu>
+auto rmppi_checks(Cpu& cpu, Gpu& gpu) {
+  return [&cpu, &gpu](const auto& rc, const auto& rg, Worst& w) {
+    REQUIRE(rc.candidate == rg.candidate);
+    compare_rmppi(cpu, gpu, w);
+  };
+}
+
+/// Tube-MPPI: the same reset decision, both cost arrays, the weights of the system that updated U.
+auto compare_tube = [](auto& cpu, auto& gpu, const auto& rc, const auto& rg, Worst& w) {
+  REQUIRE(rc.nominal_reset == rg.nominal_reset);
+  w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()), rel_err(gpu.last_costs(1), cpu.last_real_costs())});
+  w.weights = std::max(w.weights, rel_err(gpu.last_weights(rc.nominal_reset ? 1 : 0), cpu.last_weights()));
+};
+
 }  // namespace
 
 // ---- MPPI -----------------------------------------------------------------------------------
@@ -231,7 +270,14 @@ TEMPLATE_TEST_CASE("GPU MPPI reproduces the CPU MPPI (double integrator)", "[rmp
   Mppi<DIModel<double>, CircleCost<double>> cpu(md, circle_cost<double>(), sd);
   cuda::GpuMppi<DIModel<S>, CircleCost<S>> gpu(mg, circle_cost<S>(), cast_settings<S>(sd));
   Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
-  const Worst w = run_pair(cpu, gpu, x0, 4, compare_mppi);
+  const Worst w = run_pair(
+      cpu, gpu, x0, 4,
+      [&](const auto& rc, const auto& rg, Worst& w) {
+        compare_nominal_free_energy(rc, rg, w);
+        w.costs = std::max(w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()));
+        w.weights = std::max(w.weights, rel_err(gpu.last_weights(0), cpu.last_weights()));
+      },
+      smooth_kick<4>());
   w.print(sizeof(S) == 4 ? "MPPI float" : "MPPI double");
   w.require(sizeof(S) == 4 ? 1e-4 : 1e-9);
   CHECK(gpu.iteration() == 4);
@@ -278,22 +324,16 @@ TEMPLATE_TEST_CASE("GPU Tube-MPPI with iLQG gains (NU = 2) reproduces the CPU", 
   cuda::GpuTubeMppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), cast_settings<S>(sd), GpuP::like(pc, mg));
   Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
   int resets_cpu = 0, resets_gpu = 0;
-  Worst w;
-  for (int k = 0; k < 5; ++k) {
-    const auto rc = cpu.step(x0);
-    const auto rg = gpu.step(x0.cast<S>());
-    resets_cpu += rc.nominal_reset;
-    resets_gpu += rg.nominal_reset;
-    REQUIRE(rc.nominal_reset == rg.nominal_reset);
-    w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()), rel_err(gpu.last_costs(1), cpu.last_real_costs())});
-    w.weights = std::max(w.weights, rel_err(gpu.last_weights(rc.nominal_reset ? 1 : 0), cpu.last_weights()));
-    w.free_energy = std::max({w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real),
-                              scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal)});
-    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
-    REQUIRE(rel_err(flatten1(gpu.nominal_state()), flatten1(cpu.nominal_state()), 1e-3) < 1e-4);
-    x0 = md.step(x0, rc.u_applied) + Vec<double, 4>(0.05, -0.03, 0.2, 0.1);  // pushes the real state off
-  }
+  const Worst w = run_pair(
+      cpu, gpu, x0, 5,
+      [&](const auto& rc, const auto& rg, Worst& w) {
+        resets_cpu += rc.nominal_reset;
+        resets_gpu += rg.nominal_reset;
+        compare_tube(cpu, gpu, rc, rg, w);
+        compare_nominal_free_energy(rc, rg, w);
+        REQUIRE(rel_err(flatten1(gpu.nominal_state()), flatten1(cpu.nominal_state()), 1e-3) < 1e-4);
+      },
+      constant_kick<4>(Vec<double, 4>(0.05, -0.03, 0.2, 0.1)));  // pushes the real state off
   w.print(sizeof(S) == 4 ? "Tube-MPPI iLQG float" : "Tube-MPPI iLQG double");
   w.require(sizeof(S) == 4 ? 1e-4 : 1e-9);
   INFO("nominal resets: " << resets_cpu);
@@ -311,19 +351,10 @@ TEST_CASE("GPU Tube-MPPI with CCM feedback (Manchester-3, NU = 1) reproduces the
   TubeMppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, CpuP{m3_ccm<double>()});
   cuda::GpuTubeMppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
                                                                              GpuP{m3_ccm<float>()});
-  Vec<double, 3> x0(1.0, -0.5, 0.8);
-  Worst w;
-  for (int k = 0; k < 4; ++k) {
-    const auto rc = cpu.step(x0);
-    const auto rg = gpu.step(x0.cast<float>());
-    REQUIRE(rc.nominal_reset == rg.nominal_reset);
-    w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()), rel_err(gpu.last_costs(1), cpu.last_real_costs())});
-    w.weights = std::max(w.weights, rel_err(gpu.last_weights(rc.nominal_reset ? 1 : 0), cpu.last_weights()));
-    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
-    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
-    x0 = md.step(x0, rc.u_applied) + Vec<double, 3>(0.05, 0.02, -0.04);
-  }
+  const Worst w = run_pair(
+      cpu, gpu, Vec<double, 3>(1.0, -0.5, 0.8), 4,
+      [&](const auto& rc, const auto& rg, Worst& w) { compare_tube(cpu, gpu, rc, rg, w); },
+      constant_kick<3>(Vec<double, 3>(0.05, 0.02, -0.04)));
   w.print("Tube-MPPI CCM float");
   w.require(1e-4);
 }
@@ -344,21 +375,17 @@ TEMPLATE_TEST_CASE("GPU RMPPI with iLQG gains (NU = 2) reproduces the CPU", "[rm
   cuda::GpuRmppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), cast_settings<S>(sd), GpuP::like(pc, mg));
   Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
   std::vector<int> chosen_cpu, chosen_gpu;
-  Worst w;
-  for (int k = 0; k < 6; ++k) {
-    const auto rc = cpu.step(x0);
-    const auto rg = gpu.step(x0.cast<S>());
-    chosen_cpu.push_back(rc.candidate);
-    chosen_gpu.push_back(rg.candidate);
-    compare_rmppi(cpu, gpu, w);
-    w.free_energy = std::max({w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real),
-                              scalar_rel(rg.free_energy_nominal, rc.free_energy_nominal)});
-    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
-    REQUIRE(rel_err(flatten1(gpu.nominal_state()), flatten1(cpu.nominal_state()), 1e-3) < 1e-4);
-    CHECK(scalar_rel(gpu.gamma_estimate(), cpu.gamma_estimate()) < 1e-3);
-    x0 = md.step(x0, rc.u_applied) + (k % 2 ? Vec<double, 4>(0.15, -0.1, 0.6, 0.3) : Vec<double, 4>::Zero());
-  }
+  const Worst w = run_pair(
+      cpu, gpu, x0, 6,
+      [&](const auto& rc, const auto& rg, Worst& w) {
+        chosen_cpu.push_back(rc.candidate);
+        chosen_gpu.push_back(rg.candidate);
+        compare_rmppi(cpu, gpu, w);
+        compare_nominal_free_energy(rc, rg, w);
+        REQUIRE(rel_err(flatten1(gpu.nominal_state()), flatten1(cpu.nominal_state()), 1e-3) < 1e-4);
+        CHECK(scalar_rel(gpu.gamma_estimate(), cpu.gamma_estimate()) < 1e-3);
+      },
+      odd_step_kick<4>(Vec<double, 4>(0.15, -0.1, 0.6, 0.3)));
   CHECK(chosen_gpu == chosen_cpu);
   w.print(sizeof(S) == 4 ? "RMPPI iLQG float" : "RMPPI iLQG double");
   w.require(sizeof(S) == 4 ? 1e-4 : 1e-9);
@@ -376,18 +403,8 @@ TEST_CASE("GPU RMPPI with iLQG gains (Manchester-3, NU = 1) reproduces the CPU",
   Rmppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, pc);
   cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
                                                                           GpuP::like(pc, mg));
-  Vec<double, 3> x0(1.0, -0.5, 0.8);
-  Worst w;
-  for (int k = 0; k < 5; ++k) {
-    const auto rc = cpu.step(x0);
-    const auto rg = gpu.step(x0.cast<float>());
-    REQUIRE(rc.candidate == rg.candidate);
-    compare_rmppi(cpu, gpu, w);
-    w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
-    w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-    w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
-    x0 = md.step(x0, rc.u_applied) + Vec<double, 3>(0.05, 0.02, -0.04);
-  }
+  const Worst w = run_pair(cpu, gpu, Vec<double, 3>(1.0, -0.5, 0.8), 5, rmppi_checks(cpu, gpu),
+                           constant_kick<3>(Vec<double, 3>(0.05, 0.02, -0.04)));
   w.print("RMPPI iLQG Manchester-3 float");
   w.require(1e-4);
 }
@@ -404,18 +421,8 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
     Rmppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, CpuP{di_ccm<double>()});
     cuda::GpuRmppi<DIModel<float>, CircleCost<float>, GpuP> gpu(mg, circle_cost<float>(), cast_settings<float>(sd),
                                                                 GpuP{di_ccm<float>()});
-    Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
-    Worst w;
-    for (int k = 0; k < 5; ++k) {
-      const auto rc = cpu.step(x0);
-      const auto rg = gpu.step(x0.cast<float>());
-      REQUIRE(rc.candidate == rg.candidate);
-      compare_rmppi(cpu, gpu, w);
-      w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
-      w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-      w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
-      x0 = md.step(x0, rc.u_applied) + (k % 2 ? Vec<double, 4>(0.15, -0.1, 0.6, 0.3) : Vec<double, 4>::Zero());
-    }
+    const Worst w = run_pair(cpu, gpu, Vec<double, 4>(2.0, 0.0, 0.0, 1.5), 5, rmppi_checks(cpu, gpu),
+                             odd_step_kick<4>(Vec<double, 4>(0.15, -0.1, 0.6, 0.3)));
     w.print("RMPPI CCM double integrator float");
     w.require(1e-4);
   }
@@ -442,15 +449,10 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
       const auto rc = cpu.step(x0);
       const auto rg = gpu.step(x0.cast<float>());
       const auto r8 = gpu8.step(x0.cast<float>());
-      REQUIRE(rc.candidate == rg.candidate);
-      REQUIRE(rc.candidate == r8.candidate);
-      compare_rmppi(cpu, gpu, w);
-      compare_rmppi(cpu, gpu8, w8);
-      w8.sequence = std::max(w8.sequence, rel_err(flatten(gpu8.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-      w8.control = std::max(w8.control, rel_err(flatten1(r8.u_applied), flatten1(rc.u_applied), 1e-3));
-      w.free_energy = std::max(w.free_energy, scalar_rel(rg.free_energy_real, rc.free_energy_real));
-      w.sequence = std::max(w.sequence, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));
-      w.control = std::max(w.control, rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3));
+      compare_step(rc, rg, cpu, gpu, w);
+      rmppi_checks(cpu, gpu)(rc, rg, w);
+      compare_step(rc, r8, cpu, gpu8, w8);
+      rmppi_checks(cpu, gpu8)(rc, r8, w8);
       x0 = md.step(x0, rc.u_applied) + Vec<double, 3>(0.05, 0.02, -0.04);
     }
     w.print("RMPPI CCM Manchester-3 float");
