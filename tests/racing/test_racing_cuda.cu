@@ -38,10 +38,13 @@
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
 #include "ccmkit/systems/autorally_plant.hpp"
 #include "ccmkit/systems/neural_car_model.hpp"
+#include "parity.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::racing;
 namespace rc = ccmkit::rmppi::cuda;
+using ccmkit::test::flatten;
+using ccmkit::test::rel_err;
 
 namespace {
 
@@ -127,26 +130,6 @@ void gain_errors(const std::vector<GA>& a, const std::vector<GB>& b, double& sch
     per_step = std::max(per_step, n / d);
   }
   schedule = num / den;
-}
-
-/// max_i |a_i - b_i| / max(max_i |b_i|, floor).
-template <class A, class B>
-double rel_err(const std::vector<A>& a, const std::vector<B>& b, double floor = 1e-12) {
-  REQUIRE(a.size() == b.size());
-  double num = 0, den = floor;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    REQUIRE(std::isfinite(double(a[i])));
-    num = std::max(num, std::abs(double(a[i]) - double(b[i])));
-    den = std::max(den, std::abs(double(b[i])));
-  }
-  return num / den;
-}
-template <class V>
-std::vector<double> flatten(const std::vector<V>& v) {
-  std::vector<double> out;
-  for (const auto& x : v)
-    for (int i = 0; i < x.size(); ++i) out.push_back(double(x(i)));
-  return out;
 }
 
 /// A gentle S-bend at 7 m/s from near the origin (T + 1 states under the model).

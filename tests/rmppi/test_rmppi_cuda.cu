@@ -18,9 +18,14 @@
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
+#include "parity.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::rmppi;
+using ccmkit::test::flatten;
+using ccmkit::test::flatten1;
+using ccmkit::test::rel_err;
+using ccmkit::test::scalar_rel;
 
 namespace {
 
@@ -28,33 +33,6 @@ template <class S>
 using DIModel = ControlAffineModel<DoubleIntegrator<S>, ForwardEuler>;
 template <class S>
 using M3Model = ControlAffineModel<Manchester3<S>, ForwardEuler>;
-
-/// max_i |a_i - b_i| / max(max_i |b_i|, floor): the normwise relative error of a vector.
-template <class A, class B>
-double rel_err(const std::vector<A>& a, const std::vector<B>& b, double floor = 1e-12) {
-  REQUIRE(a.size() == b.size());
-  double num = 0, den = floor;
-  for (std::size_t i = 0; i < a.size(); ++i) {
-    REQUIRE(std::isfinite(double(a[i])));
-    num = std::max(num, std::abs(double(a[i]) - double(b[i])));
-    den = std::max(den, std::abs(double(b[i])));
-  }
-  return num / den;
-}
-template <class V>
-std::vector<double> flatten(const std::vector<V>& v) {
-  std::vector<double> out;
-  for (const auto& x : v)
-    for (int i = 0; i < x.size(); ++i) out.push_back(double(x(i)));
-  return out;
-}
-template <class V>
-std::vector<double> flatten1(const V& x) {
-  std::vector<double> out;
-  for (int i = 0; i < x.size(); ++i) out.push_back(double(x(i)));
-  return out;
-}
-double scalar_rel(double a, double b) { return std::abs(a - b) / std::max(1.0, std::abs(b)); }
 
 template <class S, int NU>
 Settings<S, NU> cast_settings(const Settings<double, NU>& d) {
