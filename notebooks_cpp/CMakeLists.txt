@@ -19,7 +19,7 @@ else()
   find_package(CLI11 REQUIRED)
 endif()
 
-add_library(ccmkit_notebook_common STATIC common/report.cpp)
+add_library(ccmkit_notebook_common STATIC common/report.cpp common/backend.cpp)
 target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_notebook_common)

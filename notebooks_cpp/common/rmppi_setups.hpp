@@ -1,17 +1,21 @@
 #pragma once
 // Set-ups shared by the RMPPI comparison programs (controller_comparison, free_energy_bound): the
 // tracking feedbacks of the paper's two systems (double integrator, Manchester-3), the CCM inputs of
-// Lemma 3, the circle task's initial sequence and the sampler settings (metrics.hpp: the committed
-// metrics and the CCM feedback). Header-only; a program that includes it links ccmkit::rmppi and
-// ccmkit::ccm.
+// Lemma 3, the circle task's initial sequence, the sampler settings (metrics.hpp: the committed
+// metrics and the CCM feedback) and the bridge from the programs' double closed loops to a
+// controller of either back end (double on the CPU, float on the GPU). Header-only; a program that
+// includes it links ccmkit::rmppi and ccmkit::ccm.
 
 #include <cmath>
+#include <cstddef>
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
 #include "ccmkit/rmppi/lemma3.hpp"
 #include "ccmkit/rmppi/settings.hpp"
+#include "ccmkit/systems/small_linalg.hpp"
 #include "metrics.hpp"
 
 namespace ccmkit::notebooks {
@@ -75,6 +79,34 @@ rmppi::Settings<double, NU> sampler_settings(int samples, int horizon, int candi
   s.control_upper = Vec<double, NU>::Constant(u_max);
   s.threads = threads;
   return s;
+}
+
+/// The factor L (L L^T = ratio * sigma) that draws the plant's control noise L n, n ~ N(0, I): zero
+/// for ratio = 0. The project's device-safe factorisation (linalg::cholesky), because the closed
+/// loops are compiled by nvcc as well, which rejects Eigen's LLT in host code.
+template <int NU>
+Mat<double, NU, NU> plant_noise_factor(double ratio, const Mat<double, NU, NU>& sigma) {
+  Mat<double, NU, NU> L = Mat<double, NU, NU>::Zero();
+  if (ratio == 0) return L;
+  if (!linalg::cholesky<double, NU>(Mat<double, NU, NU>(ratio * sigma), L))
+    throw std::invalid_argument("plant noise: ratio * sigma is not positive definite (ratio = " + std::to_string(ratio) + ")");
+  return L;
+}
+
+/// The closed loops simulate the plant in double; a controller runs in its own scalar Ctrl::S
+/// (double: rmppi's CPU controllers here; float: rmppi::cuda's GPU controllers). The state handed to
+/// step(), in that scalar (a plain copy for double).
+template <class Ctrl, class S, int NX>
+typename Ctrl::State controller_state(const Vec<S, NX>& x) {
+  return typename Ctrl::State(x.template cast<typename Ctrl::S>());
+}
+
+/// set_control_sequence with controls given in double.
+template <class Ctrl, int NU>
+void set_control_sequence_from(Ctrl& ctrl, const std::vector<Vec<double, NU>>& U) {
+  std::vector<typename Ctrl::Control> u(U.size());
+  for (std::size_t t = 0; t < U.size(); ++t) u[t] = U[t].template cast<typename Ctrl::S>();
+  ctrl.set_control_sequence(u);
 }
 
 }  // namespace ccmkit::notebooks
