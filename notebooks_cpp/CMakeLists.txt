@@ -28,18 +28,34 @@ if(CCMKIT_GPU_ONLY)
   return()
 endif()
 
-# ccmkit_add_program(<name> LIBS ... [READS_SOURCE_TREE]): library ccmkit_<name>_lib from
-# <name>/<name>.cpp (the run_<name>() function the main job calls) and the thin command-line program
-# ccmkit_<name> from <name>/main.cpp. READS_SOURCE_TREE defines CCMKIT_SOURCE_DIR for programs that
-# read committed files (metrics) from the source tree.
+# The GPU back ends of the programs that sample rollouts: built with CUDA (rmppi's CUDA controllers
+# include the ccm module's geodesic headers for the CCM feedback), chosen at run time when a device
+# is present (--backend auto|cpu|gpu).
+if(CCMKIT_ENABLE_CUDA AND TARGET ccmkit::rmppi_cuda AND TARGET ccmkit::ccm)
+  set(CCMKIT_NOTEBOOKS_GPU ON)
+else()
+  set(CCMKIT_NOTEBOOKS_GPU OFF)
+endif()
+
+# ccmkit_add_program(<name> LIBS ... [READS_SOURCE_TREE] [GPU_SOURCE <file>]): library
+# ccmkit_<name>_lib from <name>/<name>.cpp (the run_<name>() function the main job calls) and the
+# thin command-line program ccmkit_<name> from <name>/main.cpp. READS_SOURCE_TREE defines
+# CCMKIT_SOURCE_DIR for programs that read committed files (metrics) from the source tree.
+# GPU_SOURCE: the program's GPU back end (<name>/<file>, a .cu file), compiled into the library with
+# CCMKIT_NOTEBOOK_CUDA=1 when CCMKIT_NOTEBOOKS_GPU is on.
 function(ccmkit_add_program name)
-  cmake_parse_arguments(ARG "READS_SOURCE_TREE" "" "LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "READS_SOURCE_TREE" "GPU_SOURCE" "LIBS" ${ARGN})
   set(lib ccmkit_${name}_lib)
   add_library(${lib} STATIC ${name}/${name}.cpp)
   target_include_directories(${lib} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${lib} PUBLIC ${ARG_LIBS} ccmkit_notebook_common)
   if(ARG_READS_SOURCE_TREE)
     target_compile_definitions(${lib} PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  endif()
+  if(ARG_GPU_SOURCE AND CCMKIT_NOTEBOOKS_GPU)
+    target_sources(${lib} PRIVATE ${name}/${ARG_GPU_SOURCE})
+    target_link_libraries(${lib} PRIVATE ccmkit::rmppi_cuda)
+    target_compile_definitions(${lib} PRIVATE CCMKIT_NOTEBOOK_CUDA=1)
   endif()
   ccmkit_target_warnings(${lib})
   add_executable(ccmkit_${name} ${name}/main.cpp)
@@ -53,7 +69,8 @@ ccmkit_add_program(ilqg_tracking LIBS ccmkit::ilqg)
 ccmkit_add_program(contraction_validation LIBS ccmkit::ilqg ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
 # MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback) on the double-integrator circle task and
 # Manchester-3 regulation.
-ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
+ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi ccmkit::ccm Threads::Threads READS_SOURCE_TREE
+                   GPU_SOURCE controller_comparison_gpu.cu)
 # Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
 ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE)
 

@@ -11,10 +11,10 @@
 #include <thread>
 #include <vector>
 
-#include <Eigen/Cholesky>
-
 #include "ccmkit/rmppi/rmppi.hpp"
 #include "ccmkit/systems/systems.hpp"
+#include "backend.hpp"
+#include "controller_comparison/comparison_loop.hpp"
 #include "report.hpp"
 #include "rmppi_setups.hpp"
 
@@ -26,285 +26,72 @@ namespace ccmkit::notebooks {
 
 namespace {
 
-constexpr int kCandidates = 9;  // RMPPI's R (0 = x*_{t-1}, 4 = propagated x*_t, 8 = x_t)
+using comparison::Cell;
+using comparison::CircleTask;
+using comparison::Disturbance;
+using comparison::Kind;
+using comparison::kCandidates;
+using comparison::kKinds;
+using comparison::name_of;
+using comparison::RegulationTask;
+using comparison::RunResult;
+using comparison::Setting;
+using comparison::StudyOptions;
 
-enum class Kind { kMppi, kTube, kRmppiIlqg, kRmppiCcm };
-constexpr std::array<Kind, 4> kKinds{Kind::kMppi, Kind::kTube, Kind::kRmppiIlqg, Kind::kRmppiCcm};
-const char* name_of(Kind k) {
-  switch (k) {
-    case Kind::kMppi: return "MPPI";
-    case Kind::kTube: return "Tube-MPPI";
-    case Kind::kRmppiIlqg: return "RMPPI-iLQG";
-    case Kind::kRmppiCcm: return "RMPPI-CCM";
-  }
-  return "?";
-}
+// ---------------------------------------------------------------- back ends
 
-struct Disturbance {
-  double noise_ratio = 0;  // true control-noise covariance = noise_ratio * Sigma
-  double kick_std = 0;     // kick std per kicked coordinate
-  int kick_period = 0;     // a kick at steps k with k % period == period / 2 (0: none)
-};
-
-struct Setting {
-  std::string name;
-  bool robust = false;  // circle task: the robust (Lipschitz) cost
-  Disturbance disturbance;
-};
-
-struct RunResult {
-  bool failed = false;
-  int crashed_steps = 0;         // circle: steps outside the annulus
-  bool left_region = false;      // Manchester-3: left the certified region (the run stops there)
-  bool not_regulated = false;    // Manchester-3: mean |x| over the last second above the goal radius
-  double performance = 0;        // circle: mean tangential speed; Manchester-3: mean |x| over the last second
-  double regulation_time = 0;    // Manchester-3: first time |x| <= goal radius (the duration when never)
-  int spikes = 0;                // steps with F_MC(x) > alpha
-  std::vector<double> free_energy;  // per step, real state
-  std::vector<double> distance;     // Manchester-3: |x_t|, t = 0, 1, ...
-  std::array<long, kCandidates> candidates{};
-  bool finite = true;
-};
-
-// ---------------------------------------------------------------- tasks
-// A task supplies the model, cost and feedbacks, the initial state and sequence, the disturbance's
-// shape and the per-step evaluation; closed_loop() is shared.
-
-struct CircleTask {
-  using Sys = DoubleIntegrator<double>;
-  using Model = rmppi::ControlAffineModel<Sys, ForwardEuler>;
-  using Cost = rmppi::CircleCost<double>;
-  using Ccm = ccm::CcmFeedback<Sys, 1>;
-  using State = Model::State;
-  using Control = Model::Control;
-
-  Model model;
-  Cost cost;
-  Ccm ccm;
-  int steps = 0;
-
-  rmppi::IlqgTrackingFeedback<Model> ilqg() const { return double_integrator_ilqg(model); }
-  State initial_state(std::mt19937_64& /*rng*/) const { return State(2.0, 0.0, 0.0, 2.0); }
-  template <class Controller>
-  void start(Controller& ctrl, int horizon, const State& /*x0*/, RunResult& /*r*/) const {
-    ctrl.set_control_sequence(circle_initial_sequence(horizon, model.dt));
-  }
-  Control standard_normal(std::normal_distribution<double>& g, std::mt19937_64& rng) const { return Control(g(rng), g(rng)); }
-  void kick(State& x, double std, std::normal_distribution<double>& g, std::mt19937_64& rng) const {
-    x.tail<2>() += std * Control(g(rng), g(rng));  // velocity
-  }
-  bool observe(const State& x, RunResult& r) const {
-    if (cost.crashed(x)) {
-      ++r.crashed_steps;
-      r.failed = true;
-    }
-    r.performance += cost.tangential_speed(x);
-    return true;
-  }
-  void finish(RunResult& r) const { r.performance /= steps; }
-};
-
-struct RegulationTask {
-  using Sys = Manchester3<double>;
-  using Model = rmppi::ControlAffineModel<Sys, RungeKutta4>;
-  using Cost = rmppi::QuadraticTrackingCost<double, 3>;
-  using Ccm = ccm::CcmFeedback<Sys, 8>;
-  using State = Model::State;
-  using Control = Model::Control;
-
-  Model model;
-  Cost cost;
-  Ccm ccm;
-  int steps = 0;
-  double initial_box = 0, goal_radius = 0;
-  int window = 1;  // steps in the last second
-
-  rmppi::IlqgTrackingFeedback<Model> ilqg() const { return manchester3_ilqg(model); }
-  State initial_state(std::mt19937_64& rng) const {
-    std::uniform_real_distribution<double> U(-initial_box, initial_box);
-    State x;
-    for (int i = 0; i < 3; ++i) x(i) = U(rng);
-    return x;
-  }
-  template <class Controller>
-  void start(Controller& /*ctrl*/, int /*horizon*/, const State& x0, RunResult& r) const {
-    r.distance.push_back(x0.norm());
-  }
-  Control standard_normal(std::normal_distribution<double>& g, std::mt19937_64& rng) const { return Control::Constant(g(rng)); }
-  void kick(State& x, double std, std::normal_distribution<double>& g, std::mt19937_64& rng) const {
-    for (int i = 0; i < 3; ++i) x(i) += std * g(rng);  // every coordinate, actuated or not
-  }
-  bool observe(const State& x, RunResult& r) const {
-    r.distance.push_back(x.norm());
-    if (!ccm.metric().in_region(x)) {
-      r.left_region = true;
-      r.failed = true;
-      return false;  // outside the certificate (and soon unbounded): stop
-    }
-    return true;
-  }
-  void finish(RunResult& r) const {
-    const std::size_t n = r.distance.size();
-    const std::size_t w = std::min<std::size_t>(n, static_cast<std::size_t>(window));
-    double sum = 0;
-    for (std::size_t i = n - w; i < n; ++i) sum += r.distance[i];
-    r.performance = sum / double(w);
-    r.regulation_time = steps * model.dt;
-    for (std::size_t i = 0; i < n; ++i)
-      if (r.distance[i] <= goal_radius) {
-        r.regulation_time = double(i) * model.dt;
-        break;
-      }
-    r.not_regulated = !r.left_region && r.performance > goal_radius;
-    r.failed = r.failed || r.not_regulated;
-  }
-};
-
-// ---------------------------------------------------------------- closed loop
-
-template <class Task, class Controller>
-RunResult closed_loop(const Task& task, Controller& ctrl, const rmppi::Settings<double, Task::Model::kNU>& s,
-                      const Disturbance& d, std::uint64_t seed) {
-  using State = typename Task::State;
-  using Control = typename Task::Control;
-  RunResult r;
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> g(0, 1);
-  const Mat<double, Task::Model::kNU, Task::Model::kNU> L_true = (d.noise_ratio * s.sigma).llt().matrixL();
-  State x = task.initial_state(rng);
-  task.start(ctrl, s.horizon, x, r);
-  for (int k = 0; k < task.steps; ++k) {
-    const auto rep = ctrl.step(x);
-    if (!rep.u_applied.allFinite() || !std::isfinite(rep.free_energy_real)) r.finite = false;
-    r.free_energy.push_back(rep.free_energy_real);
-    if (rep.free_energy_real > s.alpha) ++r.spikes;
-    if (rep.candidate >= 0 && rep.candidate < kCandidates) ++r.candidates[static_cast<std::size_t>(rep.candidate)];
-    const Control eps_true = L_true * task.standard_normal(g, rng);
-    x = task.model.step(x, clamp_control(task.model.system, Control(rep.u_applied + eps_true)));
-    if (d.kick_period > 0 && k % d.kick_period == d.kick_period / 2) task.kick(x, d.kick_std, g, rng);
-    if (!x.allFinite()) {
-      r.finite = false;
-      break;
-    }
-    if (!task.observe(x, r)) break;
-  }
-  task.finish(r);
-  return r;
-}
-
+// The CPU back end: rmppi::Mppi / TubeMppi / Rmppi in double, one thread each.
 template <class Task>
-RunResult run_controller(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s, const Disturbance& d,
-                         std::uint64_t seed) {
+RunResult run_cpu_controller(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s,
+                             const Disturbance& d, std::uint64_t seed) {
   using Model = typename Task::Model;
   using Cost = typename Task::Cost;
   using Ilqg = rmppi::IlqgTrackingFeedback<Model>;
   if (kind == Kind::kMppi) {
     rmppi::Mppi<Model, Cost> c(task.model, task.cost, s);
-    return closed_loop(task, c, s, d, seed);
+    return comparison::closed_loop(task, c, s, d, seed);
   }
   if (kind == Kind::kTube) {
     rmppi::TubeMppi<Model, Cost, Ilqg> c(task.model, task.cost, s, task.ilqg());
-    return closed_loop(task, c, s, d, seed);
+    return comparison::closed_loop(task, c, s, d, seed);
   }
   if (kind == Kind::kRmppiIlqg) {
     rmppi::Rmppi<Model, Cost, Ilqg> c(task.model, task.cost, s, task.ilqg());
-    return closed_loop(task, c, s, d, seed);
+    return comparison::closed_loop(task, c, s, d, seed);
   }
   auto sc = s;
   set_ccm_lemma3(sc, task.ccm.metric(), task.model.dt);  // certified gamma for the Lemma 3 terms
   rmppi::Rmppi<Model, Cost, rmppi::FixedFeedback<typename Task::Ccm>> c(task.model, task.cost, sc,
                                                                         rmppi::FixedFeedback<typename Task::Ccm>{task.ccm});
-  return closed_loop(task, c, sc, d, seed);
+  return comparison::closed_loop(task, c, sc, d, seed);
 }
 
-// ---------------------------------------------------------------- one task: all settings x controllers x seeds
-
-struct Cell {
-  std::string setting, controller;
-  int failures = 0, left_region = 0, not_regulated = 0, seeds = 0;
-  double crashed_steps = 0, performance = 0, regulation_time = 0, spikes = 0;  // means over seeds
-  int performance_runs = 0;  // runs that entered the mean performance (Manchester-3: those inside the region)
-  bool finite = true;
-  std::array<long, kCandidates> candidates{};
-  std::vector<double> free_energy, distance;  // seed 0
-};
-
-struct StudyOptions {
-  std::string log_name;
-  int seeds = 1, threads = 1;
-  unsigned seed = 1;
-  bool performance_inside_region_only = false;
-};
-
-// Runs every seed of one (setting, controller) cell, `threads` seeds at a time (each controller
-// single-threaded, so results do not depend on the thread count). Exceptions are rethrown here.
-template <class Task>
-std::vector<RunResult> run_seeds(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s0,
-                                 const Disturbance& d, const StudyOptions& o) {
-  std::vector<RunResult> runs(static_cast<std::size_t>(o.seeds));
-  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(o.threads));
-  std::vector<std::thread> pool;
-  for (int th = 0; th < o.threads; ++th)
-    pool.emplace_back([&, th] {
-      try {
-        for (int i = th; i < o.seeds; i += o.threads) {
-          auto s = s0;
-          s.threads = 1;
-          s.seed = o.seed * 7919ull + std::uint64_t(i);
-          runs[static_cast<std::size_t>(i)] = run_controller(kind, task, s, d, o.seed * 104729ull + std::uint64_t(i));
-        }
-      } catch (...) {
-        errors[static_cast<std::size_t>(th)] = std::current_exception();
-      }
-    });
-  for (auto& t : pool) t.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
-  return runs;
-}
-
-template <class Task, class MakeTask>
-std::vector<Cell> run_study(const std::vector<Setting>& settings, const MakeTask& make_task,
-                            const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o) {
-  rmppi::validate(s0);  // configuration errors surface here, before any thread starts
-  std::vector<Cell> cells;
-  const auto t0 = std::chrono::steady_clock::now();
-  for (const Setting& st : settings) {
-    const Task task = make_task(st);
-    for (Kind kind : kKinds) {
-      const auto runs = run_seeds(kind, task, s0, st.disturbance, o);
-      Cell c;
-      c.setting = st.name;
-      c.controller = name_of(kind);
-      c.seeds = o.seeds;
-      for (const auto& r : runs) {
-        c.failures += r.failed ? 1 : 0;
-        c.left_region += r.left_region ? 1 : 0;
-        c.not_regulated += r.not_regulated ? 1 : 0;
-        c.crashed_steps += r.crashed_steps;
-        c.regulation_time += r.regulation_time;
-        c.spikes += r.spikes;
-        c.finite = c.finite && r.finite;
-        if (!(o.performance_inside_region_only && r.left_region)) {
-          c.performance += r.performance;
-          ++c.performance_runs;
-        }
-        for (std::size_t i = 0; i < c.candidates.size(); ++i) c.candidates[i] += r.candidates[i];
-      }
-      const double n = o.seeds;
-      c.crashed_steps /= n;
-      c.regulation_time /= n;
-      c.spikes /= n;
-      c.performance = c.performance_runs > 0 ? c.performance / c.performance_runs : std::nan("");
-      c.free_energy = runs[0].free_energy;
-      c.distance = runs[0].distance;
-      cells.push_back(c);
-      std::cerr << "[controller_comparison] " << o.log_name << " " << st.name << " / " << c.controller << ": " << c.failures
-                << " of " << o.seeds << " runs failed ("
-                << format_number(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 3) << " s)\n";
-    }
+GpuProbe probe_gpu_backend() {
+#if defined(CCMKIT_NOTEBOOK_CUDA)
+  constexpr std::size_t host_layout = comparison::layout_signature();
+  if (comparison::gpu_layout_signature() != host_layout) {
+    // A build problem (the host compiler and nvcc disagree on the layout of the shared types).
+    GpuProbe p;
+    p.built = true;
+    p.why = "controller_comparison.cpp and controller_comparison_gpu.cu were compiled with different layouts of the shared types";
+    return p;
   }
-  return cells;
+  return comparison::gpu_probe();
+#else
+  return no_gpu_build();
+#endif
+}
+
+// Every setting x controller x seed of one task on the chosen back end.
+template <class Task>
+std::vector<Cell> run_cells(const Backend& backend, const std::vector<Setting>& settings, const std::vector<Task>& tasks,
+                            const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o) {
+#if defined(CCMKIT_NOTEBOOK_CUDA)
+  if (backend.gpu) return comparison::run_study_gpu(settings, tasks, s0, o);
+#endif
+  if (backend.gpu) throw std::logic_error("controller_comparison: GPU back end chosen in a build without it");
+  return comparison::run_study(settings, tasks, s0, o, [](Kind kind, const Task& task, const auto& s, const Disturbance& d,
+                                                          std::uint64_t seed) { return run_cpu_controller(kind, task, s, d, seed); });
 }
 
 // ---------------------------------------------------------------- outputs
@@ -417,10 +204,41 @@ void add_failure_rows(const std::string& task, const std::vector<Cell>& cells, c
 
 }  // namespace
 
+ComparisonSizes comparison_sizes(const ControllerComparisonSettings& s, bool gpu) {
+  ComparisonSizes z = gpu ? kComparisonGpuDefaults : kComparisonCpuDefaults;
+  if (s.samples) z.samples = *s.samples;
+  if (s.horizon) z.horizon = *s.horizon;
+  if (s.candidate_samples) z.candidate_samples = *s.candidate_samples;
+  if (s.m3_samples) z.m3_samples = *s.m3_samples;
+  if (s.m3_horizon) z.m3_horizon = *s.m3_horizon;
+  if (s.m3_candidate_samples) z.m3_candidate_samples = *s.m3_candidate_samples;
+  return z;
+}
+
+bool controller_comparison_gpu_available(std::string* why) {
+  const GpuProbe p = probe_gpu_backend();
+  if (!p.available && why) *why = p.why;
+  return p.available;
+}
+
 ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs, const std::filesystem::path& out) {
   check(cs);
+  const Backend backend = choose_backend("controller_comparison", cs.backend, probe_gpu_backend());
+  const ComparisonSizes z = comparison_sizes(cs, backend.gpu);
+  const std::string backend_note =
+      backend.gpu ? "GPU, " + backend.device +
+                        " (rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float; iLQG gains recomputed on the device; " +
+                        std::to_string(cs.threads) + " host thread(s) run seeds in parallel)"
+                  : "CPU (rmppi::Mppi / TubeMppi / Rmppi in double, one thread per controller; " + std::to_string(cs.threads) +
+                        " thread(s) run seeds in parallel)";
+  std::cout << "ccmkit_controller_comparison: back end " << backend_note << "; chosen by " << backend.reason << "\n"
+            << "ccmkit_controller_comparison: circle " << z.samples << " samples x " << z.horizon << " steps, RMPPI 9 x "
+            << z.candidate_samples << "; Manchester-3 " << z.m3_samples << " samples x " << z.m3_horizon << " steps, RMPPI 9 x "
+            << z.m3_candidate_samples << "\n";
   std::filesystem::create_directories(out);
   MarkdownReport report("MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback): circle task and Manchester-3 regulation");
+  report.paragraph("Back end: " + backend_note + "; chosen by " + backend.reason +
+                   ". The plant, its noise and kicks and every measurement are simulated in double on the host.");
   report.paragraph("Every controller runs " + std::to_string(cs.seeds) +
                    " seeds per setting. Tube-MPPI and RMPPI-iLQG use iLQG tracking gains recomputed along the nominal "
                    "every step; RMPPI-CCM uses the min-norm CCM law of the committed certified metric (through "
@@ -455,28 +273,27 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
     model.dt = 0.02;
     rmppi::CircleCost<double> cost0;
     cost0.robust = true;
-    auto s0 = sampler_settings<2>(cs.samples, cs.horizon, cs.candidate_samples, 5.0, 0.5, 5.0, 1);
+    auto s0 = sampler_settings<2>(z.samples, z.horizon, z.candidate_samples, 5.0, 0.5, 5.0, 1);
     s0.alpha = 2000.0;  // above the steady-state free energy of this task (about 300-1500 with these weights)
     s0.lemma3.lipschitz_running = cost0.robust_lipschitz_bound(6.0, 1.0);
     s0.lemma3.lipschitz_terminal = cost0.terminal_weight * s0.lemma3.lipschitz_running;
     auto o = base;
     o.log_name = "circle";
-    di_cells = run_study<CircleTask>(
-        di_settings,
-        [&](const Setting& st) {
-          CircleTask t{model, rmppi::CircleCost<double>{}, ccm_fb, cs.steps};
-          t.cost.robust = st.robust;
-          return t;
-        },
-        s0, o);
+    std::vector<CircleTask> di_tasks;
+    for (const Setting& st : di_settings) {
+      CircleTask t{model, rmppi::CircleCost<double>{}, ccm_fb, cs.steps, path, straight};
+      t.cost.robust = st.robust;
+      di_tasks.push_back(t);
+    }
+    di_cells = run_cells(backend, di_settings, di_tasks, s0, o);
 
     report.heading("Double-integrator circle task");
     report.paragraph("Double integrator (Euler, dt = 0.02 s) tracking a circle of radius 2 m counter-clockwise at 2 m/s; a "
                      "run fails when it leaves the annulus [1.675, 2.325] m at any step. Each controller: " +
-                     std::to_string(cs.samples) + " rollouts x " + std::to_string(cs.horizon) +
+                     std::to_string(z.samples) + " rollouts x " + std::to_string(z.horizon) +
                      " steps, lambda = 5, Sigma = 0.5 I, beta = 0.1, alpha = 2000 (above the steady-state free energy), "
                      "initial sequence the circle's centripetal acceleration, |u_i| <= 5; RMPPI with 9 candidates x " +
-                     std::to_string(cs.candidate_samples) + " samples. iLQG gains: Q = diag(20, 20, 2, 2), R = 0.2 I. "
+                     std::to_string(z.candidate_samples) + " samples. iLQG gains: Q = diag(20, 20, 2, 2), R = 0.2 I. "
                      "CCM: " + shown_metric(cs.double_integrator_metric, "double_integrator.json") + " (constant metric, lambda = " + format_number(double(metric.lambda), 3) +
                      ", w_upper / w_lower = " + format_number(double(metric.w_upper / metric.w_lower), 3) +
                      "). The plant adds control noise whose variance is the stated multiple of Sigma and velocity kicks "
@@ -527,7 +344,7 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
     const double state_weight = 10.0;
     cost.Q = state_weight * Mat<double, 3, 3>::Identity();
     cost.Qf = cost.Q;
-    auto s0 = sampler_settings<1>(cs.m3_samples, cs.m3_horizon, cs.m3_candidate_samples, 1.0, cs.m3_sigma, 20.0, 1);
+    auto s0 = sampler_settings<1>(z.m3_samples, z.m3_horizon, z.m3_candidate_samples, 1.0, cs.m3_sigma, 20.0, 1);
     s0.alpha = 500.0;
     // L_q = L_phi: |grad q| = |Q e| <= 10 sqrt(3) * 10 on the certified box |x_i| <= 10.
     const double box = std::min(-metric.region_lower.maxCoeff(), metric.region_upper.minCoeff());
@@ -542,20 +359,20 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
     geodesic.tolerance = 1e-6;
     const RegulationTask task0{model,         cost, unsaturated_ccm_feedback<RegulationTask::Sys, 8>(metric, geodesic),
                                cs.m3_steps,   cs.m3_initial_box, cs.m3_goal_radius,
-                               std::max(1, static_cast<int>(std::lround(1.0 / model.dt)))};
+                               std::max(1, static_cast<int>(std::lround(1.0 / model.dt))), path, geodesic};
     auto o = base;
     o.log_name = "manchester3";
     o.performance_inside_region_only = true;
-    m3_cells = run_study<RegulationTask>(m3_settings, [&](const Setting&) { return task0; }, s0, o);
+    m3_cells = run_cells(backend, m3_settings, std::vector<RegulationTask>(m3_settings.size(), task0), s0, o);
 
     report.heading("Manchester-3 regulation");
     report.paragraph(
         "Manchester-3 (RK4, dt = 0.05 s) regulated to the origin from initial states uniform in [-" +
         format_number(cs.m3_initial_box, 3) + ", " + format_number(cs.m3_initial_box, 3) + "]^3 (seed-dependent, the same "
         "for every controller), " + std::to_string(cs.m3_steps) + " steps (" + format_number(cs.m3_steps * model.dt, 3) +
-        " s). Cost q = phi = 5 |x|^2; each controller: " + std::to_string(cs.m3_samples) + " rollouts x " +
-        std::to_string(cs.m3_horizon) + " steps, lambda = 1, Sigma = " + format_number(cs.m3_sigma, 3) +
-        ", beta = 0.1, alpha = 500, |u| <= 20, initial sequence 0; RMPPI with 9 candidates x " + std::to_string(cs.m3_candidate_samples) + " samples. iLQG gains: Q = 10 I, "
+        " s). Cost q = phi = 5 |x|^2; each controller: " + std::to_string(z.m3_samples) + " rollouts x " +
+        std::to_string(z.m3_horizon) + " steps, lambda = 1, Sigma = " + format_number(cs.m3_sigma, 3) +
+        ", beta = 0.1, alpha = 500, |u| <= 20, initial sequence 0; RMPPI with 9 candidates x " + std::to_string(z.m3_candidate_samples) + " samples. iLQG gains: Q = 10 I, "
         "R = 1. CCM: " + shown_metric(cs.manchester_metric, "manchester3.json") + " (lambda = " + format_number(double(metric.lambda), 3) + ", w_upper / w_lower = " +
         format_number(double(metric.w_upper / metric.w_lower), 4) + ", certified on |x_i| <= " + format_number(box, 3) +
         "). The plant adds control noise whose variance is the stated multiple of Sigma and kicks every " +
@@ -604,6 +421,9 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
   report.heading("Failures per controller");
   report.table(kFailureHeader, failure_rows);
   report.write(out / "report.md");
+  sum.headlines.push_back(std::string("back end: ") + backend.name() + (backend.gpu ? ", " + backend.device : std::string()) +
+                          " (" + backend.reason + "); circle " + std::to_string(z.samples) + " samples, Manchester-3 " +
+                          std::to_string(z.m3_samples) + " samples");
   sum.ok = finite;
   return sum;
 }

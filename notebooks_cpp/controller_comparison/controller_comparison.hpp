@@ -13,27 +13,64 @@
 // Reports failure counts over seeds, mean speed (circle) or final distance and regulation time
 // (Manchester-3), free-energy spikes (steps where the real state's free energy exceeds alpha) and
 // RMPPI's histogram of chosen nominal candidates (the paper's Fig. 2 observation).
+//
+// Back ends (`backend`): auto (default) runs the controllers on the GPU (rmppi::cuda::GpuMppi /
+// GpuTubeMppi / GpuRmppi in float, controller_comparison_gpu.cu) when the build has CUDA and a device
+// is present at run time, else on the CPU (rmppi::Mppi / TubeMppi / Rmppi in double); cpu or gpu
+// force one (gpu throws std::runtime_error when no GPU can be used). The plant, its noise and kicks
+// and every measurement are simulated in double on the host by both. The sampler sizes default per
+// back end (kComparisonCpuDefaults / kComparisonGpuDefaults; a size set in the settings wins):
+//                      CPU   GPU
+//   samples            256  1024   circle rollouts (the authors' test: 1024; see below for the CPU's)
+//   horizon             50    50   circle rollout steps (dt 0.02 s: 1 s)
+//   candidate_samples   64    64   circle RMPPI samples per candidate
+//   m3_samples         256  1024   Manchester-3 rollouts
+//   m3_horizon          30    30   Manchester-3 rollout steps (dt 0.05 s: 1.5 s)
+//   m3_candidate_samples 32   64   Manchester-3 RMPPI samples per candidate
+// The CPU defaults keep the whole program at about 3 minutes on 2 cores: the CCM law costs about
+// 1.2 us per rollout step, and 1024 circle rollouts take about 13 CPU-minutes.
 
 #include <filesystem>
+#include <optional>
 #include <string>
 
 #include "program_summary.hpp"
 
 namespace ccmkit::notebooks {
 
+/// The sampler sizes that depend on the back end (ControllerComparisonSettings leaves them unset).
+struct ComparisonSizes {
+  int samples = 0;               // circle: rollouts per iteration
+  int horizon = 0;               // circle: steps per rollout
+  int candidate_samples = 0;     // circle: RMPPI samples per candidate
+  int m3_samples = 0;            // Manchester-3: rollouts per iteration
+  int m3_horizon = 0;            // Manchester-3: steps per rollout
+  int m3_candidate_samples = 0;  // Manchester-3: RMPPI samples per candidate
+};
+/// CPU default: the circle task with 256 rollouts (the authors' test used 1024; the CCM law costs
+/// about 1.2 us per rollout step, and 1024 takes about 13 CPU-minutes instead of the program's
+/// 3-minute budget on 2 cores), Manchester-3 with 256 (CCM solves a geodesic per rollout step).
+inline constexpr ComparisonSizes kComparisonCpuDefaults{256, 50, 64, 256, 30, 32};
+/// GPU default: the authors' circle test (1024 rollouts, horizon 50; REFERENCE.md sec. 1) and 1024
+/// Manchester-3 rollouts with 64 samples per RMPPI candidate; horizons as on the CPU, so that the
+/// free energies (sums over the horizon) and the thresholds alpha keep their meaning.
+inline constexpr ComparisonSizes kComparisonGpuDefaults{1024, 50, 64, 1024, 30, 64};
+
 struct ControllerComparisonSettings {
   int seeds = 20;                // closed-loop runs per (task, setting, controller)
   int threads = 2;               // seeds run in parallel on this many threads (one controller each)
   unsigned seed = 1;
+  /// auto: the GPU when this build has the CUDA back end and a device is present at run time, the
+  /// CPU otherwise; cpu; gpu (std::runtime_error when no GPU can be used).
+  std::string backend = "auto";
 
   // Double-integrator circle task.
   bool double_integrator = true;  // run this part
   int steps = 150;               // control steps per run (dt = 0.02 s: 3 s, about half a lap at 2 m/s)
-  int samples = 256;             // rollouts per iteration (the authors' test used 1024; the CCM law
-                                 // costs about 1.2 us per rollout step, and 1024 takes about 13
-                                 // CPU-minutes instead of the program's 3-minute budget on 2 cores)
-  int horizon = 50;              // steps per rollout
-  int candidate_samples = 64;    // RMPPI samples per candidate
+  // Sampler sizes, unset: the chosen back end's default (kComparisonCpuDefaults / kComparisonGpuDefaults).
+  std::optional<int> samples;            // rollouts per iteration [CPU 256, GPU 1024]
+  std::optional<int> horizon;            // steps per rollout [50]
+  std::optional<int> candidate_samples;  // RMPPI samples per candidate [64]
   double noise_ratio = 100;      // true control-noise variance / the variance the controllers assume
   double kick_std = 0.5;         // velocity kick std [m/s] every kick_period steps
   int kick_period = 50;
@@ -44,9 +81,9 @@ struct ControllerComparisonSettings {
   // Manchester-3 regulation to the origin.
   bool manchester = true;        // run this part
   int m3_steps = 100;            // control steps per run (dt = 0.05 s: 5 s)
-  int m3_samples = 256;          // rollouts per iteration (CCM solves a geodesic per rollout step)
-  int m3_horizon = 30;
-  int m3_candidate_samples = 32;
+  std::optional<int> m3_samples;            // rollouts per iteration [CPU 256, GPU 1024]
+  std::optional<int> m3_horizon;            // steps per rollout [30]
+  std::optional<int> m3_candidate_samples;  // RMPPI samples per candidate [CPU 32, GPU 64]
   double m3_sigma = 0.1;          // control-noise variance the controllers assume (Sigma = m3_sigma)
   double m3_initial_box = 3;     // initial states uniform in [-box, box]^3
   double m3_goal_radius = 1.5;   // regulated: mean |x| over the last second <= this
@@ -58,6 +95,16 @@ struct ControllerComparisonSettings {
   std::string manchester_metric;  // empty: the committed offline/metrics/manchester3.json
 };
 
+/// The sampler sizes a run uses: the settings where set, else the back end's defaults.
+ComparisonSizes comparison_sizes(const ControllerComparisonSettings& settings, bool gpu);
+
+/// True when run_controller_comparison can use the GPU back end: this build has it
+/// (CCMKIT_ENABLE_CUDA) and a CUDA device is present; otherwise `why` (if given) says why not.
+bool controller_comparison_gpu_available(std::string* why = nullptr);
+
+/// Validates the settings (std::invalid_argument naming the bad value), chooses the back end
+/// (std::runtime_error when "gpu" is asked for and none can be used), runs both tasks and writes
+/// CSV, PNG and report.md (which names the back end, why it was chosen, and the sizes that ran).
 ProgramSummary run_controller_comparison(const ControllerComparisonSettings& settings, const std::filesystem::path& out_dir);
 
 }  // namespace ccmkit::notebooks

@@ -1,7 +1,10 @@
 // ccmkit_controller_comparison: MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback) on the circle task
-// and on Manchester-3 regulation (see the header).
+// and on Manchester-3 regulation (see the header). --backend auto (default) runs the controllers on
+// the GPU when the build has CUDA and a device is present, else on the CPU; the sampler sizes left
+// unset take the chosen back end's default (shown as [CPU x, GPU y] in --help).
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <string>
 
 #include "controller_comparison/controller_comparison.hpp"
 
@@ -12,14 +15,24 @@ int main(int argc, char** argv) {
   CLI::App app{"MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback): double-integrator circle task and Manchester-3 regulation"};
   app.add_option("--out", out, "output folder")->capture_default_str();
   app.add_option("--seeds", s.seeds, "runs per cell (both tasks)")->capture_default_str();
-  app.add_option("--threads", s.threads, "seeds run in parallel")->capture_default_str();
+  app.add_option("--threads", s.threads, "seeds run in parallel (host threads, one controller each)")->capture_default_str();
   app.add_option("--seed", s.seed, "base seed")->capture_default_str();
+  app.add_option("--backend", s.backend, "auto (GPU when available, else CPU), cpu or gpu")->capture_default_str()
+      ->check(CLI::IsMember({"auto", "cpu", "gpu"}));
+  // Sizes left unset take the chosen back end's default.
+  const auto& cpu = ccmkit::notebooks::kComparisonCpuDefaults;
+  const auto& gpu = ccmkit::notebooks::kComparisonGpuDefaults;
+  auto per_backend = [](int c, int g) { return " [CPU " + std::to_string(c) + ", GPU " + std::to_string(g) + "]"; };
+  int samples = 0, horizon = 0, candidate_samples = 0, m3_samples = 0, m3_horizon = 0, m3_candidate_samples = 0;
   // Circle task (the original flags keep their names).
   app.add_flag("--no-double-integrator", no_di, "skip the circle task");
   app.add_option("--steps", s.steps, "circle: control steps per run")->capture_default_str();
-  app.add_option("--samples", s.samples, "circle: rollouts per iteration")->capture_default_str();
-  app.add_option("--horizon", s.horizon, "circle: rollout horizon")->capture_default_str();
-  app.add_option("--candidate-samples", s.candidate_samples, "circle: RMPPI samples per candidate")->capture_default_str();
+  auto* samples_opt =
+      app.add_option("--samples", samples, "circle: rollouts per iteration" + per_backend(cpu.samples, gpu.samples));
+  auto* horizon_opt = app.add_option("--horizon", horizon, "circle: rollout horizon" + per_backend(cpu.horizon, gpu.horizon));
+  auto* candidate_opt = app.add_option("--candidate-samples", candidate_samples,
+                                       "circle: RMPPI samples per candidate" +
+                                           per_backend(cpu.candidate_samples, gpu.candidate_samples));
   app.add_option("--noise-ratio", s.noise_ratio, "circle: true / assumed control-noise variance")->capture_default_str();
   app.add_option("--kick", s.kick_std, "circle: velocity kick std [m/s]")->capture_default_str();
   app.add_option("--kick-period", s.kick_period, "circle: steps between kicks (0: none)")->capture_default_str();
@@ -29,9 +42,13 @@ int main(int argc, char** argv) {
   // Manchester-3 regulation.
   app.add_flag("--no-manchester", no_m3, "skip Manchester-3 regulation");
   app.add_option("--m3-steps", s.m3_steps, "Manchester-3: control steps per run (dt 0.05 s)")->capture_default_str();
-  app.add_option("--m3-samples", s.m3_samples, "Manchester-3: rollouts per iteration")->capture_default_str();
-  app.add_option("--m3-horizon", s.m3_horizon, "Manchester-3: rollout horizon")->capture_default_str();
-  app.add_option("--m3-candidate-samples", s.m3_candidate_samples, "Manchester-3: RMPPI samples per candidate")->capture_default_str();
+  auto* m3_samples_opt = app.add_option("--m3-samples", m3_samples,
+                                        "Manchester-3: rollouts per iteration" + per_backend(cpu.m3_samples, gpu.m3_samples));
+  auto* m3_horizon_opt =
+      app.add_option("--m3-horizon", m3_horizon, "Manchester-3: rollout horizon" + per_backend(cpu.m3_horizon, gpu.m3_horizon));
+  auto* m3_candidate_opt = app.add_option("--m3-candidate-samples", m3_candidate_samples,
+                                          "Manchester-3: RMPPI samples per candidate" +
+                                              per_backend(cpu.m3_candidate_samples, gpu.m3_candidate_samples));
   app.add_option("--m3-sigma", s.m3_sigma, "Manchester-3: control-noise variance the controllers assume")->capture_default_str();
   app.add_option("--m3-initial-box", s.m3_initial_box, "Manchester-3: initial states uniform in [-box, box]^3")->capture_default_str();
   app.add_option("--m3-goal-radius", s.m3_goal_radius, "Manchester-3: regulated when mean |x| over the last second <= this")
@@ -43,6 +60,12 @@ int main(int argc, char** argv) {
   app.add_option("--m3-harder-kick", s.m3_harder_kick_std, "Manchester-3, harder setting: kick std")->capture_default_str();
   app.add_option("--m3-metric", s.manchester_metric, "Manchester-3: CCM metric file (default: the committed one)");
   CLI11_PARSE(app, argc, argv);
+  if (samples_opt->count()) s.samples = samples;
+  if (horizon_opt->count()) s.horizon = horizon;
+  if (candidate_opt->count()) s.candidate_samples = candidate_samples;
+  if (m3_samples_opt->count()) s.m3_samples = m3_samples;
+  if (m3_horizon_opt->count()) s.m3_horizon = m3_horizon;
+  if (m3_candidate_opt->count()) s.m3_candidate_samples = m3_candidate_samples;
   s.double_integrator = !no_di;
   s.manchester = !no_m3;
   try {

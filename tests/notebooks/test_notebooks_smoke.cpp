@@ -94,6 +94,7 @@ TEST_CASE("contraction_validation runs small and writes finite outputs", "[noteb
 
 TEST_CASE("controller_comparison runs small and writes finite outputs", "[notebooks]") {
   ControllerComparisonSettings s;
+  s.backend = "cpu";  // the CPU back end's test (test_notebooks_cuda runs the GPU's)
   s.seeds = 2;
   s.steps = 10;
   s.samples = 64;

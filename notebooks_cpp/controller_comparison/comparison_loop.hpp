@@ -1,0 +1,338 @@
+#pragma once
+// The experiment of ccmkit_controller_comparison, shared by the CPU (controller_comparison.cpp)
+// and GPU (controller_comparison_gpu.cu) back ends: the two tasks, one closed loop templated on
+// the controller type (rmppi::Mppi / TubeMppi / Rmppi in double or their rmppi::cuda::Gpu*
+// counterparts in float, which have the same step/report API), and one driver run_study() over
+// settings x controllers x seeds, templated on how a back end builds and runs one controller.
+// The plant, its noise and kicks and every measurement are simulated in double on the host by
+// both back ends. Private to the program (not installed); compiled by the host compiler and nvcc.
+
+#include <algorithm>
+#include <array>
+#include <chrono>
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <exception>
+#include <initializer_list>
+#include <iostream>
+#include <random>
+#include <string>
+#include <thread>
+#include <vector>
+
+#include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/rmppi/costs.hpp"
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/rmppi/model.hpp"
+#include "ccmkit/rmppi/settings.hpp"
+#include "ccmkit/systems/double_integrator.hpp"
+#include "ccmkit/systems/manchester3.hpp"
+#include "backend.hpp"
+#include "report.hpp"
+#include "rmppi_setups.hpp"
+
+namespace ccmkit::notebooks::comparison {
+
+constexpr int kCandidates = 9;  // RMPPI's R (0 = x*_{t-1}, 4 = propagated x*_t, 8 = x_t)
+
+enum class Kind { kMppi, kTube, kRmppiIlqg, kRmppiCcm };
+constexpr std::array<Kind, 4> kKinds{Kind::kMppi, Kind::kTube, Kind::kRmppiIlqg, Kind::kRmppiCcm};
+inline const char* name_of(Kind k) {
+  switch (k) {
+    case Kind::kMppi: return "MPPI";
+    case Kind::kTube: return "Tube-MPPI";
+    case Kind::kRmppiIlqg: return "RMPPI-iLQG";
+    case Kind::kRmppiCcm: return "RMPPI-CCM";
+  }
+  return "?";
+}
+
+struct Disturbance {
+  double noise_ratio = 0;  // true control-noise covariance = noise_ratio * Sigma
+  double kick_std = 0;     // kick std per kicked coordinate
+  int kick_period = 0;     // a kick at steps k with k % period == period / 2 (0: none)
+};
+
+struct Setting {
+  std::string name;
+  bool robust = false;  // circle task: the robust (Lipschitz) cost
+  Disturbance disturbance;
+};
+
+struct RunResult {
+  bool failed = false;
+  int crashed_steps = 0;         // circle: steps outside the annulus
+  bool left_region = false;      // Manchester-3: left the certified region (the run stops there)
+  bool not_regulated = false;    // Manchester-3: mean |x| over the last second above the goal radius
+  double performance = 0;        // circle: mean tangential speed; Manchester-3: mean |x| over the last second
+  double regulation_time = 0;    // Manchester-3: first time |x| <= goal radius (the duration when never)
+  int spikes = 0;                // steps with F_MC(x) > alpha
+  std::vector<double> free_energy;  // per step, real state
+  std::vector<double> distance;     // Manchester-3: |x_t|, t = 0, 1, ...
+  std::array<long, kCandidates> candidates{};
+  bool finite = true;
+};
+
+// ---------------------------------------------------------------- tasks
+// A task supplies the model, cost and feedbacks, the initial state and sequence, the disturbance's
+// shape and the per-step evaluation; closed_loop() is shared. Everything is double (the plant); a
+// back end that runs its controllers in another scalar builds them from these fields (the CCM
+// feedback from metric_file and geodesic, which `ccm` was built from).
+
+struct CircleTask {
+  using Sys = DoubleIntegrator<double>;
+  using Model = rmppi::ControlAffineModel<Sys, ForwardEuler>;
+  using Cost = rmppi::CircleCost<double>;
+  static constexpr int kMetricTerms = 1;
+  using Ccm = ccm::CcmFeedback<Sys, kMetricTerms>;
+  using State = Model::State;
+  using Control = Model::Control;
+
+  Model model;
+  Cost cost;
+  Ccm ccm;
+  int steps = 0;
+  std::string metric_file;        // the metric `ccm` uses
+  ccm::GeodesicSettings geodesic;  // and its geodesic settings
+
+  rmppi::IlqgTrackingFeedback<Model> ilqg() const { return double_integrator_ilqg(model); }
+  State initial_state(std::mt19937_64& /*rng*/) const { return State(2.0, 0.0, 0.0, 2.0); }
+  template <class Controller>
+  void start(Controller& ctrl, int horizon, const State& /*x0*/, RunResult& /*r*/) const {
+    set_control_sequence_from(ctrl, circle_initial_sequence(horizon, model.dt));
+  }
+  Control standard_normal(std::normal_distribution<double>& g, std::mt19937_64& rng) const { return Control(g(rng), g(rng)); }
+  void kick(State& x, double std, std::normal_distribution<double>& g, std::mt19937_64& rng) const {
+    x.tail<2>() += std * Control(g(rng), g(rng));  // velocity
+  }
+  bool observe(const State& x, RunResult& r) const {
+    if (cost.crashed(x)) {
+      ++r.crashed_steps;
+      r.failed = true;
+    }
+    r.performance += cost.tangential_speed(x);
+    return true;
+  }
+  void finish(RunResult& r) const { r.performance /= steps; }
+};
+
+struct RegulationTask {
+  using Sys = Manchester3<double>;
+  using Model = rmppi::ControlAffineModel<Sys, RungeKutta4>;
+  using Cost = rmppi::QuadraticTrackingCost<double, 3>;
+  static constexpr int kMetricTerms = 8;
+  using Ccm = ccm::CcmFeedback<Sys, kMetricTerms>;
+  using State = Model::State;
+  using Control = Model::Control;
+
+  Model model;
+  Cost cost;
+  Ccm ccm;
+  int steps = 0;
+  double initial_box = 0, goal_radius = 0;
+  int window = 1;  // steps in the last second
+  std::string metric_file;        // the metric `ccm` uses
+  ccm::GeodesicSettings geodesic;  // and its geodesic settings
+
+  rmppi::IlqgTrackingFeedback<Model> ilqg() const { return manchester3_ilqg(model); }
+  State initial_state(std::mt19937_64& rng) const {
+    std::uniform_real_distribution<double> U(-initial_box, initial_box);
+    State x;
+    for (int i = 0; i < 3; ++i) x(i) = U(rng);
+    return x;
+  }
+  template <class Controller>
+  void start(Controller& /*ctrl*/, int /*horizon*/, const State& x0, RunResult& r) const {
+    r.distance.push_back(x0.norm());
+  }
+  Control standard_normal(std::normal_distribution<double>& g, std::mt19937_64& rng) const { return Control::Constant(g(rng)); }
+  void kick(State& x, double std, std::normal_distribution<double>& g, std::mt19937_64& rng) const {
+    for (int i = 0; i < 3; ++i) x(i) += std * g(rng);  // every coordinate, actuated or not
+  }
+  bool observe(const State& x, RunResult& r) const {
+    r.distance.push_back(x.norm());
+    if (!ccm.metric().in_region(x)) {
+      r.left_region = true;
+      r.failed = true;
+      return false;  // outside the certificate (and soon unbounded): stop
+    }
+    return true;
+  }
+  void finish(RunResult& r) const {
+    const std::size_t n = r.distance.size();
+    const std::size_t w = std::min<std::size_t>(n, static_cast<std::size_t>(window));
+    double sum = 0;
+    for (std::size_t i = n - w; i < n; ++i) sum += r.distance[i];
+    r.performance = sum / double(w);
+    r.regulation_time = steps * model.dt;
+    for (std::size_t i = 0; i < n; ++i)
+      if (r.distance[i] <= goal_radius) {
+        r.regulation_time = double(i) * model.dt;
+        break;
+      }
+    r.not_regulated = !r.left_region && r.performance > goal_radius;
+    r.failed = r.failed || r.not_regulated;
+  }
+};
+
+// ---------------------------------------------------------------- closed loop
+
+/// One closed-loop run of `ctrl` (either back end) on the task's plant. `s` are the run's sampler
+/// settings in double (the plant noise is noise_ratio times s.sigma; a spike is F_MC > s.alpha).
+template <class Task, class Controller>
+RunResult closed_loop(const Task& task, Controller& ctrl, const rmppi::Settings<double, Task::Model::kNU>& s,
+                      const Disturbance& d, std::uint64_t seed) {
+  using State = typename Task::State;
+  using Control = typename Task::Control;
+  RunResult r;
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> g(0, 1);
+  const Mat<double, Task::Model::kNU, Task::Model::kNU> L_true = plant_noise_factor(d.noise_ratio, s.sigma);
+  State x = task.initial_state(rng);
+  task.start(ctrl, s.horizon, x, r);
+  for (int k = 0; k < task.steps; ++k) {
+    const auto rep = ctrl.step(controller_state<Controller>(x));
+    const Control u = rep.u_applied.template cast<double>();
+    const double free_energy = double(rep.free_energy_real);
+    if (!u.allFinite() || !std::isfinite(free_energy)) r.finite = false;
+    r.free_energy.push_back(free_energy);
+    if (free_energy > s.alpha) ++r.spikes;
+    if (rep.candidate >= 0 && rep.candidate < kCandidates) ++r.candidates[static_cast<std::size_t>(rep.candidate)];
+    const Control eps_true = L_true * task.standard_normal(g, rng);
+    x = task.model.step(x, clamp_control(task.model.system, Control(u + eps_true)));
+    if (d.kick_period > 0 && k % d.kick_period == d.kick_period / 2) task.kick(x, d.kick_std, g, rng);
+    if (!x.allFinite()) {
+      r.finite = false;
+      break;
+    }
+    if (!task.observe(x, r)) break;
+  }
+  task.finish(r);
+  return r;
+}
+
+// ---------------------------------------------------------------- one task: all settings x controllers x seeds
+
+struct Cell {
+  std::string setting, controller;
+  int failures = 0, left_region = 0, not_regulated = 0, seeds = 0;
+  double crashed_steps = 0, performance = 0, regulation_time = 0, spikes = 0;  // means over seeds
+  int performance_runs = 0;  // runs that entered the mean performance (Manchester-3: those inside the region)
+  bool finite = true;
+  std::array<long, kCandidates> candidates{};
+  std::vector<double> free_energy, distance;  // seed 0
+};
+
+struct StudyOptions {
+  std::string log_name;
+  int seeds = 1, threads = 1;
+  unsigned seed = 1;
+  bool performance_inside_region_only = false;
+};
+
+// Runs every seed of one (setting, controller) cell, `threads` seeds at a time (one controller
+// each; CPU controllers single-threaded, so results do not depend on the thread count).
+// run_one(kind, task, settings, disturbance, plant seed) builds the back end's controller and
+// returns closed_loop(); it is called from several threads at once. Exceptions are rethrown here.
+template <class Task, class RunOne>
+std::vector<RunResult> run_seeds(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s0,
+                                 const Disturbance& d, const StudyOptions& o, const RunOne& run_one) {
+  std::vector<RunResult> runs(static_cast<std::size_t>(o.seeds));
+  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(o.threads));
+  std::vector<std::thread> pool;
+  for (int th = 0; th < o.threads; ++th)
+    pool.emplace_back([&, th] {
+      try {
+        for (int i = th; i < o.seeds; i += o.threads) {
+          auto s = s0;
+          s.threads = 1;
+          s.seed = o.seed * 7919ull + std::uint64_t(i);
+          runs[static_cast<std::size_t>(i)] = run_one(kind, task, s, d, o.seed * 104729ull + std::uint64_t(i));
+        }
+      } catch (...) {
+        errors[static_cast<std::size_t>(th)] = std::current_exception();
+      }
+    });
+  for (auto& t : pool) t.join();
+  for (const auto& e : errors)
+    if (e) std::rethrow_exception(e);
+  return runs;
+}
+
+/// Every setting (tasks[i] is the task of settings[i]) x controller x seed; one Cell per setting
+/// and controller, in that order.
+template <class Task, class RunOne>
+std::vector<Cell> run_study(const std::vector<Setting>& settings, const std::vector<Task>& tasks,
+                            const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o, const RunOne& run_one) {
+  rmppi::validate(s0);  // configuration errors surface here, before any thread starts
+  std::vector<Cell> cells;
+  const auto t0 = std::chrono::steady_clock::now();
+  for (std::size_t si = 0; si < settings.size(); ++si) {
+    const Setting& st = settings[si];
+    const Task& task = tasks.at(si);
+    for (Kind kind : kKinds) {
+      const auto runs = run_seeds(kind, task, s0, st.disturbance, o, run_one);
+      Cell c;
+      c.setting = st.name;
+      c.controller = name_of(kind);
+      c.seeds = o.seeds;
+      for (const auto& r : runs) {
+        c.failures += r.failed ? 1 : 0;
+        c.left_region += r.left_region ? 1 : 0;
+        c.not_regulated += r.not_regulated ? 1 : 0;
+        c.crashed_steps += r.crashed_steps;
+        c.regulation_time += r.regulation_time;
+        c.spikes += r.spikes;
+        c.finite = c.finite && r.finite;
+        if (!(o.performance_inside_region_only && r.left_region)) {
+          c.performance += r.performance;
+          ++c.performance_runs;
+        }
+        for (std::size_t i = 0; i < c.candidates.size(); ++i) c.candidates[i] += r.candidates[i];
+      }
+      const double n = o.seeds;
+      c.crashed_steps /= n;
+      c.regulation_time /= n;
+      c.spikes /= n;
+      c.performance = c.performance_runs > 0 ? c.performance / c.performance_runs : std::nan("");
+      c.free_energy = runs[0].free_energy;
+      c.distance = runs[0].distance;
+      cells.push_back(c);
+      std::cerr << "[controller_comparison] " << o.log_name << " " << st.name << " / " << c.controller << ": " << c.failures
+                << " of " << o.seeds << " runs failed ("
+                << format_number(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 3) << " s)\n";
+    }
+  }
+  return cells;
+}
+
+/// Sizes and alignments of the types that cross from controller_comparison.cpp (host compiler) to
+/// controller_comparison_gpu.cu (nvcc and its host compiler), evaluated in each translation unit:
+/// a difference in how the two compilations lay them out (Eigen's alignment settings) is caught
+/// before any call.
+constexpr std::size_t layout_signature() {
+  std::size_t h = 1469598103934665603ull;
+  for (std::size_t v : {sizeof(Setting), sizeof(RunResult), sizeof(Cell), sizeof(StudyOptions), sizeof(CircleTask),
+                        alignof(CircleTask), sizeof(RegulationTask), alignof(RegulationTask), sizeof(rmppi::Settings<double, 2>),
+                        alignof(rmppi::Settings<double, 2>), sizeof(rmppi::Settings<double, 1>),
+                        alignof(rmppi::Settings<double, 1>)})
+    h = (h ^ v) * 1099511628211ull;
+  return h;
+}
+
+#if defined(CCMKIT_NOTEBOOK_CUDA)
+// The GPU back end (controller_comparison_gpu.cu, built with CCMKIT_ENABLE_CUDA).
+/// layout_signature() as the .cu file's compilation sees it.
+std::size_t gpu_layout_signature();
+/// The device probe (gpu_probe.cuh).
+GpuProbe gpu_probe();
+/// run_study with rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float (iLQG gains recomputed on
+/// the device by GpuIlqgFeedback, CCM through GpuFixedFeedback).
+std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<CircleTask>& tasks,
+                                const rmppi::Settings<double, 2>& s0, const StudyOptions& o);
+std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<RegulationTask>& tasks,
+                                const rmppi::Settings<double, 1>& s0, const StudyOptions& o);
+#endif
+
+}  // namespace ccmkit::notebooks::comparison

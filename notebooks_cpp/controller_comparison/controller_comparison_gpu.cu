@@ -1,0 +1,108 @@
+// The GPU back end of ccmkit_controller_comparison (compiled only with CCMKIT_ENABLE_CUDA): the same
+// tasks, closed loop and driver (comparison_loop.hpp) as the CPU back end, with
+// rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float in place of the CPU controllers:
+//  - Tube-MPPI and RMPPI-iLQG: GpuIlqgFeedback (the CPU provider's weights; gains recomputed on the
+//    device along the nominal every step, as IlqgTrackingFeedback does on the CPU);
+//  - RMPPI-CCM: GpuFixedFeedback around the min-norm CCM law of the same metric file and geodesic
+//    settings in float (the geodesic solved in every rollout step on the device).
+// Model, cost and settings are float copies of the task's double ones (scalar_casts.hpp); the plant
+// and every measurement stay in double on the host.
+#include <cstddef>
+#include <cstdint>
+#include <vector>
+
+#include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
+#include "controller_comparison/comparison_loop.hpp"
+#include "gpu_probe.cuh"
+#include "metrics.hpp"
+#include "scalar_casts.hpp"
+
+namespace ccmkit::notebooks::comparison {
+namespace {
+
+namespace rc = rmppi::cuda;
+
+/// The float types of a task's GPU controllers.
+template <class Task>
+struct GpuTypes;
+template <>
+struct GpuTypes<CircleTask> {
+  using Sys = DoubleIntegrator<float>;
+  using Model = rmppi::ControlAffineModel<Sys, ForwardEuler>;
+  using Cost = rmppi::CircleCost<float>;
+};
+template <>
+struct GpuTypes<RegulationTask> {
+  using Sys = Manchester3<float>;
+  using Model = rmppi::ControlAffineModel<Sys, RungeKutta4>;
+  using Cost = rmppi::QuadraticTrackingCost<float, 3>;
+};
+
+/// run_one of run_study() for the GPU: builds the controller of `kind` in float and runs the shared
+/// closed loop. The float CCM feedback is built once (all settings of a task share the metric).
+template <class Task>
+class GpuRunner {
+ public:
+  using Sys = typename GpuTypes<Task>::Sys;
+  using Model = typename GpuTypes<Task>::Model;
+  using Cost = typename GpuTypes<Task>::Cost;
+  using Ccm = ccm::CcmFeedback<Sys, Task::kMetricTerms>;
+  using Ilqg = rc::GpuIlqgFeedback<Model>;
+
+  explicit GpuRunner(const Task& task)
+      : ccm_(unsaturated_ccm_feedback<Sys, Task::kMetricTerms>(load_metric<Sys, Task::kMetricTerms>(task.metric_file),
+                                                               task.geodesic)) {}
+
+  RunResult operator()(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s, const Disturbance& d,
+                       std::uint64_t seed) const {
+    const Model model = cast_model<float>(task.model);
+    const Cost cost = cast_cost<float>(task.cost);
+    if (kind == Kind::kMppi) {
+      rc::GpuMppi<Model, Cost> c(model, cost, cast_settings<float>(s));
+      return closed_loop(task, c, s, d, seed);
+    }
+    if (kind == Kind::kTube) {
+      rc::GpuTubeMppi<Model, Cost, Ilqg> c(model, cost, cast_settings<float>(s), Ilqg::like(task.ilqg(), model));
+      return closed_loop(task, c, s, d, seed);
+    }
+    if (kind == Kind::kRmppiIlqg) {
+      rc::GpuRmppi<Model, Cost, Ilqg> c(model, cost, cast_settings<float>(s), Ilqg::like(task.ilqg(), model));
+      return closed_loop(task, c, s, d, seed);
+    }
+    auto sc = s;
+    set_ccm_lemma3(sc, task.ccm.metric(), task.model.dt);  // certified gamma (from the double metric, as on the CPU)
+    rc::GpuRmppi<Model, Cost, rc::GpuFixedFeedback<Ccm>> c(model, cost, cast_settings<float>(sc),
+                                                           rc::GpuFixedFeedback<Ccm>{ccm_});
+    return closed_loop(task, c, sc, d, seed);
+  }
+
+ private:
+  Ccm ccm_;
+};
+
+template <class Task>
+std::vector<Cell> run_study_gpu_impl(const std::vector<Setting>& settings, const std::vector<Task>& tasks,
+                                     const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o) {
+  const GpuRunner<Task> runner(tasks.at(0));
+  return run_study(settings, tasks, s0, o, runner);
+}
+
+}  // namespace
+
+std::size_t gpu_layout_signature() {
+  constexpr std::size_t s = layout_signature();
+  return s;
+}
+
+GpuProbe gpu_probe() { return probe_gpu(); }
+
+std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<CircleTask>& tasks,
+                                const rmppi::Settings<double, 2>& s0, const StudyOptions& o) {
+  return run_study_gpu_impl(settings, tasks, s0, o);
+}
+std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<RegulationTask>& tasks,
+                                const rmppi::Settings<double, 1>& s0, const StudyOptions& o) {
+  return run_study_gpu_impl(settings, tasks, s0, o);
+}
+
+}  // namespace ccmkit::notebooks::comparison
