@@ -72,7 +72,7 @@ ccmkit_add_program(contraction_validation LIBS ccmkit::ilqg ccmkit::ccm Threads:
 ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi ccmkit::ccm Threads::Threads READS_SOURCE_TREE
                    GPU_SOURCE controller_comparison_gpu.cu)
 # Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
-ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE)
+ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE GPU_SOURCE free_energy_bound_gpu.cu)
 
 add_executable(ccmkit_main_job main_job.cpp)
 target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib

@@ -7,10 +7,10 @@
 #include <stdexcept>
 #include <vector>
 
-#include <Eigen/Cholesky>
-
 #include "ccmkit/rmppi/rmppi.hpp"
 #include "ccmkit/systems/systems.hpp"
+#include "backend.hpp"
+#include "free_energy_bound/bound_loop.hpp"
 #include "report.hpp"
 #include "rmppi_setups.hpp"
 
@@ -22,73 +22,57 @@ namespace ccmkit::notebooks {
 
 namespace {
 
-struct CaseResult {
-  std::string name, gamma_source;
-  std::vector<double> growth, bound;  // per step
-  double fraction_held = 0, median_ratio = 0, mean_ratio = 0, gamma_mean = 0;
-  int positive_steps = 0;
-  bool finite = true;
-};
-
-double median_of(std::vector<double> v) {
-  if (v.empty()) return std::nan("");
-  std::sort(v.begin(), v.end());
-  const std::size_t n = v.size();
-  return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
-}
-
-// Closed loop: the plant adds control noise of `noise_ratio` times the assumed covariance.
-template <class Controller, class Model>
-CaseResult run_case(const std::string& name, Controller& ctrl, const Model& model, typename Model::State x,
-                    const Mat<double, Model::kNU, Model::kNU>& sigma, double noise_ratio, int steps, std::uint64_t seed) {
-  using Control = typename Model::Control;
-  CaseResult r;
-  r.name = name;
-  std::mt19937_64 rng(seed);
-  std::normal_distribution<double> g(0, 1);
-  const Mat<double, Model::kNU, Model::kNU> L = (noise_ratio * sigma).llt().matrixL();
-  double prev_F = 0, prev_bound = 0, gamma_sum = 0;
-  for (int k = 0; k <= steps; ++k) {
-    const auto rep = ctrl.step(x);
-    if (!std::isfinite(rep.free_energy_real) || !std::isfinite(rep.lemma3.rhs) || !rep.u_applied.allFinite()) r.finite = false;
-    if (k > 0) {
-      r.growth.push_back(rep.free_energy_real - prev_F);
-      r.bound.push_back(prev_bound);
-    }
-    prev_F = rep.free_energy_real;
-    prev_bound = rep.lemma3.rhs;
-    gamma_sum += rep.lemma3.gamma;
-    if (k == steps) break;
-    Control n;
-    for (int i = 0; i < Model::kNU; ++i) n(i) = g(rng);
-    x = model.step(x, clamp_control(model.system, Control(rep.u_applied + L * n)));
-    if (!x.allFinite()) {
-      r.finite = false;
-      break;
-    }
-  }
-  std::vector<double> ratios;
-  int held = 0;
-  for (std::size_t i = 0; i < r.growth.size(); ++i) {
-    held += r.growth[i] <= r.bound[i] ? 1 : 0;
-    if (r.growth[i] > 0) ratios.push_back(r.bound[i] / r.growth[i]);
-  }
-  r.positive_steps = static_cast<int>(ratios.size());
-  r.fraction_held = r.growth.empty() ? 0 : double(held) / double(r.growth.size());
-  r.median_ratio = median_of(ratios);
-  double sum = 0;
-  for (double v : ratios) sum += v;
-  r.mean_ratio = ratios.empty() ? std::nan("") : sum / double(ratios.size());
-  r.gamma_mean = gamma_sum / double(steps + 1);
-  return r;
-}
+using bound::CaseResult;
+using bound::DoubleIntegratorSystem;
+using bound::Manchester3System;
 
 template <class Model>
-rmppi::Settings<double, Model::kNU> base_settings(const FreeEnergyBoundSettings& fs, double lambda, double sigma2,
-                                                  double u_max) {
-  auto s = sampler_settings<Model::kNU>(fs.samples, fs.horizon, fs.candidate_samples, lambda, sigma2, u_max, fs.threads);
+rmppi::Settings<double, Model::kNU> base_settings(const FreeEnergyBoundSettings& fs, const FreeEnergyBoundSizes& z,
+                                                  double lambda, double sigma2, double u_max) {
+  auto s = sampler_settings<Model::kNU>(z.samples, z.horizon, z.candidate_samples, lambda, sigma2, u_max, fs.threads);
   s.seed = fs.seed;
   return s;
+}
+
+// The CPU back end: rmppi::Rmppi in double with fs.threads threads.
+template <class System>
+CaseResult run_case_cpu(const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
+  using Model = typename System::Model;
+  using Cost = typename System::Cost;
+  using Ccm = typename System::Ccm;
+  if (use_ccm) {
+    rmppi::Rmppi<Model, Cost, rmppi::FixedFeedback<Ccm>> ctrl(sys.model, sys.cost, sys.ccm_settings,
+                                                              rmppi::FixedFeedback<Ccm>{sys.ccm});
+    return bound::run_feedback_case(sys, ctrl, true, steps, seed);
+  }
+  rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(sys.model, sys.cost, sys.ilqg_settings, sys.ilqg);
+  return bound::run_feedback_case(sys, ctrl, false, steps, seed);
+}
+
+GpuProbe probe_gpu_backend() {
+#if defined(CCMKIT_NOTEBOOK_CUDA)
+  constexpr std::size_t host_layout = bound::layout_signature();
+  if (bound::gpu_layout_signature() != host_layout) {
+    // A build problem (the host compiler and nvcc disagree on the layout of the shared types).
+    GpuProbe p;
+    p.built = true;
+    p.why = "free_energy_bound.cpp and free_energy_bound_gpu.cu were compiled with different layouts of the shared types";
+    return p;
+  }
+  return bound::gpu_probe();
+#else
+  return no_gpu_build();
+#endif
+}
+
+// One case (CCM or iLQG feedback) of one system on the chosen back end.
+template <class System>
+CaseResult run_on(const Backend& backend, const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
+#if defined(CCMKIT_NOTEBOOK_CUDA)
+  if (backend.gpu) return bound::run_case_gpu(sys, use_ccm, steps, seed);
+#endif
+  if (backend.gpu) throw std::logic_error("free_energy_bound: GPU back end chosen in a build without it");
+  return run_case_cpu(sys, use_ccm, steps, seed);
 }
 
 void check(const FreeEnergyBoundSettings& s) {
@@ -114,93 +98,120 @@ void write_case(const CaseResult& c, const std::filesystem::path& out, MarkdownR
 
 }  // namespace
 
+FreeEnergyBoundSizes free_energy_bound_sizes(const FreeEnergyBoundSettings& s, bool gpu) {
+  FreeEnergyBoundSizes z = gpu ? kFreeEnergyBoundGpuDefaults : kFreeEnergyBoundCpuDefaults;
+  if (s.samples) z.samples = *s.samples;
+  if (s.horizon) z.horizon = *s.horizon;
+  if (s.candidate_samples) z.candidate_samples = *s.candidate_samples;
+  return z;
+}
+
+bool free_energy_bound_gpu_available(std::string* why) {
+  const GpuProbe p = probe_gpu_backend();
+  if (!p.available && why) *why = p.why;
+  return p.available;
+}
+
 ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const std::filesystem::path& out) {
   check(fs);
+  const Backend backend = choose_backend("free_energy_bound", fs.backend, probe_gpu_backend());
+  const FreeEnergyBoundSizes z = free_energy_bound_sizes(fs, backend.gpu);
+  const std::string backend_note =
+      backend.gpu ? "GPU, " + backend.device +
+                        " (rmppi::cuda::GpuRmppi in float; CCM through GpuFixedFeedback, iLQG gains recomputed on the device)"
+                  : "CPU (rmppi::Rmppi in double, " + std::to_string(fs.threads) + " thread(s))";
+  std::cout << "ccmkit_free_energy_bound: back end " << backend_note << "; chosen by " << backend.reason << "\n"
+            << "ccmkit_free_energy_bound: " << z.samples << " samples x " << z.horizon << " steps, RMPPI 9 x "
+            << z.candidate_samples << ", " << fs.steps << " closed-loop steps per case\n";
   std::filesystem::create_directories(out);
   MarkdownReport report("Free-energy growth of RMPPI against the Lemma 3 bound: CCM vs iLQG");
   std::vector<CaseResult> cases;
 
   // ---------------- Manchester-3: regulation to the origin, dt = 0.05 s (RK4).
   {
-    using Sys = Manchester3<double>;
-    using Model = rmppi::ControlAffineModel<Sys, RungeKutta4>;
-    using Cost = rmppi::QuadraticTrackingCost<double, 3>;
-    using Ccm = ccm::CcmFeedback<Sys, 8>;
+    using Sys = Manchester3System::Sys;
+    using Model = Manchester3System::Model;
     Model model;
     model.dt = 0.05;
-    Cost cost;
+    Manchester3System::Cost cost;
     cost.Q = Mat<double, 3, 3>::Identity();
     cost.Qf = Mat<double, 3, 3>::Identity();
-    const auto metric = load_metric<Sys, 8>(metric_path(CCMKIT_SOURCE_DIR, fs.manchester_metric, "manchester3.json"));
-    const Ccm ccm_fb = unsaturated_ccm_feedback<Sys, 8>(metric);  // the controllers clamp the total control
+    const std::string path = metric_path(CCMKIT_SOURCE_DIR, fs.manchester_metric, "manchester3.json");
+    const auto metric = load_metric<Sys, 8>(path);
+    const ccm::GeodesicSettings geodesic;
     // L_q = L_phi: |grad q| = |Q e| <= sqrt(3) * 10 on the certified box |x_i| <= 10 (Q = I).
     const double box = std::min(-metric.region_lower.minCoeff(), metric.region_upper.minCoeff());
-    auto s = base_settings<Model>(fs, 10.0, 1.0, 20.0);
+    auto s = base_settings<Model>(fs, z, 10.0, 1.0, 20.0);
     s.alpha = 200.0;
     s.lemma3.lipschitz_running = std::sqrt(3.0) * box;
     s.lemma3.lipschitz_terminal = s.lemma3.lipschitz_running;
-    const Model::State x0(2.0, -1.5, 1.5);
-    {
-      auto sc = s;
-      const auto ci = set_ccm_lemma3(sc, metric, model.dt);
-      rmppi::Rmppi<Model, Cost, rmppi::FixedFeedback<Ccm>> ctrl(model, cost, sc, rmppi::FixedFeedback<Ccm>{ccm_fb});
-      cases.push_back(run_case("manchester3_ccm", ctrl, model, x0, s.sigma, fs.noise_ratio_manchester, fs.steps, fs.seed));
-      cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
-                                  format_number(ci.tracking_constant, 3) + " (certified metric)";
-    }
-    {
-      auto si = s;
-      si.lemma3.gamma = 0;  // estimated every step from the AIS rollouts (no guarantee)
-      rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(model, cost, si, manchester3_ilqg(model));
-      cases.push_back(run_case("manchester3_ilqg", ctrl, model, x0, s.sigma, fs.noise_ratio_manchester, fs.steps, fs.seed));
-      cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
-    }
+    auto sc = s;
+    const auto ci = set_ccm_lemma3(sc, metric, model.dt);
+    auto si = s;
+    si.lemma3.gamma = 0;  // estimated every step from the AIS rollouts (no guarantee)
+    const Manchester3System m3{"manchester3",
+                               model,
+                               cost,
+                               unsaturated_ccm_feedback<Sys, 8>(metric, geodesic),  // the controllers clamp the total control
+                               path,
+                               geodesic,
+                               manchester3_ilqg(model),
+                               sc,
+                               si,
+                               Model::State(2.0, -1.5, 1.5),
+                               {},
+                               fs.noise_ratio_manchester};
+    cases.push_back(run_on(backend, m3, true, fs.steps, fs.seed));
+    cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
+                                format_number(ci.tracking_constant, 3) + " (certified metric)";
+    cases.push_back(run_on(backend, m3, false, fs.steps, fs.seed));
+    cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
     std::cerr << "[free_energy_bound] Manchester-3 done\n";
   }
   // ---------------- Double integrator: the circle task with the robust (Lipschitz) cost, dt = 0.02 s.
   {
-    using Sys = DoubleIntegrator<double>;
-    using Model = rmppi::ControlAffineModel<Sys, ForwardEuler>;
-    using Cost = rmppi::CircleCost<double>;
-    using Ccm = ccm::CcmFeedback<Sys, 1>;
+    using Sys = DoubleIntegratorSystem::Sys;
+    using Model = DoubleIntegratorSystem::Model;
     Model model;
     model.dt = 0.02;
-    Cost cost;
+    DoubleIntegratorSystem::Cost cost;
     cost.robust = true;
-    const auto metric =
-        load_metric<Sys, 1>(metric_path(CCMKIT_SOURCE_DIR, fs.double_integrator_metric, "double_integrator.json"));
-    const Ccm ccm_fb = unsaturated_ccm_feedback<Sys, 1>(metric);
-    auto s = base_settings<Model>(fs, 5.0, 0.5, 5.0);
+    const std::string path = metric_path(CCMKIT_SOURCE_DIR, fs.double_integrator_metric, "double_integrator.json");
+    const auto metric = load_metric<Sys, 1>(path);
+    const ccm::GeodesicSettings geodesic;
+    auto s = base_settings<Model>(fs, z, 5.0, 0.5, 5.0);
     s.alpha = 2000.0;
     s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(6.0, 1.0);
     s.lemma3.lipschitz_terminal = cost.terminal_weight * s.lemma3.lipschitz_running;
-    const Model::State x0(2.0, 0.0, 0.0, 2.0);
-    const std::vector<Model::Control> U0 = circle_initial_sequence(fs.horizon, model.dt);
-    {
-      auto sc = s;
-      const auto ci = set_ccm_lemma3(sc, metric, model.dt);
-      rmppi::Rmppi<Model, Cost, rmppi::FixedFeedback<Ccm>> ctrl(model, cost, sc, rmppi::FixedFeedback<Ccm>{ccm_fb});
-      ctrl.set_control_sequence(U0);
-      cases.push_back(run_case("double_integrator_ccm", ctrl, model, x0, s.sigma, fs.noise_ratio_double_integrator, fs.steps,
-                               fs.seed));
-      cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
-                                  format_number(ci.tracking_constant, 3) + " (committed constant metric, lambda " +
-                                  format_number(double(metric.lambda), 3) + ")";
-    }
-    {
-      auto si = s;
-      si.lemma3.gamma = 0;
-      rmppi::Rmppi<Model, Cost, rmppi::IlqgTrackingFeedback<Model>> ctrl(model, cost, si, double_integrator_ilqg(model));
-      ctrl.set_control_sequence(U0);
-      cases.push_back(run_case("double_integrator_ilqg", ctrl, model, x0, s.sigma, fs.noise_ratio_double_integrator, fs.steps,
-                               fs.seed));
-      cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
-    }
+    auto sc = s;
+    const auto ci = set_ccm_lemma3(sc, metric, model.dt);
+    auto si = s;
+    si.lemma3.gamma = 0;
+    const DoubleIntegratorSystem di{"double_integrator",
+                                    model,
+                                    cost,
+                                    unsaturated_ccm_feedback<Sys, 1>(metric, geodesic),
+                                    path,
+                                    geodesic,
+                                    double_integrator_ilqg(model),
+                                    sc,
+                                    si,
+                                    Model::State(2.0, 0.0, 0.0, 2.0),
+                                    circle_initial_sequence(z.horizon, model.dt),
+                                    fs.noise_ratio_double_integrator};
+    cases.push_back(run_on(backend, di, true, fs.steps, fs.seed));
+    cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
+                                format_number(ci.tracking_constant, 3) + " (committed constant metric, lambda " +
+                                format_number(double(metric.lambda), 3) + ")";
+    cases.push_back(run_on(backend, di, false, fs.steps, fs.seed));
+    cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
     std::cerr << "[free_energy_bound] double integrator done\n";
   }
 
-  report.paragraph("RMPPI (" + std::to_string(fs.samples) + " rollouts x " + std::to_string(fs.horizon) + " steps, 9 candidates x " +
-                   std::to_string(fs.candidate_samples) + " samples, " + std::to_string(fs.steps) +
+  report.paragraph("Back end: " + backend_note + "; chosen by " + backend.reason +
+                   ". The plant and its noise are simulated in double on the host.");
+  report.paragraph("RMPPI (" + std::to_string(z.samples) + " rollouts x " + std::to_string(z.horizon) + " steps, 9 candidates x " +
+                   std::to_string(z.candidate_samples) + " samples, " + std::to_string(fs.steps) +
                    " closed-loop steps) with CCM and with iLQG tracking feedback. The plant's control noise has " +
                    format_number(fs.noise_ratio_manchester, 3) + " (Manchester-3) and " +
                    format_number(fs.noise_ratio_double_integrator, 3) +
@@ -242,7 +253,10 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                        " vs iLQG " + format_number(cases[3].median_ratio, 3),
                    "bound held on " + format_number(100 * cases[0].fraction_held, 3) + "% / " +
                        format_number(100 * cases[1].fraction_held, 3) + "% / " + format_number(100 * cases[2].fraction_held, 3) +
-                       "% / " + format_number(100 * cases[3].fraction_held, 3) + "% of steps"};
+                       "% / " + format_number(100 * cases[3].fraction_held, 3) + "% of steps",
+                   std::string("back end: ") + backend.name() + (backend.gpu ? ", " + backend.device : std::string()) + " (" +
+                       backend.reason + "); " + std::to_string(z.samples) + " samples x " + std::to_string(z.horizon) +
+                       " steps"};
   return sum;
 }
 

@@ -1,6 +1,10 @@
-// ccmkit_free_energy_bound: RMPPI free-energy growth vs the Lemma 3 bound, CCM vs iLQG (see the header).
+// ccmkit_free_energy_bound: RMPPI free-energy growth vs the Lemma 3 bound, CCM vs iLQG (see the
+// header). --backend auto (default) runs RMPPI on the GPU when the build has CUDA and a device is
+// present, else on the CPU; the sampler sizes left unset take the chosen back end's default (shown
+// as [CPU x, GPU y] in --help).
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <string>
 
 #include "free_energy_bound/free_energy_bound.hpp"
 
@@ -10,14 +14,25 @@ int main(int argc, char** argv) {
   CLI::App app{"RMPPI free-energy growth against the Lemma 3 bound, CCM vs iLQG feedback"};
   app.add_option("--out", out, "output folder")->capture_default_str();
   app.add_option("--steps", s.steps, "closed-loop steps per case")->capture_default_str();
-  app.add_option("--samples", s.samples, "rollouts per iteration")->capture_default_str();
-  app.add_option("--horizon", s.horizon, "rollout horizon")->capture_default_str();
-  app.add_option("--candidate-samples", s.candidate_samples, "samples per candidate")->capture_default_str();
+  app.add_option("--backend", s.backend, "auto (GPU when available, else CPU), cpu or gpu")->capture_default_str()
+      ->check(CLI::IsMember({"auto", "cpu", "gpu"}));
+  // Sizes left unset take the chosen back end's default.
+  const auto& cpu = ccmkit::notebooks::kFreeEnergyBoundCpuDefaults;
+  const auto& gpu = ccmkit::notebooks::kFreeEnergyBoundGpuDefaults;
+  auto per_backend = [](int c, int g) { return " [CPU " + std::to_string(c) + ", GPU " + std::to_string(g) + "]"; };
+  int samples = 0, horizon = 0, candidate_samples = 0;
+  auto* samples_opt = app.add_option("--samples", samples, "rollouts per iteration" + per_backend(cpu.samples, gpu.samples));
+  auto* horizon_opt = app.add_option("--horizon", horizon, "rollout horizon" + per_backend(cpu.horizon, gpu.horizon));
+  auto* candidate_opt = app.add_option("--candidate-samples", candidate_samples,
+                                       "samples per candidate" + per_backend(cpu.candidate_samples, gpu.candidate_samples));
   app.add_option("--metric", s.manchester_metric, "Manchester-3 metric file (default: the committed one)");
   app.add_option("--di-metric", s.double_integrator_metric, "double-integrator metric file (default: the committed one)");
-  app.add_option("--threads", s.threads, "worker threads")->capture_default_str();
+  app.add_option("--threads", s.threads, "worker threads (CPU back end)")->capture_default_str();
   app.add_option("--seed", s.seed, "seed")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
+  if (samples_opt->count()) s.samples = samples;
+  if (horizon_opt->count()) s.horizon = horizon;
+  if (candidate_opt->count()) s.candidate_samples = candidate_samples;
   try {
     const auto summary = ccmkit::notebooks::run_free_energy_bound(s, out);
     for (const auto& line : summary.headlines) std::cout << line << "\n";

@@ -140,6 +140,7 @@ TEST_CASE("controller_comparison runs small and writes finite outputs", "[notebo
 
 TEST_CASE("free_energy_bound runs small and writes finite outputs", "[notebooks]") {
   FreeEnergyBoundSettings s;
+  s.backend = "cpu";  // the CPU back end's test (test_notebooks_cuda runs the GPU's)
   s.steps = 4;
   s.samples = 16;
   s.horizon = 8;
