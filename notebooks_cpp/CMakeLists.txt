@@ -1,9 +1,10 @@
 # Comparison programs. Each program is a library function run_<name>(settings, out_dir) plus a thin
 # command-line main; ccmkit_main_job runs all of them with their embedded defaults and writes an index.
 if(CCMKIT_GPU_ONLY)
-  # GPU-only builds (the GPU machine: no Ipopt, no package manager) build the racing program alone,
-  # for its GPU back end. It needs the header-only CLI11: CCMKIT_CLI11_INCLUDE_DIR (a carried copy,
-  # e.g. .deps/include holding CLI/CLI.hpp) or an installed package; without either it is skipped.
+  # GPU-only builds (the GPU machine: no Ipopt, no package manager) build the programs that have a
+  # GPU back end (racing, controller_comparison, free_energy_bound). They need the header-only CLI11:
+  # CCMKIT_CLI11_INCLUDE_DIR (a carried copy, e.g. .deps/include holding CLI/CLI.hpp) or an installed
+  # package; without either they are skipped.
   set(CCMKIT_CLI11_INCLUDE_DIR "" CACHE PATH "Directory holding CLI/CLI.hpp (empty: find_package)")
   if(CCMKIT_CLI11_INCLUDE_DIR)
     add_library(CLI11::CLI11 INTERFACE IMPORTED)
@@ -12,7 +13,7 @@ if(CCMKIT_GPU_ONLY)
     find_package(CLI11 QUIET)
   endif()
   if(NOT TARGET CLI11::CLI11)
-    message(STATUS "notebooks: CLI11 not found (set CCMKIT_CLI11_INCLUDE_DIR): ccmkit_racing is not built")
+    message(STATUS "notebooks: CLI11 not found (set CCMKIT_CLI11_INCLUDE_DIR): the programs are not built")
     return()
   endif()
 else()
@@ -23,10 +24,6 @@ add_library(ccmkit_notebook_common STATIC common/report.cpp common/backend.cpp)
 target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
 ccmkit_target_warnings(ccmkit_notebook_common)
-if(CCMKIT_GPU_ONLY)
-  add_subdirectory(racing)
-  return()
-endif()
 
 # The GPU back ends of the programs that sample rollouts: built with CUDA (rmppi's CUDA controllers
 # include the ccm module's geodesic headers for the CCM feedback), chosen at run time when a device
@@ -63,21 +60,24 @@ function(ccmkit_add_program name)
   ccmkit_target_warnings(ccmkit_${name})
 endfunction()
 
-# iLQG tracking demonstration (PVTOL): nominal trajectory by iLQG, closed loop with the tracking gains.
-ccmkit_add_program(ilqg_tracking LIBS ccmkit::ilqg)
-# Exponential-tracking validation: CCM (certified metric) vs iLQG on Manchester-3 and the double integrator.
-ccmkit_add_program(contraction_validation LIBS ccmkit::ilqg ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
 # MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback) on the double-integrator circle task and
 # Manchester-3 regulation.
 ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi ccmkit::ccm Threads::Threads READS_SOURCE_TREE
                    GPU_SOURCE controller_comparison_gpu.cu)
 # Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
 ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE GPU_SOURCE free_energy_bound_gpu.cu)
+# AutoRally-style racing benchmark (issue 7): support library, ccmkit_racing.
+add_subdirectory(racing)
+if(CCMKIT_GPU_ONLY)
+  return()  # the programs without a GPU back end and the main job are not part of GPU-only builds
+endif()
+
+# iLQG tracking demonstration (PVTOL): nominal trajectory by iLQG, closed loop with the tracking gains.
+ccmkit_add_program(ilqg_tracking LIBS ccmkit::ilqg)
+# Exponential-tracking validation: CCM (certified metric) vs iLQG on Manchester-3 and the double integrator.
+ccmkit_add_program(contraction_validation LIBS ccmkit::ilqg ccmkit::ccm Threads::Threads READS_SOURCE_TREE)
 
 add_executable(ccmkit_main_job main_job.cpp)
 target_link_libraries(ccmkit_main_job PRIVATE ccmkit_ilqg_tracking_lib ccmkit_contraction_validation_lib
   ccmkit_controller_comparison_lib ccmkit_free_energy_bound_lib ccmkit_racing_run CLI11::CLI11)
 ccmkit_target_warnings(ccmkit_main_job)
-
-# AutoRally-style racing benchmark (issue 7): support library, ccmkit_racing.
-add_subdirectory(racing)

@@ -37,10 +37,11 @@ function(ccmkit_add_gpu_test name)
   set_tests_properties(${name} PROPERTIES LABELS "gpu" SKIP_RETURN_CODE 77)
 endfunction()
 
-set(_ccmkit_test_dirs systems ilqg ccm rmppi racing)
+set(_ccmkit_test_dirs systems ilqg ccm rmppi racing notebooks)
 if(NOT CCMKIT_GPU_ONLY)
-  # offline (Ipopt), the install test and the programs are not part of GPU-only builds.
-  list(APPEND _ccmkit_test_dirs offline install notebooks)
+  # offline (Ipopt) and the install test are not part of GPU-only builds (notebooks/ tests only the
+  # programs that are built: in GPU-only builds those with a GPU back end).
+  list(APPEND _ccmkit_test_dirs offline install)
 endif()
 foreach(module ${_ccmkit_test_dirs})
   if(EXISTS ${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt)

@@ -2,67 +2,22 @@
 // every number in its CSV files is finite.
 #include <catch2/catch.hpp>
 
-#include <cmath>
 #include <filesystem>
 #include <fstream>
 #include <iterator>
-#include <sstream>
 #include <string>
-#include <unistd.h>
 
 #include "contraction_validation/contraction_validation.hpp"
 #include "controller_comparison/controller_comparison.hpp"
 #include "free_energy_bound/free_energy_bound.hpp"
 #include "ilqg_tracking/ilqg_tracking.hpp"
+#include "output_checks.hpp"
 
 namespace fs = std::filesystem;
 using namespace ccmkit::notebooks;
-
-namespace {
-
-fs::path fresh_dir(const std::string& name) {
-  const fs::path p = fs::temp_directory_path() / ("ccmkit_smoke_" + name + "_" + std::to_string(::getpid()));
-  fs::remove_all(p);
-  return p;
-}
-
-// Every cell after the header row parses as a finite number; returns the number of data rows.
-int check_csv_finite(const fs::path& file) {
-  std::ifstream in(file);
-  REQUIRE(in.good());
-  std::string line;
-  std::getline(in, line);  // header
-  int rows = 0;
-  while (std::getline(in, line)) {
-    std::stringstream ss(line);
-    std::string cell;
-    while (std::getline(ss, cell, ',')) {
-      INFO(file.string() << ": '" << cell << "' in row " << rows);
-      const double v = std::stod(cell);
-      CHECK(std::isfinite(v));
-    }
-    ++rows;
-  }
-  return rows;
-}
-
-void check_outputs(const fs::path& dir, const ProgramSummary& s, int expected_csv) {
-  CHECK(s.ok);
-  CHECK(fs::exists(s.report));
-  CHECK(fs::file_size(s.report) > 100);
-  int csv = 0;
-  for (const auto& e : fs::directory_iterator(dir)) {
-    if (e.path().extension() == ".csv") {
-      ++csv;
-      CHECK(check_csv_finite(e.path()) > 0);
-    }
-    // Each plot script has its PNG when gnuplot is installed (it is a dependency of the project).
-    if (e.path().extension() == ".gp") CHECK(fs::exists(e.path().parent_path() / e.path().stem()));
-  }
-  CHECK(csv == expected_csv);
-}
-
-}  // namespace
+using ccmkit::notebooks::test::check_csv_finite;
+using ccmkit::notebooks::test::check_outputs;
+using ccmkit::notebooks::test::fresh_dir;
 
 TEST_CASE("ilqg_tracking runs small and writes finite outputs", "[notebooks]") {
   IlqgTrackingSettings s;
