@@ -1,8 +1,11 @@
 // ccmkit_main_job: runs every comparison program with its embedded defaults into one output folder
-// and writes index.md linking their reports and figures.
+// and writes index.md linking their reports and figures. The programs with a GPU back end
+// (controller_comparison, free_energy_bound, racing) get --backend (default auto: the GPU when this
+// build has CUDA and a device is present, with the GPU's larger default sizes; else the CPU).
 #include <CLI/CLI.hpp>
 #include <filesystem>
 #include <iostream>
+#include <string>
 
 #include "contraction_validation/contraction_validation.hpp"
 #include "controller_comparison/controller_comparison.hpp"
@@ -15,6 +18,12 @@ int main(int argc, char** argv) {
   std::string out = "out";
   CLI::App app{"ccmkit main job: all comparison programs with default settings"};
   app.add_option("--out", out, "output folder")->capture_default_str();
+  std::string backend = "auto";
+  app.add_option("--backend", backend,
+                 "back end of controller_comparison, free_energy_bound and racing: auto (GPU when available, else CPU), "
+                 "cpu or gpu")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"auto", "cpu", "gpu"}));
   CLI11_PARSE(app, argc, argv);
   namespace nb = ccmkit::notebooks;
   std::vector<nb::ProgramSummary> results;
@@ -25,11 +34,17 @@ int main(int argc, char** argv) {
     std::cerr << "[main job] 2/5 contraction_validation\n";
     results.push_back(nb::run_contraction_validation({}, std::filesystem::path(out) / "contraction_validation"));
     std::cerr << "[main job] 3/5 controller_comparison\n";
-    results.push_back(nb::run_controller_comparison({}, std::filesystem::path(out) / "controller_comparison"));
+    nb::ControllerComparisonSettings comparison;
+    comparison.backend = backend;
+    results.push_back(nb::run_controller_comparison(comparison, std::filesystem::path(out) / "controller_comparison"));
     std::cerr << "[main job] 4/5 free_energy_bound\n";
-    results.push_back(nb::run_free_energy_bound({}, std::filesystem::path(out) / "free_energy_bound"));
+    nb::FreeEnergyBoundSettings bound;
+    bound.backend = backend;
+    results.push_back(nb::run_free_energy_bound(bound, std::filesystem::path(out) / "free_energy_bound"));
     std::cerr << "[main job] 5/5 racing (the longest: about 5-10 minutes on 2 cores)\n";
-    results.push_back(ccmkit::racing::run_racing({}, std::filesystem::path(out) / "racing"));
+    ccmkit::racing::RacingSettings racing;
+    racing.backend = backend;
+    results.push_back(ccmkit::racing::run_racing(racing, std::filesystem::path(out) / "racing"));
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_main_job: " << e.what() << "\n";
     return 2;

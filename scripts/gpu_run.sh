@@ -4,13 +4,17 @@
 # CUDA test binaries under compute-sanitizer memcheck and racecheck, runs the GPU benchmarks and
 # prints a summary table last. Logs and the benchmark table go to $OUT (or /tmp/ccmkit-gpu-out).
 #   scripts/gpu_run.sh [--prebuilt BUILD_DIR] [--no-sanitizer] [--no-bench] [--bench-iterations N] [--race]
+#                      [--notebooks]
 # --race: also a short GPU race of ccmkit_racing (1 lap at 7 m/s per controller, analytic model;
 # built when .deps/include holds CLI/CLI.hpp), output in $OUT/racing.
+# --notebooks: also ccmkit_free_energy_bound and ccmkit_controller_comparison on the GPU at their GPU
+# default sizes (built when .deps/include holds CLI/CLI.hpp; CCMKIT_NOTEBOOK_TIMEOUT seconds each,
+# default 420), output in $OUT/free_energy_bound and $OUT/controller_comparison.
 set -uo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=${OUT:-/tmp/ccmkit-gpu-out}
 mkdir -p "$out"
-sanitizer=1 bench=1 iters=300 prebuilt="" race=0
+sanitizer=1 bench=1 iters=300 prebuilt="" race=0 notebooks=0
 while (($#)); do
   case $1 in
     --prebuilt) prebuilt=$2; shift ;;  # run binaries built elsewhere (GPU_ONLY, static CUDA runtime)
@@ -18,6 +22,7 @@ while (($#)); do
     --no-bench) bench=0 ;;
     --bench-iterations) iters=$2; shift ;;
     --race) race=1 ;;
+    --notebooks) notebooks=1 ;;
     *) echo "unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -79,6 +84,21 @@ if ((race)); then
   else
     row "ccmkit_racing --backend gpu (1 lap)" "not built (GPU_ONLY needs CLI11: .deps/include/CLI/CLI.hpp)"
   fi
+fi
+
+if ((notebooks)); then
+  for prog in free_energy_bound controller_comparison; do
+    bin="$build/notebooks_cpp/ccmkit_$prog"
+    if [[ -x "$bin" ]]; then
+      t0=$(date +%s)
+      timeout ${CCMKIT_NOTEBOOK_TIMEOUT:-420} "$bin" --backend gpu --out "$out/$prog" > "$out/$prog.log" 2>&1
+      prc=$?
+      row "ccmkit_$prog --backend gpu" "rc=$prc in $(( $(date +%s) - t0 )) s ($prog.log, $prog/report.md)"
+      ((prc != 0)) && tail -20 "$out/$prog.log"
+    else
+      row "ccmkit_$prog --backend gpu" "not built (GPU_ONLY needs CLI11: .deps/include/CLI/CLI.hpp)"
+    fi
+  done
 fi
 
 if ((sanitizer)); then

@@ -20,15 +20,16 @@
 // force one (gpu throws std::runtime_error when no GPU can be used). The plant, its noise and kicks
 // and every measurement are simulated in double on the host by both. The sampler sizes default per
 // back end (kComparisonCpuDefaults / kComparisonGpuDefaults; a size set in the settings wins):
-//                      CPU   GPU
-//   samples            256  1024   circle rollouts (the authors' test: 1024; see below for the CPU's)
-//   horizon             50    50   circle rollout steps (dt 0.02 s: 1 s)
-//   candidate_samples   64    64   circle RMPPI samples per candidate
-//   m3_samples         256  1024   Manchester-3 rollouts
-//   m3_horizon          30    30   Manchester-3 rollout steps (dt 0.05 s: 1.5 s)
-//   m3_candidate_samples 32   64   Manchester-3 RMPPI samples per candidate
-// The CPU defaults keep the whole program at about 3 minutes on 2 cores: the CCM law costs about
-// 1.2 us per rollout step, and 1024 circle rollouts take about 13 CPU-minutes.
+//                          CPU   GPU
+//   samples                256  1024   circle rollouts (the authors' test: 1024)
+//   horizon                 50    50   circle rollout steps (dt 0.02 s: 1 s)
+//   candidate_samples       64    64   circle RMPPI samples per candidate
+//   m3_samples             256  1024   Manchester-3 rollouts
+//   m3_horizon              30    30   Manchester-3 rollout steps (dt 0.05 s: 1.5 s)
+//   m3_candidate_samples    32    64   Manchester-3 RMPPI samples per candidate
+// The CPU defaults keep the whole program under 3 minutes on 2 cores (136 s); the horizons are the
+// same on both, so that the free energies (sums over the horizon) and the thresholds alpha keep
+// their meaning.
 
 #include <filesystem>
 #include <optional>
