@@ -3,8 +3,8 @@
 # carried .deps/include; no Ipopt, NLopt or Ceres), runs every test (GPU tests included), runs the
 # CUDA test binaries under compute-sanitizer memcheck and racecheck, runs the GPU benchmarks and
 # prints a summary table last. Logs and the benchmark table go to $OUT (or /tmp/ccmkit-gpu-out).
-#   scripts/gpu_run.sh [--prebuilt BUILD_DIR] [--no-sanitizer] [--no-bench] [--bench-iterations N] [--race]
-#                      [--notebooks]
+#   scripts/gpu_run.sh [--prebuilt BUILD_DIR] [--no-tests] [--no-sanitizer] [--no-bench] [--bench-iterations N]
+#                      [--race] [--notebooks]
 # --race: also a short GPU race of ccmkit_racing (1 lap at 7 m/s per controller, analytic model;
 # built when .deps/include holds CLI/CLI.hpp), output in $OUT/racing.
 # --notebooks: also ccmkit_free_energy_bound and ccmkit_controller_comparison on the GPU at their GPU
@@ -14,12 +14,13 @@ set -uo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=${OUT:-/tmp/ccmkit-gpu-out}
 mkdir -p "$out"
-sanitizer=1 bench=1 iters=300 prebuilt="" race=0 notebooks=0
+sanitizer=1 bench=1 tests=1 iters=300 prebuilt="" race=0 notebooks=0
 while (($#)); do
   case $1 in
     --prebuilt) prebuilt=$2; shift ;;  # run binaries built elsewhere (GPU_ONLY, static CUDA runtime)
     --no-sanitizer) sanitizer=0 ;;
     --no-bench) bench=0 ;;
+    --no-tests) tests=0 ;;  # skip the GPU test binaries (e.g. a second, concurrent call for the programs)
     --bench-iterations) iters=$2; shift ;;
     --race) race=1 ;;
     --notebooks) notebooks=1 ;;
@@ -62,14 +63,16 @@ if [ -z "$prebuilt" ]; then
   row "ctest (all, GPU included)" "$(grep -E 'tests passed|tests failed' "$out/ctest.log" | tail -1) rc=$rc"
   grep -E "^[0-9]+/[0-9]+ Test" "$out/ctest.log" | grep -v " Passed" | head -20
 fi
-for t in $gpu_tests; do
-  name=$(basename "$t")
-  timeout ${CCMKIT_TEST_TIMEOUT:-300} "$t" > "$out/$name.log" 2>&1
-  trc=$?
-  row "$name" "rc=$trc $(grep -E 'test cases|All tests passed' "$out/$name.log" | tail -1)"
-  grep -A3 -E "worst relative|rel err" "$out/$name.log" | grep -E "worst relative|rel err" | sed 's/^ *//' >> "$out/parity.txt"
-  ((trc != 0)) && grep -B2 -A12 -E "FAILED|failed" "$out/$name.log" | head -60
-done
+if ((tests)); then
+  for t in $gpu_tests; do
+    name=$(basename "$t")
+    timeout ${CCMKIT_TEST_TIMEOUT:-300} "$t" > "$out/$name.log" 2>&1
+    trc=$?
+    row "$name" "rc=$trc $(grep -E 'test cases|All tests passed' "$out/$name.log" | tail -1)"
+    grep -A3 -E "worst relative|rel err" "$out/$name.log" | grep -E "worst relative|rel err" | sed 's/^ *//' >> "$out/parity.txt"
+    ((trc != 0)) && grep -B2 -A12 -E "FAILED|failed" "$out/$name.log" | head -60
+  done
+fi
 
 if ((bench)); then
   "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
