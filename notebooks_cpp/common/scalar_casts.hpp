@@ -1,6 +1,6 @@
 #pragma once
 // Copies of the comparison programs' double set-ups in another scalar (float for the GPU back
-// ends): sampler settings, the paper's two systems, their discretised models and the two costs.
+// ends): the paper's two systems, their discretised models and the two costs.
 // Every field is copied by name; a new field of one of these types must be added here. Header-only,
 // host code (used by the programs' .cu files and testable without a GPU).
 
@@ -14,31 +14,7 @@
 
 namespace ccmkit::notebooks {
 
-template <class T, int NU>
-rmppi::Settings<T, NU> cast_settings(const rmppi::Settings<double, NU>& d) {
-  rmppi::Settings<T, NU> s;
-  s.samples = d.samples;
-  s.horizon = d.horizon;
-  s.lambda = T(d.lambda);
-  s.sigma = d.sigma.template cast<T>();
-  s.beta = T(d.beta);
-  s.alpha = T(d.alpha);
-  s.candidates = d.candidates;
-  s.candidate_samples = d.candidate_samples;
-  s.control_lower = d.control_lower.template cast<T>();
-  s.control_upper = d.control_upper.template cast<T>();
-  s.shift_fill = d.shift_fill.template cast<T>();
-  s.seed = d.seed;
-  s.threads = d.threads;
-  s.lemma3.lipschitz_running = T(d.lemma3.lipschitz_running);
-  s.lemma3.lipschitz_terminal = T(d.lemma3.lipschitz_terminal);
-  s.lemma3.gamma = T(d.lemma3.gamma);
-  s.lemma3.tracking_constant = T(d.lemma3.tracking_constant);
-  s.lemma3.mc_error_bound = T(d.lemma3.mc_error_bound);
-  s.lemma3.mc_error_sigmas = T(d.lemma3.mc_error_sigmas);
-  s.lemma3.disturbance_bound = T(d.lemma3.disturbance_bound);
-  return s;
-}
+using rmppi::cast_settings;  // sampler settings (rmppi/settings.hpp)
 
 template <class T>
 Manchester3<T> cast_system(const Manchester3<double>& d) {

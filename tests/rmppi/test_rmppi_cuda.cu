@@ -34,24 +34,6 @@ using DIModel = ControlAffineModel<DoubleIntegrator<S>, ForwardEuler>;
 template <class S>
 using M3Model = ControlAffineModel<Manchester3<S>, ForwardEuler>;
 
-template <class S, int NU>
-Settings<S, NU> cast_settings(const Settings<double, NU>& d) {
-  Settings<S, NU> s;
-  s.samples = d.samples;
-  s.horizon = d.horizon;
-  s.lambda = S(d.lambda);
-  s.sigma = d.sigma.template cast<S>();
-  s.beta = S(d.beta);
-  s.alpha = S(d.alpha);
-  s.candidates = d.candidates;
-  s.candidate_samples = d.candidate_samples;
-  s.control_lower = d.control_lower.template cast<S>();
-  s.control_upper = d.control_upper.template cast<S>();
-  s.shift_fill = d.shift_fill.template cast<S>();
-  s.seed = d.seed;
-  return s;
-}
-
 /// Worst errors over a run, reported with the test.
 struct Worst {
   double costs = 0, weights = 0, free_energy = 0, sequence = 0, control = 0;

@@ -234,3 +234,50 @@ TEST_CASE("Free energy ignores diverged rollouts and equals the closed form on f
   const double all_bad[2] = {nan, inf};
   CHECK(std::isfinite(free_energy(all_bad, 2, 1.0).effective_samples));
 }
+
+TEST_CASE("cast_settings copies every field into another scalar", "[rmppi][settings]") {
+  Settings<double, 2> d;
+  d.samples = 77;
+  d.horizon = 13;
+  d.lambda = 2.5;
+  d.sigma << 0.5, 0.125, 0.125, 0.25;
+  d.beta = 0.125;
+  d.alpha = 42;
+  d.candidates = 7;
+  d.candidate_samples = 11;
+  d.control_lower << -1.5, -2;
+  d.control_upper << 1.5, 2;
+  d.shift_fill << 0.25, -0.25;
+  d.seed = 123456789012ull;
+  d.threads = 3;
+  d.lemma3.lipschitz_running = 1.5;
+  d.lemma3.lipschitz_terminal = 2.5;
+  d.lemma3.gamma = 0.875;
+  d.lemma3.tracking_constant = 3.5;
+  d.lemma3.mc_error_bound = 0.75;
+  d.lemma3.mc_error_sigmas = 2;
+  d.lemma3.disturbance_bound = 0.0625;
+  const Settings<float, 2> f = cast_settings<float>(d);
+  const Settings<double, 2> b = cast_settings<double>(f);  // every value above is exact in float
+  CHECK(b.samples == d.samples);
+  CHECK(b.horizon == d.horizon);
+  CHECK(b.lambda == d.lambda);
+  CHECK(b.sigma == d.sigma);
+  CHECK(b.beta == d.beta);
+  CHECK(b.alpha == d.alpha);
+  CHECK(b.candidates == d.candidates);
+  CHECK(b.candidate_samples == d.candidate_samples);
+  CHECK(b.control_lower == d.control_lower);
+  CHECK(b.control_upper == d.control_upper);
+  CHECK(b.shift_fill == d.shift_fill);
+  CHECK(b.seed == d.seed);
+  CHECK(b.threads == d.threads);
+  CHECK(b.lemma3.lipschitz_running == d.lemma3.lipschitz_running);
+  CHECK(b.lemma3.lipschitz_terminal == d.lemma3.lipschitz_terminal);
+  CHECK(b.lemma3.gamma == d.lemma3.gamma);
+  CHECK(b.lemma3.tracking_constant == d.lemma3.tracking_constant);
+  CHECK(b.lemma3.mc_error_bound == d.lemma3.mc_error_bound);
+  CHECK(b.lemma3.mc_error_sigmas == d.lemma3.mc_error_sigmas);
+  CHECK(b.lemma3.disturbance_bound == d.lemma3.disturbance_bound);
+  CHECK_NOTHROW(validate(f));
+}

@@ -65,6 +65,34 @@ struct Settings {
   Lemma3Settings<S> lemma3{};
 };
 
+/// The same settings in scalar T (e.g. a double set-up for the float GPU controllers). Every field
+/// is copied by name: a new field of Settings or Lemma3Settings must be added here.
+template <class T, class S, int NU>
+Settings<T, NU> cast_settings(const Settings<S, NU>& d) {
+  Settings<T, NU> s;
+  s.samples = d.samples;
+  s.horizon = d.horizon;
+  s.lambda = T(d.lambda);
+  s.sigma = d.sigma.template cast<T>();
+  s.beta = T(d.beta);
+  s.alpha = T(d.alpha);
+  s.candidates = d.candidates;
+  s.candidate_samples = d.candidate_samples;
+  s.control_lower = d.control_lower.template cast<T>();
+  s.control_upper = d.control_upper.template cast<T>();
+  s.shift_fill = d.shift_fill.template cast<T>();
+  s.seed = d.seed;
+  s.threads = d.threads;
+  s.lemma3.lipschitz_running = T(d.lemma3.lipschitz_running);
+  s.lemma3.lipschitz_terminal = T(d.lemma3.lipschitz_terminal);
+  s.lemma3.gamma = T(d.lemma3.gamma);
+  s.lemma3.tracking_constant = T(d.lemma3.tracking_constant);
+  s.lemma3.mc_error_bound = T(d.lemma3.mc_error_bound);
+  s.lemma3.mc_error_sigmas = T(d.lemma3.mc_error_sigmas);
+  s.lemma3.disturbance_bound = T(d.lemma3.disturbance_bound);
+  return s;
+}
+
 namespace detail {
 template <class V>
 std::string fmt(const V& v) {
