@@ -12,6 +12,7 @@
 #include <string>
 #include <vector>
 
+#include "backend.hpp"
 #include "ccmkit/racing/cost_map.hpp"
 #include "ccmkit/racing/costs.hpp"
 #include "ccmkit/racing/disturbances.hpp"
@@ -248,39 +249,44 @@ SamplerSizes sampler_sizes(const RacingSettings& o, bool gpu) {
   return z;
 }
 
-bool racing_gpu_available(std::string* why) {
+namespace {
+// The GPU back end of this build, if any, and whether a device can be used now.
+notebooks::GpuProbe racing_gpu_probe() {
 #if defined(CCMKIT_RACING_CUDA)
   constexpr std::size_t host_layout = detail::layout_signature();
   if (detail::gpu_layout_signature() != host_layout) {
     // A build problem (the host compiler and nvcc disagree on the layout of the shared types).
-    if (why) *why = "race.cpp and race_gpu.cu were compiled with different layouts of the shared race types";
-    return false;
+    notebooks::GpuProbe p;
+    p.built = true;
+    p.why = "race.cpp and race_gpu.cu were compiled with different layouts of the shared race types";
+    return p;
   }
-  return detail::gpu_backend_available(why);
+  return detail::gpu_backend_probe();
 #else
-  if (why) *why = "this build has no CUDA back end (configured with CCMKIT_ENABLE_CUDA=OFF or without nvcc)";
-  return false;
+  return notebooks::no_gpu_build();
 #endif
+}
+}  // namespace
+
+bool racing_gpu_available(std::string* why) {
+  const notebooks::GpuProbe p = racing_gpu_probe();
+  if (!p.available && why) *why = p.why;
+  return p.available;
 }
 
 notebooks::ProgramSummary run_racing(const RacingSettings& o, const std::filesystem::path& out_dir) {
   validate(o);
-  // The back end: auto = the GPU when one can be used, else the CPU.
-  bool gpu = false;
-  if (o.backend != "cpu") {
-    std::string why;
-    gpu = racing_gpu_available(&why);
-    if (!gpu && o.backend == "gpu") throw std::runtime_error("run_racing: backend 'gpu' requested, but " + why);
-    if (!gpu) std::cout << "ccmkit_racing: no GPU back end (" << why << "); racing on the CPU\n";
-  }
+  // The back end: auto = the GPU when one can be used, else the CPU (notebooks::choose_backend,
+  // as the other comparison programs choose theirs).
+  const notebooks::Backend backend = notebooks::choose_backend("run_racing", o.backend, racing_gpu_probe());
+  const bool gpu = backend.gpu;
+  if (!gpu && o.backend != "cpu") std::cout << "ccmkit_racing: " << backend.reason << "; racing on the CPU\n";
   const SamplerSizes sizes = sampler_sizes(o, gpu);
   std::string backend_note;
-#if defined(CCMKIT_RACING_CUDA)
   if (gpu)
-    backend_note = "GPU, " + detail::gpu_device_description() +
+    backend_note = "GPU, " + backend.device +
                    " (rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float, CUDA graphs; LQR gains recomputed on the device)";
-#endif
-  if (!gpu)
+  else
     backend_note = "CPU, " + std::to_string(o.threads) + " thread(s) (rmppi::Mppi / TubeMppi / Rmppi in float)" +
                    (o.backend == "cpu" ? std::string(", forced with backend = cpu") : std::string());
   const std::string out = out_dir.string();

@@ -11,6 +11,7 @@
 
 #include "ccmkit/racing/gpu_lqr_feedback.cuh"
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
+#include "gpu_probe.cuh"
 #include "race_loop.hpp"
 
 namespace ccmkit::racing::detail {
@@ -74,15 +75,7 @@ std::size_t gpu_layout_signature() {
   return s;
 }
 
-bool gpu_backend_available(std::string* why) { return rc::device_available(why); }
-
-std::string gpu_device_description() {
-  int dev = 0;
-  cudaDeviceProp p{};
-  if (cudaGetDevice(&dev) != cudaSuccess || cudaGetDeviceProperties(&p, dev) != cudaSuccess) return "unknown CUDA device";
-  return std::string(p.name) + " (sm_" + std::to_string(p.major) + std::to_string(p.minor) + ", " +
-         std::to_string(p.totalGlobalMem >> 30) + " GiB)";
-}
+notebooks::GpuProbe gpu_backend_probe() { return notebooks::probe_gpu(); }
 
 std::vector<RunResult> run_all_gpu(const NeuralCarModel<float>& model, const RaceEnv& env) {
   return run_all_gpu_impl(model, env);

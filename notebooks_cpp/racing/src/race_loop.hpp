@@ -18,6 +18,7 @@
 #include <utility>
 #include <vector>
 
+#include "backend.hpp"
 #include "ccmkit/racing/cost_map.hpp"
 #include "ccmkit/racing/costs.hpp"
 #include "ccmkit/racing/disturbances.hpp"
@@ -241,10 +242,8 @@ constexpr std::size_t layout_signature() {
 // The GPU back end (race_gpu.cu, built with CCMKIT_ENABLE_CUDA).
 /// layout_signature() as race_gpu.cu's compilation sees it.
 std::size_t gpu_layout_signature();
-/// True when a CUDA device can be used; otherwise `why` says why not.
-bool gpu_backend_available(std::string* why);
-/// "NVIDIA H100 80GB HBM3 (sm_90)" for the report.
-std::string gpu_device_description();
+/// notebooks::probe_gpu() (gpu_probe.cuh): can a CUDA device be used, and which one.
+notebooks::GpuProbe gpu_backend_probe();
 /// run_all with rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi and GpuLqrTrackingProvider, the cost
 /// map uploaded to device memory.
 std::vector<RunResult> run_all_gpu(const NeuralCarModel<float>& model, const RaceEnv& env);
