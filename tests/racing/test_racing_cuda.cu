@@ -222,6 +222,33 @@ struct CircleTrackMap {
   }
 };
 
+// The circle map uploaded to device memory, and the racing cost reading it (host or device copy).
+struct DeviceCircleTrackMap {
+  CircleTrackMap map;
+  rc::DeviceBuffer<float> values, tangent_x, tangent_y;
+
+  DeviceCircleTrackMap(double R, double w, double res)
+      : map(R, w, res), values(map.values.size()), tangent_x(map.tangent_x.size()), tangent_y(map.tangent_y.size()) {
+    upload(values, map.values);
+    upload(tangent_x, map.tangent_x);
+    upload(tangent_y, map.tangent_y);
+  }
+  /// The robust or standard AutorallyCost at `target_speed` on the device copy (or the host copy).
+  AutorallyCost<float> cost(float target_speed, bool robust, bool on_device = true) const {
+    AutorallyCost<float> c;
+    c.map = on_device ? map.view<float>(values.data(), tangent_x.data(), tangent_y.data())
+                      : map.view<float>(map.values.data(), map.tangent_x.data(), map.tangent_y.data());
+    c.p.target_speed = target_speed;
+    c.robust = robust;
+    return c;
+  }
+
+ private:
+  static void upload(rc::DeviceBuffer<float>& d, const std::vector<float>& h) {
+    REQUIRE(cudaMemcpy(d.data(), h.data(), sizeof(float) * h.size(), cudaMemcpyHostToDevice) == cudaSuccess);
+  }
+};
+
 rmppi::Settings<float, 2> race_settings() {
   rmppi::Settings<float, 2> s;  // the GPU defaults of the racing program (kGpuSamplerDefaults)
   s.samples = test_samples(2048);
@@ -240,18 +267,8 @@ rmppi::Settings<float, 2> race_settings() {
 /// the circular track; before each step the GPU gets the CPU's control sequence.
 template <class M>
 void compare_mppi(const M& model, const std::string& what) {
-  const CircleTrackMap map(10.0, 2.0, 0.1);
-  rc::DeviceBuffer<float> dv(map.values.size()), dtx(map.tangent_x.size()), dty(map.tangent_y.size());
-  REQUIRE(cudaMemcpy(dv.data(), map.values.data(), sizeof(float) * map.values.size(), cudaMemcpyHostToDevice) == cudaSuccess);
-  REQUIRE(cudaMemcpy(dtx.data(), map.tangent_x.data(), sizeof(float) * map.tangent_x.size(), cudaMemcpyHostToDevice) ==
-          cudaSuccess);
-  REQUIRE(cudaMemcpy(dty.data(), map.tangent_y.data(), sizeof(float) * map.tangent_y.size(), cudaMemcpyHostToDevice) ==
-          cudaSuccess);
-  AutorallyCost<float> host_cost, dev_cost;
-  host_cost.map = map.view<float>(map.values.data(), map.tangent_x.data(), map.tangent_y.data());
-  dev_cost.map = map.view<float>(dv.data(), dtx.data(), dty.data());
-  host_cost.p.target_speed = dev_cost.p.target_speed = 8.0f;
-  host_cost.robust = dev_cost.robust = true;
+  const DeviceCircleTrackMap track(10.0, 2.0, 0.1);
+  const AutorallyCost<float> host_cost = track.cost(8.0f, true, false), dev_cost = track.cost(8.0f, true);
   const auto st = race_settings();
   rmppi::Mppi<M, AutorallyCost<float>> cpu(model, host_cost, st);
   rc::GpuMppi<M, AutorallyCost<float>> gpu(model, dev_cost, st);
@@ -283,29 +300,20 @@ void compare_mppi(const M& model, const std::string& what) {
 }  // namespace
 
 TEST_CASE("GPU LQR provider: gains equal the CPU provider's in double (one implementation)", "[racing][gpu]") {
-  const auto w = program_weights();
-  SECTION("analytic model") {
-    const auto m = analytic_model<double>();
-    std::vector<AutorallyPlant<double>::State> xs;
-    std::vector<AutorallyPlant<double>::Control> us;
+  auto run = [](const auto& m, const std::string& what) {
+    using M = std::decay_t<decltype(m)>;
+    std::vector<typename M::State> xs;
+    std::vector<typename M::Control> us;
     nominal_trajectory(m, 100, xs, us);
-    const auto r = compare_providers(m, w, xs, us);
-    WARN("LQR gains, analytic, double: schedule " << r.schedule << ", per step " << r.per_step << ", feedback " << r.feedback);
+    const auto r = compare_providers(m, program_weights(), xs, us);
+    WARN("LQR gains, " << what << ", double: schedule " << r.schedule << ", per step " << r.per_step << ", feedback "
+                       << r.feedback);
     CHECK(r.ok == 1);
     CHECK(r.schedule <= 1e-8);
     CHECK(r.feedback <= 1e-8);
-  }
-  SECTION("network") {
-    const auto m = test_network();
-    std::vector<NeuralCarModel<double>::State> xs;
-    std::vector<NeuralCarModel<double>::Control> us;
-    nominal_trajectory(m, 100, xs, us);
-    const auto r = compare_providers(m, w, xs, us);
-    WARN("LQR gains, network, double: schedule " << r.schedule << ", per step " << r.per_step << ", feedback " << r.feedback);
-    CHECK(r.ok == 1);
-    CHECK(r.schedule <= 1e-8);
-    CHECK(r.feedback <= 1e-8);
-  }
+  };
+  run(analytic_model<double>(), "analytic");
+  run(test_network(), "network");
 }
 
 TEST_CASE("GPU LQR provider: gains equal the CPU provider's in float", "[racing][gpu]") {
@@ -383,16 +391,8 @@ TEST_CASE("GPU Tube-MPPI and RMPPI race steps with the GPU LQR provider stay fin
   // closed-loop steps, finite controls and a non-zero gain schedule on the device.
   using M = AutorallyPlant<float>;
   const M m = analytic_model<float>();
-  const CircleTrackMap map(10.0, 2.0, 0.1);
-  rc::DeviceBuffer<float> dv(map.values.size()), dtx(map.tangent_x.size()), dty(map.tangent_y.size());
-  REQUIRE(cudaMemcpy(dv.data(), map.values.data(), sizeof(float) * map.values.size(), cudaMemcpyHostToDevice) == cudaSuccess);
-  REQUIRE(cudaMemcpy(dtx.data(), map.tangent_x.data(), sizeof(float) * map.tangent_x.size(), cudaMemcpyHostToDevice) ==
-          cudaSuccess);
-  REQUIRE(cudaMemcpy(dty.data(), map.tangent_y.data(), sizeof(float) * map.tangent_y.size(), cudaMemcpyHostToDevice) ==
-          cudaSuccess);
-  AutorallyCost<float> cost;
-  cost.map = map.view<float>(dv.data(), dtx.data(), dty.data());
-  cost.p.target_speed = 8.0f;
+  const DeviceCircleTrackMap track(10.0, 2.0, 0.1);
+  const AutorallyCost<float> cost = track.cost(8.0f, true);
   auto st = race_settings();
   st.candidate_samples = test_samples(64);
   using Prov = GpuLqrTrackingProvider<M>;
