@@ -84,8 +84,8 @@ int main(int argc, char** argv) {
     for (const auto& h : summary.headlines) std::cout << "  " << h << "\n";
     return summary.ok ? 0 : 1;
   } catch (const std::exception& e) {
-    std::cerr << "ccmkit_racing: error: " << e.what() << "\n";
-    return 1;
+    std::cerr << "ccmkit_racing: " << e.what() << "\n";
+    return 2;  // as the other notebooks_cpp programs
   }
   return 0;
 }
