@@ -4,9 +4,8 @@
 // real time with CCM is the GPU back end's job. Same settings as bench_rmppi.cpp otherwise.
 #include <benchmark/benchmark.h>
 
-#include <Eigen/Eigenvalues>
-
 #include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
 #include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 
@@ -18,15 +17,7 @@ using DI = DoubleIntegrator<double>;
 using Model = ControlAffineModel<DI, ForwardEuler>;
 using Ccm = ccm::CcmFeedback<DI, 1>;
 
-Ccm make_ccm() {
-  const double a = 2.0459, b = -1.9129, c = 5.2164;
-  Mat<double, 4, 4> W = Mat<double, 4, 4>::Zero();
-  W.topLeftCorner<2, 2>() = a * Mat<double, 2, 2>::Identity();
-  W.topRightCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
-  W.bottomLeftCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
-  W.bottomRightCorner<2, 2>() = c * Mat<double, 2, 2>::Identity();
-  return Ccm(DI{}, ccm::PolynomialDualMetric<double, 4, 1>::constant(W, 0.8));
-}
+Ccm make_ccm() { return Ccm(DI{}, ccm::published_double_integrator_metric(0.8)); }
 
 void BM_RmppiIteration_Ccm(benchmark::State& st) {
   Model model;

@@ -62,16 +62,4 @@ ccm::PolynomialDualMetric<S, NX, MaxTerms> one_plus_x0_squared_metric() {
   return m;
 }
 
-/// Published constant double-integrator metric W = [[a I, b I], [b I, c I]] (REFERENCE.md sec. 1).
-template <class S>
-Mat<S, 4, 4> double_integrator_W(double a, double b, double c) {
-  Mat<S, 4, 4> W = Mat<S, 4, 4>::Zero();
-  for (int i = 0; i < 2; ++i) {
-    W(i, i) = S(a);
-    W(i + 2, i + 2) = S(c);
-    W(i, i + 2) = W(i + 2, i) = S(b);
-  }
-  return W;
-}
-
 }  // namespace ccmkit::test

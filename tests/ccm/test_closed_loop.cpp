@@ -14,6 +14,7 @@
 #include "ccmkit/ccm/ccm_conditions.hpp"
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/metric_file.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
 #include "metric_fixtures.hpp"
@@ -131,8 +132,8 @@ std::string manchester3_metric_path() { return std::string(CCMKIT_SOURCE_DIR) + 
 
 TEST_CASE("closed loop, double integrator, published constant metric (lambda = 0.8)", "[ccm][closed_loop]") {
   const DoubleIntegrator<double> sys;
-  const double a = 2.0459, b = -1.9129, c = 5.2164, lambda = 0.8;
-  auto metric = ccm::PolynomialDualMetric<double, 4, 1>::constant(test::double_integrator_W<double>(a, b, c), lambda);
+  const double lambda = 0.8;
+  auto metric = ccm::published_double_integrator_metric(lambda);
   // rho for the integral law from the closed form of the rho-form condition for this W:
   // rho >= 2 lambda c + (c + 2 lambda b)^2 / (2 |b + lambda a|) = 16.76; take 20 and check it.
   metric.has_rho = true;
@@ -141,8 +142,7 @@ TEST_CASE("closed loop, double integrator, published constant metric (lambda = 0
   const Eigen::Vector4d xany(0.3, 0.1, -0.2, 0.5);
   REQUIRE(ccm::max_symmetric_eigenvalue(ccm::rho_form_matrix(sys, metric, xany, lambda)) <= 0.0);
   REQUIRE(ccm::max_symmetric_eigenvalue(ccm::c1_matrix(sys, metric, xany, lambda)) < 0.0);
-  const double wl = ccm::min_symmetric_eigenvalue(metric.coefficient[0]);
-  const double wu = ccm::max_symmetric_eigenvalue(metric.coefficient[0]);
+  const double wl = metric.w_lower, wu = metric.w_upper;
   // Constant metric: geodesics are exact straight lines (no geodesic error), so tol is the RK4 part only.
   const double tol = 1e-4;
   for (auto law : {ccm::CcmLaw::MinNorm, ccm::CcmLaw::Integral}) {

@@ -6,6 +6,7 @@
 
 #include "ccmkit/ccm/ccm_conditions.hpp"
 #include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
 #include "metric_fixtures.hpp"
@@ -20,7 +21,7 @@ static_assert(TrackingFeedback<ccm::CcmFeedback<Manchester3<float>, 8>, Manchest
 
 namespace {
 ccm::PolynomialDualMetric<double, 4, 1> di_metric(double rho) {
-  auto m = ccm::PolynomialDualMetric<double, 4, 1>::constant(test::double_integrator_W<double>(2.0459, -1.9129, 5.2164), 0.8);
+  auto m = ccm::published_double_integrator_metric(0.8);
   m.has_rho = true;
   m.rho_basis.n_terms = 1;
   m.rho_basis.n_dep = 0;

@@ -5,6 +5,7 @@
 #include <random>
 
 #include "ccmkit/ccm/geodesic.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
 #include "metric_fixtures.hpp"
 #include "test_utils.hpp"
 
@@ -25,8 +26,8 @@ const Eigen::Vector3d kHi = Eigen::Vector3d::Constant(2.0);
 }  // namespace
 
 TEST_CASE("constant metric: straight line and E = dx^T M dx", "[ccm][geodesic]") {
-  const Eigen::Matrix4d W = test::double_integrator_W<double>(2.0459, -1.9129, 5.2164);
-  const auto metric = ccm::PolynomialDualMetric<double, 4, 1>::constant(W, 0.8);
+  const auto metric = ccm::published_double_integrator_metric(0.8);
+  const Eigen::Matrix4d W = metric.coefficient[0];
   const Eigen::Matrix4d M = W.inverse();
   for (bool fast : {true, false}) {
     ccm::GeodesicSettings st;

@@ -1,10 +1,13 @@
 // Metric evaluator and CCM conditions against finite differences and closed forms.
 
 #include <catch2/catch.hpp>
+
+#include <Eigen/Eigenvalues>
 #include <random>
 
 #include "ccmkit/ccm/ccm_conditions.hpp"
 #include "ccmkit/ccm/metric_file.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
 #include "metric_fixtures.hpp"
@@ -118,12 +121,8 @@ TEST_CASE("non-positive-definite W is reported, not inverted", "[ccm][metric]") 
 
 TEST_CASE("double-integrator C1 matches the closed form 2 (b + lambda a) I", "[ccm][conditions]") {
   const DoubleIntegrator<double> sys;
-  struct Pub {
-    double lambda, a, b, c;
-  };
-  for (const Pub& q : {Pub{0.8, 2.0459, -1.9129, 5.2164}, Pub{1.5, 3.6390, -7.1124, 24.9434},
-                       Pub{3.5, 2.2417, -8.2434, 59.1073}}) {
-    auto m = ccm::PolynomialDualMetric<double, 4, 1>::constant(test::double_integrator_W<double>(q.a, q.b, q.c), q.lambda);
+  for (const auto& q : ccm::kPublishedDoubleIntegratorMetrics) {
+    auto m = ccm::double_integrator_constant_metric(q);
     std::mt19937_64 rng(4);
     const Eigen::Vector4d x = test::uniform_in_box(rng, Eigen::Vector4d(sys.state_lower()), Eigen::Vector4d(sys.state_upper()));
     const Eigen::Matrix2d C1 = ccm::c1_matrix(sys, m, x, q.lambda);
@@ -133,6 +132,32 @@ TEST_CASE("double-integrator C1 matches the closed form 2 (b + lambda a) I", "[c
     const Eigen::Matrix2d C1bad = ccm::c1_matrix(sys, m, x, -q.b / q.a + 0.1);
     REQUIRE(ccm::max_symmetric_eigenvalue(C1bad) > 0.0);
   }
+}
+
+TEST_CASE("published double-integrator metrics: exact bounds, lookup by rate, invalid coefficients rejected",
+          "[ccm][metric]") {
+  for (const auto& q : ccm::kPublishedDoubleIntegratorMetrics) {
+    const auto m = ccm::published_double_integrator_metric(q.lambda);
+    REQUIRE(m.is_constant());
+    REQUIRE(m.lambda == q.lambda);
+    // the closed-form bounds against a numerical eigen-decomposition of the assembled 4 x 4 W
+    const Eigen::SelfAdjointEigenSolver<Eigen::Matrix4d> eig(m.coefficient[0]);
+    REQUIRE(m.w_lower == Approx(eig.eigenvalues()(0)).epsilon(1e-13));
+    REQUIRE(m.w_upper == Approx(eig.eigenvalues()(3)).epsilon(1e-13));
+    REQUIRE(m.coefficient[0](0, 2) == q.b);
+    REQUIRE(m.coefficient[0](3, 3) == q.c);
+    // float instantiation: same matrix up to rounding
+    const auto mf = ccm::published_double_integrator_metric<float>(q.lambda);
+    REQUIRE(double(mf.w_lower) == Approx(m.w_lower).epsilon(1e-6));
+  }
+  CHECK_THROWS_WITH(ccm::published_double_integrator_metric(1.0), Catch::Contains("lambda = 1.0") &&
+                                                                      Catch::Contains("0.8, 1.5, 3.5"));
+  // not positive definite: a c = b^2
+  CHECK_THROWS_WITH(ccm::double_integrator_constant_metric({0.8, 1.0, -2.0, 4.0}),
+                    Catch::Contains("not positive definite"));
+  // positive definite, but b + lambda a = -1.9129 + 1.0 * 2.0459 > 0: no CCM at rate 1
+  CHECK_THROWS_WITH(ccm::double_integrator_constant_metric({1.0, 2.0459, -1.9129, 5.2164}),
+                    Catch::Contains("no CCM") && Catch::Contains("lambda = 1.0"));
 }
 
 TEST_CASE("contraction matrix uses d_f W (finite-difference check on Manchester-3)", "[ccm][conditions]") {

@@ -2,9 +2,8 @@
 // FixedFeedback, real rollouts carry it, Lemma 3 uses gamma = exp(-lambda dt) and c = sqrt(cond(M)).
 #include <catch2/catch.hpp>
 
-#include <Eigen/Eigenvalues>
-
 #include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
 #include "ccmkit/rmppi/lemma3.hpp"
 #include "rmppi_test_helpers.hpp"
 
@@ -14,20 +13,11 @@ using namespace ccmkit::rmppi::test;
 
 namespace {
 using Ccm = ccm::CcmFeedback<DI, 1>;
-// Published constant metric for lambda = 0.8 (REFERENCE.md sec. 1): W = [[a I, b I], [b I, c I]].
+// Published constant metric for lambda = 0.8 (REFERENCE.md sec. 1) with its exact bounds.
 Ccm make_ccm(double& w_lower, double& w_upper) {
-  const double a = 2.0459, b = -1.9129, c = 5.2164;
-  Mat<double, 4, 4> W = Mat<double, 4, 4>::Zero();
-  W.topLeftCorner<2, 2>() = a * Mat<double, 2, 2>::Identity();
-  W.topRightCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
-  W.bottomLeftCorner<2, 2>() = b * Mat<double, 2, 2>::Identity();
-  W.bottomRightCorner<2, 2>() = c * Mat<double, 2, 2>::Identity();
-  const Eigen::SelfAdjointEigenSolver<Mat<double, 4, 4>> eig(W);
-  w_lower = eig.eigenvalues()(0);
-  w_upper = eig.eigenvalues()(3);
-  auto metric = ccm::PolynomialDualMetric<double, 4, 1>::constant(W, 0.8);
-  metric.w_lower = w_lower;
-  metric.w_upper = w_upper;
+  const auto metric = ccm::published_double_integrator_metric(0.8);
+  w_lower = metric.w_lower;
+  w_upper = metric.w_upper;
   return Ccm(DI{}, metric);
 }
 }  // namespace

@@ -181,7 +181,9 @@ struct PolynomialDualMetric {
 
   template <class T>
   CCMKIT_HD Mat<T, NX, NX> W(const Vec<T, NX>& x) const {
-    T m[MaxTerms];
+    // Zero-initialised monomial arrays here and below: the basis writes only the first n_terms
+    // entries, a run-time count that gcc's -Wmaybe-uninitialized cannot follow.
+    T m[MaxTerms] = {};
     basis.values(x, m);
     Mat<T, NX, NX> w = Mat<T, NX, NX>::Zero();
     for (int i = 0; i < basis.n_terms; ++i) w += coefficient[i].template cast<T>() * m[i];
@@ -191,7 +193,7 @@ struct PolynomialDualMetric {
   /// W and dW/dx_j for every state j.
   template <class T>
   CCMKIT_HD void W_and_gradient(const Vec<T, NX>& x, Mat<T, NX, NX>& w, Mat<T, NX, NX> dw[NX]) const {
-    T m[MaxTerms];
+    T m[MaxTerms] = {};
     T dm[MaxTerms][NX];
     basis.values_d1(x, m, dm);
     w.setZero();
@@ -226,7 +228,7 @@ struct PolynomialDualMetric {
   template <class T>
   CCMKIT_HD T rho(const Vec<T, NX>& x) const {
     if (!has_rho) return T(0);
-    T m[MaxTerms];
+    T m[MaxTerms] = {};
     rho_basis.values(x, m);
     T r = T(0);
     for (int i = 0; i < rho_basis.n_terms; ++i) r += T(rho_coefficient[i]) * m[i];
