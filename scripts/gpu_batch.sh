@@ -19,6 +19,8 @@ work=/tmp/ccmkit-gpu-batch
 rm -rf "$work" && mkdir -p "$work" "$out"
 run=("$here/scripts/gpu_run.sh" --prebuilt "$prebuilt")
 nvidia-smi -L
+# the commit the prebuilt binaries came from (scripts/gpu_pack.sh writes it)
+[[ -f $here/gpu-pack/rev.txt ]] && echo "binaries built from $(cat "$here/gpu-pack/rev.txt")"
 # timeout signals the whole process group, so a hung test binary ends with its script.
 OUT=$work/bench timeout "$bench_s" "${run[@]}" --no-tests --no-sanitizer --bench-iterations 150 > "$work/bench.log" 2>&1
 echo "benchmarks: rc=$?"

@@ -7,41 +7,23 @@
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/published_metrics.hpp"
 #include "ccmkit/rmppi/controllers.hpp"
-#include "ccmkit/systems/double_integrator.hpp"
+#include "circle_bench.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::rmppi;
 
 namespace {
-using DI = DoubleIntegrator<double>;
-using Model = ControlAffineModel<DI, ForwardEuler>;
+using namespace ccmkit::rmppi::bench;
 using Ccm = ccm::CcmFeedback<DI, 1>;
 
 Ccm make_ccm() { return Ccm(DI{}, ccm::published_double_integrator_metric(0.8)); }
 
 void BM_RmppiIteration_Ccm(benchmark::State& st) {
-  Model model;
-  model.dt = 0.02;
-  Settings<double, 2> s;
-  s.samples = 1024;
-  s.horizon = 100;
-  s.candidates = 9;
-  s.candidate_samples = 64;
-  s.lambda = 5.0;
-  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
-  s.alpha = 1000.0;
-  s.control_lower = Vec<double, 2>::Constant(-5);
-  s.control_upper = Vec<double, 2>::Constant(5);
-  s.threads = static_cast<int>(st.range(0));
-  CircleCost<double> cost;
-  cost.robust = true;
-  Rmppi<Model, CircleCost<double>, FixedFeedback<Ccm>> ctrl(model, cost, s, FixedFeedback<Ccm>{make_ccm()});
+  Rmppi<Model, CircleCost<double>, FixedFeedback<Ccm>> ctrl(circle_model(), robust_circle_cost(),
+                                                           circle_settings(static_cast<int>(st.range(0))),
+                                                           FixedFeedback<Ccm>{make_ccm()});
   int k = 0;
-  for (auto _ : st) {
-    Vec<double, 4> x;
-    x << 2.0, 0.0, (k++ % 2 == 0 ? 0.0 : 0.3), 2.0;
-    benchmark::DoNotOptimize(ctrl.step(x));
-  }
+  for (auto _ : st) benchmark::DoNotOptimize(ctrl.step(circle_start(k++)));
 }
 BENCHMARK(BM_RmppiIteration_Ccm)->Arg(2)->Unit(benchmark::kMillisecond)->UseRealTime()->Iterations(3);
 

@@ -9,6 +9,7 @@
 #include <vector>
 
 #include "ccmkit/rmppi/controllers.hpp"
+#include "ccmkit/rmppi/costs.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 
 namespace ccmkit::rmppi::test {
@@ -46,6 +47,29 @@ inline DIModel di_model(double dt = 0.02) {
   DIModel m;
   m.dt = dt;
   return m;
+}
+
+/// Small settings of the circle task (CircleCost with its defaults): 64 samples x 30 steps, 9 x 8
+/// candidate samples, lambda 5, Sigma = 0.5 I, beta 0.1, alpha 1000, controls in
+/// [-5, 5]^2, seed 2021, Lemma 3's Lipschitz constants from CircleCost::robust_lipschitz_bound
+/// (speed <= 6, radius >= 1; L_phi = terminal_weight L_q). Tests override what they vary.
+inline Settings<double, 2> circle_settings() {
+  Settings<double, 2> s;
+  s.samples = 64;
+  s.horizon = 30;
+  s.candidates = 9;
+  s.candidate_samples = 8;
+  s.lambda = 5.0;
+  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
+  s.beta = 0.1;
+  s.alpha = 1000.0;
+  s.control_lower = Control2::Constant(-5);
+  s.control_upper = Control2::Constant(5);
+  s.seed = 2021;
+  const CircleCost<double> c;
+  s.lemma3.lipschitz_running = c.robust_lipschitz_bound(6.0, 1.0);
+  s.lemma3.lipschitz_terminal = c.terminal_weight * s.lemma3.lipschitz_running;
+  return s;
 }
 
 inline State4 state(double a, double b, double c, double d) {

@@ -29,20 +29,10 @@ TEST_CASE("RMPPI with CCM feedback on the circle task", "[rmppi][ccm]") {
   const DIModel model = di_model(0.02);
   CircleCost<double> cost;
   cost.robust = true;
-  Settings<double, 2> s;
-  s.samples = 64;
-  s.horizon = 30;
-  s.candidate_samples = 8;
-  s.lambda = 5.0;
-  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
-  s.alpha = 1000;
-  s.control_lower = Control2::Constant(-5);
-  s.control_upper = Control2::Constant(5);
+  Settings<double, 2> s = circle_settings();
   const auto ci = ccm_contraction_inputs(wl, wu, 0.8, model.dt);
   s.lemma3.gamma = ci.gamma;
   s.lemma3.tracking_constant = ci.tracking_constant;
-  s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(6.0, 1.0);
-  s.lemma3.lipschitz_terminal = s.lemma3.lipschitz_running;
   CHECK(ci.tracking_constant == Approx(std::sqrt(wu / wl)));
   Rmppi<DIModel, CircleCost<double>, FixedFeedback<Ccm>> rmppi(model, cost, s, FixedFeedback<Ccm>{ccm});
   // The feedback is non-zero off the nominal and enters the real rollouts.

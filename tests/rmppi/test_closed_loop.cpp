@@ -26,25 +26,6 @@ Ilqg ilqg_feedback(const DIModel& model) {
   return fb;
 }
 
-Settings<double, 2> circle_settings() {
-  Settings<double, 2> s;
-  s.samples = 64;
-  s.horizon = 30;
-  s.candidates = 9;
-  s.candidate_samples = 8;
-  s.lambda = 5.0;
-  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
-  s.beta = 0.1;
-  s.alpha = 1000.0;
-  s.control_lower = Control2::Constant(-5);
-  s.control_upper = Control2::Constant(5);
-  s.seed = 2021;
-  const CircleCost<double> c;
-  s.lemma3.lipschitz_running = c.robust_lipschitz_bound(6.0, 1.0);
-  s.lemma3.lipschitz_terminal = c.terminal_weight * s.lemma3.lipschitz_running;
-  return s;
-}
-
 template <class Report>
 bool report_finite(const Report& r) {
   return r.u_applied.allFinite() && r.x_nominal.allFinite() && std::isfinite(r.free_energy_real) &&

@@ -297,13 +297,9 @@ TEST_CASE("Nominal state propagation: real state when all pass, least free energ
 TEST_CASE("Tube-MPPI resets the nominal state when and only when F(x) - F(x*) < alpha", "[rmppi][tube]") {
   const DIModel model = di_model(0.02);
   CircleCost<double> cost;
-  Settings<double, 2> s;
+  Settings<double, 2> s = circle_settings();
   s.samples = 128;
-  s.horizon = 30;
-  s.lambda = 5.0;
-  s.sigma = 0.5 * Mat<double, 2, 2>::Identity();
   s.alpha = 20.0;
-  s.beta = 0.1;
   s.control_lower = Control2::Constant(-8);
   s.control_upper = Control2::Constant(8);
   TubeMppi<DIModel, CircleCost<double>, ConstantGains> tube(model, cost, s, ConstantGains(4.0, 3.0, s.horizon));
