@@ -39,6 +39,7 @@ for b in "${binaries[@]}"; do
 done
 rev=$(git rev-parse HEAD)
 git diff --quiet HEAD -- || rev="$rev-dirty"
-echo "$rev" > gpu-pack/rev.txt
-tar cJf gpu-pack/bin.tar.xz gpu-bin
+# written aside and moved, so a device call that carries gpu-pack meanwhile sees a whole pack
+tar cJf gpu-pack/bin.tar.xz.tmp gpu-bin && echo "$rev" > gpu-pack/rev.txt.tmp
+mv gpu-pack/bin.tar.xz.tmp gpu-pack/bin.tar.xz && mv gpu-pack/rev.txt.tmp gpu-pack/rev.txt
 echo "gpu_pack.sh: gpu-pack/bin.tar.xz ($(du -h gpu-pack/bin.tar.xz | cut -f1)) from $rev"
