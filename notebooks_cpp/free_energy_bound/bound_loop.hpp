@@ -29,8 +29,11 @@ namespace ccmkit::notebooks::bound {
 
 struct CaseResult {
   std::string name, gamma_source;
-  std::vector<double> growth, bound;  // per step
+  // Per step t: growth F_MC(x_{t+1}) - F_MC(x_t), and Lemma 3's right-hand side at step t as stated
+  // (alpha - F_MC(x*_t), `bound`) and as proved (alpha - F_MC(x_t), `bound_proof`; settings.hpp).
+  std::vector<double> growth, bound, bound_proof;
   double fraction_held = 0, median_ratio = 0, mean_ratio = 0, gamma_mean = 0;
+  double fraction_held_proof = 0, median_ratio_proof = 0;
   int positive_steps = 0;
   bool finite = true;
 };
@@ -52,18 +55,21 @@ CaseResult run_case(const std::string& name, Controller& ctrl, const Model& mode
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0, 1);
   const Mat<double, Model::kNU, Model::kNU> L = plant_noise_factor(noise_ratio, sigma);
-  double prev_F = 0, prev_bound = 0, gamma_sum = 0;
+  double prev_F = 0, prev_bound = 0, prev_bound_proof = 0, gamma_sum = 0;
   for (int k = 0; k <= steps; ++k) {
     const auto rep = ctrl.step(controller_state<Controller>(x));
     const Control u = rep.u_applied.template cast<double>();
     const double F = double(rep.free_energy_real), rhs = double(rep.lemma3.rhs);
-    if (!std::isfinite(F) || !std::isfinite(rhs) || !u.allFinite()) r.finite = false;
+    const double rhs_proof = double(rep.lemma3.rhs_proof);
+    if (!std::isfinite(F) || !std::isfinite(rhs) || !std::isfinite(rhs_proof) || !u.allFinite()) r.finite = false;
     if (k > 0) {
       r.growth.push_back(F - prev_F);
       r.bound.push_back(prev_bound);
+      r.bound_proof.push_back(prev_bound_proof);
     }
     prev_F = F;
     prev_bound = rhs;
+    prev_bound_proof = rhs_proof;
     gamma_sum += double(rep.lemma3.gamma);
     if (k == steps) break;
     Control n;
@@ -74,15 +80,21 @@ CaseResult run_case(const std::string& name, Controller& ctrl, const Model& mode
       break;
     }
   }
-  std::vector<double> ratios;
-  int held = 0;
+  std::vector<double> ratios, ratios_proof;
+  int held = 0, held_proof = 0;
   for (std::size_t i = 0; i < r.growth.size(); ++i) {
     held += r.growth[i] <= r.bound[i] ? 1 : 0;
-    if (r.growth[i] > 0) ratios.push_back(r.bound[i] / r.growth[i]);
+    held_proof += r.growth[i] <= r.bound_proof[i] ? 1 : 0;
+    if (r.growth[i] > 0) {
+      ratios.push_back(r.bound[i] / r.growth[i]);
+      ratios_proof.push_back(r.bound_proof[i] / r.growth[i]);
+    }
   }
   r.positive_steps = static_cast<int>(ratios.size());
   r.fraction_held = r.growth.empty() ? 0 : double(held) / double(r.growth.size());
+  r.fraction_held_proof = r.growth.empty() ? 0 : double(held_proof) / double(r.growth.size());
   r.median_ratio = median_of(ratios);
+  r.median_ratio_proof = median_of(ratios_proof);
   double sum = 0;
   for (double v : ratios) sum += v;
   r.mean_ratio = ratios.empty() ? std::nan("") : sum / double(ratios.size());

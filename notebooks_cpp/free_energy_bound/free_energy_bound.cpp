@@ -85,13 +85,14 @@ void check(const FreeEnergyBoundSettings& s) {
 }
 
 void write_case(const CaseResult& c, const std::filesystem::path& out, MarkdownReport& report) {
-  CsvTable t({"step", "growth", "bound"});
-  for (std::size_t i = 0; i < c.growth.size(); ++i) t.add_row({double(i), c.growth[i], c.bound[i]});
+  CsvTable t({"step", "growth", "bound", "bound_proof"});
+  for (std::size_t i = 0; i < c.growth.size(); ++i) t.add_row({double(i), c.growth[i], c.bound[i], c.bound_proof[i]});
   const auto csv = out / (c.name + ".csv");
   t.write(csv);
   if (plot_png(out / (c.name + ".png"),
                {{csv, 1, 2, "measured growth F(x_{t+1}) - F(x_t)", "lines lc rgb 'blue'"},
-                {csv, 1, 3, "Lemma 3 bound", "lines lc rgb 'red'"}},
+                {csv, 1, 3, "Lemma 3 bound as stated (alpha - F(x*_t))", "lines lc rgb 'red'"},
+                {csv, 1, 4, "as proved (alpha - F(x_t))", "lines dt 2 lc rgb 'dark-green'"}},
                {c.name + ": free-energy growth and the Lemma 3 bound", "step", "free energy", false}))
     report.image(c.name, c.name + ".png");
 }
@@ -223,26 +224,34 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                    "for iLQG). Manchester-3 regulates from (2, -1.5, 1.5) to the origin (dt 0.05 s, RK4, alpha 200); the double "
                    "integrator runs the circle task with the robust cost (dt 0.02 s, alpha 2000).");
   std::vector<std::vector<std::string>> rows;
-  CsvTable summary({"case", "fraction_held", "median_ratio", "mean_ratio", "positive_steps", "gamma_mean"});
+  CsvTable summary({"case", "fraction_held", "median_ratio", "mean_ratio", "positive_steps", "gamma_mean",
+                    "fraction_held_proof", "median_ratio_proof"});
   bool finite = true;
   for (std::size_t i = 0; i < cases.size(); ++i) {
     const auto& c = cases[i];
     finite = finite && c.finite;
     write_case(c, out, report);
-    summary.add_row({double(i), c.fraction_held, c.median_ratio, c.mean_ratio, double(c.positive_steps), c.gamma_mean});
+    summary.add_row({double(i), c.fraction_held, c.median_ratio, c.mean_ratio, double(c.positive_steps), c.gamma_mean,
+                     c.fraction_held_proof, c.median_ratio_proof});
     rows.push_back({c.name, format_number(100 * c.fraction_held, 3) + "%", format_number(c.median_ratio, 3),
                     format_number(c.mean_ratio, 3), std::to_string(c.positive_steps), format_number(c.gamma_mean, 5),
-                    c.gamma_source});
+                    c.gamma_source, format_number(100 * c.fraction_held_proof, 3) + "%",
+                    format_number(c.median_ratio_proof, 3)});
   }
   summary.write(out / "summary.csv");
   report.heading("Summary");
   report.table({"case", "steps where growth <= bound", "median bound / growth (growth > 0)", "mean bound / growth",
-                "steps with growth > 0", "mean gamma used", "how gamma was obtained"},
+                "steps with growth > 0", "mean gamma used", "how gamma was obtained",
+                "held, as proved (alpha - F(x_t))", "median ratio, as proved"},
                rows);
   report.paragraph("A tighter bound has a smaller ratio bound / growth. The paper reports that the CCM bounds are much "
                    "tighter than the iLQG bounds; compare the median ratios of the CCM and iLQG rows of each system. With "
                    "this program's conventions the bound's growth term scales with c (L_phi gamma^T + L_q sum gamma^t), so a "
                    "large sqrt(cond) can make the CCM bound looser even though its gamma is certified.");
+  report.paragraph("The lemma as stated has alpha - F_MC(x*_t); its proof ends by subtracting the real state's estimate "
+                   "F_MC(x_t), which gives the last two columns (green dashed line in the plots). The two forms differ by "
+                   "F_MC(x_t) - F_MC(x*_t): where the nominal state's free energy is the lower one, the proved form is the "
+                   "tighter, and the stated form does not follow from the proof where it is the higher one.");
   report.write(out / "report.md");
   ProgramSummary sum;
   sum.name = "free_energy_bound";

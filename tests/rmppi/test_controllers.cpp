@@ -148,6 +148,10 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
   CHECK(rep.lemma3.growth_factor == Approx(growth).epsilon(1e-12));
   CHECK(rep.lemma3.d_f == Approx(DF).epsilon(1e-12));
   CHECK(rep.lemma3.rhs == Approx(s.alpha - rep.free_energy_nominal + 2 * E + growth * DF).epsilon(1e-12));
+  // the proof's form subtracts the real state's estimate instead of the nominal's
+  CHECK(rep.lemma3.alpha_minus_free_energy_real == Approx(s.alpha - rep.free_energy_real).epsilon(1e-12));
+  CHECK(rep.lemma3.rhs_proof == Approx(s.alpha - rep.free_energy_real + 2 * E + growth * DF).epsilon(1e-12));
+  CHECK(rep.lemma3.rhs - rep.lemma3.rhs_proof == Approx(rep.free_energy_real - rep.free_energy_nominal).epsilon(1e-9));
 }
 
 TEST_CASE("RMPPI reduces to MPPI: beta = 0, x = x*, no disturbance, candidates feasible (same noise)", "[rmppi][degenerate]") {

@@ -83,26 +83,30 @@ void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S l
 
 }  // namespace detail
 
-/// Lemma 3's right-hand side (settings.hpp, Lemma3Terms) for real state x, nominal x_nom, applied u,
-/// F_MC(x_nom), the estimated Monte-Carlo error and the gamma in use: the one implementation the
-/// CPU and GPU controllers report.
+/// Lemma 3's right-hand sides (settings.hpp, Lemma3Terms) for real state x, nominal x_nom, applied u,
+/// F_MC(x_nom) and F_MC(x), the estimated Monte-Carlo error and the gamma in use: the one
+/// implementation the CPU and GPU controllers report.
 template <RolloutModel M>
 Lemma3Terms<typename M::Scalar> lemma3_terms(const M& model, const Settings<typename M::Scalar, M::kNU>& settings,
                                              const typename M::State& x, const typename M::State& x_nom,
                                              const typename M::Control& u, typename M::Scalar f_nominal,
-                                             typename M::Scalar mc_error, typename M::Scalar gamma) {
+                                             typename M::Scalar f_real, typename M::Scalar mc_error,
+                                             typename M::Scalar gamma) {
   using S = typename M::Scalar;
   const auto& l = settings.lemma3;
   const int T = settings.horizon;
   Lemma3Terms<S> r;
   r.alpha_minus_free_energy_nominal = settings.alpha - f_nominal;
+  r.alpha_minus_free_energy_real = settings.alpha - f_real;
   r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
   r.gamma = gamma;
   const S gT = std::pow(gamma, S(T));
   const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T) : (S(1) - gT) / (S(1) - gamma);
   r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
   r.d_f = (model.step(x, u) - x).norm() + (x_nom - x).norm();
-  r.rhs = r.alpha_minus_free_energy_nominal + S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
+  const S common = S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
+  r.rhs = r.alpha_minus_free_energy_nominal + common;
+  r.rhs_proof = r.alpha_minus_free_energy_real + common;
   return r;
 }
 
@@ -128,7 +132,7 @@ void complete_report(const M& model, const Settings<typename M::Scalar, M::kNU>&
   r.std_error_real = f_real.std_error;
   r.std_error_nominal = f_nom.std_error;
   r.effective_samples = effective_samples;
-  r.lemma3 = lemma3_terms(model, settings, x, r.x_nominal, r.u_applied, f_bound,
+  r.lemma3 = lemma3_terms(model, settings, x, r.x_nominal, r.u_applied, f_bound, f_real.value,
                           settings.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
 }
 
