@@ -248,10 +248,12 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                    "tighter than the iLQG bounds; compare the median ratios of the CCM and iLQG rows of each system. With "
                    "this program's conventions the bound's growth term scales with c (L_phi gamma^T + L_q sum gamma^t), so a "
                    "large sqrt(cond) can make the CCM bound looser even though its gamma is certified.");
-  report.paragraph("The lemma as stated has alpha - F_MC(x*_t); its proof ends by subtracting the real state's estimate "
-                   "F_MC(x_t), which gives the last two columns (green dashed line in the plots). The two forms differ by "
-                   "F_MC(x_t) - F_MC(x*_t): where the nominal state's free energy is the lower one, the proved form is the "
-                   "tighter, and the stated form does not follow from the proof where it is the higher one.");
+  report.paragraph("The lemma as stated has alpha - F_MC(x*_t). Its proof bounds F_MC(x_{t+1}) itself by alpha + 2 E_M^V + "
+                   "the growth term and then subtracts the real state's estimate F_MC(x_t); that form is in the last two "
+                   "columns (green dashed line in the plots). The two differ by F_MC(x_t) - F_MC(x*_t): where a disturbance "
+                   "has put the real state's free energy far above the nominal's, the proved form demands that it fall at "
+                   "once and fails where it does not; the stated form does not follow from the proof where F_MC(x*_t) > "
+                   "F_MC(x_t).");
   report.write(out / "report.md");
   ProgramSummary sum;
   sum.name = "free_energy_bound";
