@@ -1,5 +1,6 @@
 // Philox known answers, noise statistics, Lemma 1 (property test), Lemma 2 (importance weight =
-// density ratio), the rollout cost conventions (summed, not averaged), settings validation.
+// density ratio), Lemma 3 (its first inequality as a property under exact contraction; Lipschitz
+// estimates), the rollout cost conventions (summed, not averaged), settings validation.
 #include <catch2/catch.hpp>
 
 #include "ccmkit/rmppi/lemma3.hpp"
@@ -280,4 +281,100 @@ TEST_CASE("cast_settings copies every field into another scalar", "[rmppi][setti
   CHECK(b.lemma3.mc_error_sigmas == d.lemma3.mc_error_sigmas);
   CHECK(b.lemma3.disturbance_bound == d.lemma3.disturbance_bound);
   CHECK_NOTHROW(validate(f));
+}
+
+namespace {
+// x_{t+1} = x_t + dt u in the plane, unbounded controls: with k = -(1 - gamma)/dt (x - x*) the
+// tracking error obeys e_{t+1} = gamma e_t exactly, the exponential-tracking assumption of Lemma 3
+// with c = 1.
+struct PlanarSingleIntegrator {
+  using Scalar = double;
+  static constexpr int kNX = 2, kNU = 2;
+  using State = Vec<double, 2>;
+  using Control = Vec<double, 2>;
+  double dt = 0.1;
+  State step(const State& x, const Control& u) const { return x + dt * u; }
+  Control control_lower() const { return Control::Constant(-1e9); }
+  Control control_upper() const { return Control::Constant(1e9); }
+};
+struct ContractingFeedback {
+  double gain = 0;  // (1 - gamma) / dt
+  Control2 operator()(int, const Vec<double, 2>& x, const Vec<double, 2>& xn, const Control2&) const {
+    return -gain * (x - xn);
+  }
+};
+// q(x) = w_q g(x), phi(x) = w_phi g(x) with g either ||x - centre|| or the linear a^T x (||a|| = 1):
+// Lipschitz constants w_q and w_phi.
+struct LipschitzCost {
+  double w_q = 1, w_phi = 1;
+  Vec<double, 2> centre = Vec<double, 2>::Zero(), a = Vec<double, 2>(1, 0);
+  bool linear = false;
+  double g(const Vec<double, 2>& x) const { return linear ? a.dot(x) : (x - centre).norm(); }
+  double running(const Vec<double, 2>& x, int) const { return w_q * g(x); }
+  double terminal(const Vec<double, 2>& x) const { return w_phi * g(x); }
+};
+}  // namespace
+
+TEST_CASE("Lemma 3 core: F(x_0) <= F(x*_0) + (L_phi gamma^T + L_q sum gamma^t) ||x_0 - x*_0|| under exact contraction",
+          "[rmppi][lemma3]") {
+  // The proof's first step (eq. real_nominal_FE) as a property over random Lipschitz costs, states,
+  // rates and horizons: per rollout S(V, x_0) <= S(V, x*_0) + delta_1, hence the same for the
+  // Monte-Carlo free energies that share the likelihood-ratio term. delta_1 uses lemma3_terms'
+  // growth factor, so a wrong gamma power or geometric sum fails here. For a linear cost along e_0
+  // the per-rollout gap is exact: with q after every step (t = 1..T) it is
+  // (L_q sum_{t=1..T} gamma^t + L_phi gamma^T) ||e_0||, which is the growth factor minus L_q (1 - gamma^T) ||e_0||.
+  const PlanarSingleIntegrator model;
+  static_assert(RolloutModel<PlanarSingleIntegrator>);
+  std::mt19937_64 rng(31);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  std::normal_distribution<double> G(0.0, 1.0);
+  for (int trial = 0; trial < 60; ++trial) {
+    const bool linear = trial % 2 == 1;
+    Settings<double, 2> s;
+    s.samples = 64;
+    s.horizon = 3 + static_cast<int>(40 * U(rng));
+    s.lambda = 0.2 + 3 * U(rng);
+    s.sigma = (0.1 + U(rng)) * Mat<double, 2, 2>::Identity();
+    s.seed = static_cast<std::uint64_t>(trial);
+    const double gamma = 0.5 + 0.49 * U(rng);
+    LipschitzCost cost;
+    cost.linear = linear;
+    cost.w_q = 0.1 + 5 * U(rng);
+    cost.w_phi = 0.1 + 5 * U(rng);
+    cost.centre = Vec<double, 2>(G(rng), G(rng));
+    const Vec<double, 2> x0(G(rng), G(rng)), xn0 = x0 + (0.05 + 2 * U(rng)) * Vec<double, 2>(G(rng), G(rng)).normalized();
+    const double e0 = (x0 - xn0).norm();
+    cost.a = (x0 - xn0) / e0;
+    s.lemma3.lipschitz_running = cost.w_q;
+    s.lemma3.lipschitz_terminal = cost.w_phi;
+    const auto c = detail::make_constants(model, s);
+    const ContractingFeedback fb{(1 - gamma) / model.dt};
+    std::vector<Control2> Useq(static_cast<std::size_t>(s.horizon));
+    for (auto& u : Useq) u = Control2(G(rng), G(rng));
+    const auto terms = lemma3_terms(model, s, x0, xn0, Control2::Zero(), 0.0, 0.0, 0.0, gamma);
+    const double delta1 = terms.growth_factor * e0;
+    const double gT = std::pow(gamma, s.horizon);
+    const double exact_gap = (cost.w_q * gamma * (1 - gT) / (1 - gamma) + cost.w_phi * gT) * e0;
+    std::vector<double> real(static_cast<std::size_t>(s.samples)), nominal(real.size());
+    for (int n = 0; n < s.samples; ++n) {
+      const auto r = augmented_rollout(model, cost, fb, c, x0, xn0, Useq.data(), s.horizon, n, nullptr);
+      REQUIRE(r.real_state - r.nominal_state <= delta1 * (1 + 1e-12) + 1e-12);
+      if (linear) REQUIRE(r.real_state - r.nominal_state == Approx(exact_gap).epsilon(1e-9));
+      // ||e_t|| / ||e_0|| = gamma^t; e_t = x_t - x*_t loses digits to cancellation as gamma^t falls,
+      // and the t-th root of the estimate takes most of that back
+      REQUIRE(r.contraction == Approx(gamma).epsilon(1e-5));
+      const double shared_lr = r.nominal_open_loop - r.nominal_state;  // lambda (1-beta) sum 1/2 u^T S^-1 (u + 2 eps)
+      real[static_cast<std::size_t>(n)] = r.real_state + shared_lr;
+      nominal[static_cast<std::size_t>(n)] = r.nominal_state + shared_lr;
+    }
+    const double F_real = free_energy(real.data(), s.samples, s.lambda).value;
+    const double F_nom = free_energy(nominal.data(), s.samples, s.lambda).value;
+    INFO("trial " << trial << " T " << s.horizon << " gamma " << gamma);
+    REQUIRE(F_real <= F_nom + delta1 * (1 + 1e-12) + 1e-9);
+    if (linear) {
+      // every rollout has the same gap, so the free energies differ by exactly that gap
+      REQUIRE(F_real - F_nom == Approx(exact_gap).epsilon(1e-8));
+      REQUIRE(delta1 - exact_gap == Approx(cost.w_q * (1 - gT) * e0).epsilon(1e-9));
+    }
+  }
 }
