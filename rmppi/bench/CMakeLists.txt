@@ -9,5 +9,5 @@ if(TARGET ccmkit::ccm AND EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/cc
 endif()
 # The differential-drive benchmark problem of the MPPI-Generic paper (CPU MPPI timings).
 add_executable(bench_diff_drive bench_diff_drive.cpp)
-target_link_libraries(bench_diff_drive PRIVATE ccmkit::rmppi benchmark::benchmark)
+target_link_libraries(bench_diff_drive PRIVATE ccmkit_example_diff_drive benchmark::benchmark)
 ccmkit_target_warnings(bench_diff_drive)

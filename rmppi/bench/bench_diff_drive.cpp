@@ -1,4 +1,4 @@
-// The differential-drive MPPI benchmark (REFERENCE.md section 4; rmppi/diff_drive_benchmark.hpp):
+// The differential-drive MPPI benchmark (docs/models.md sec. 4; examples/diff_drive/include/ccmkit/examples/diff_drive_benchmark.hpp):
 // one CPU Mppi::optimize iteration (N rollouts x 100 steps, free energy, weights, sequence update)
 // from the benchmark's start state, for N = 128, 2048, 8192, 16384 and 1 or 2 worker threads, in
 // double (the CPU scalar). As in the published comparison (MPPI-Generic's and Nav2's timing loops),
@@ -7,7 +7,7 @@
 #include <benchmark/benchmark.h>
 
 #include "ccmkit/rmppi/controllers.hpp"
-#include "ccmkit/rmppi/diff_drive_benchmark.hpp"
+#include "ccmkit/examples/diff_drive_benchmark.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::rmppi;

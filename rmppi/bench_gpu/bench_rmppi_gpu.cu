@@ -19,7 +19,7 @@
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/metric_file.hpp"
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
-#include "ccmkit/rmppi/diff_drive_benchmark.hpp"
+#include "ccmkit/examples/diff_drive_benchmark.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
 
@@ -141,7 +141,7 @@ void bench_rmppi(const cuda::GpuSettings& gpu, const std::string& tag, bool with
   }
 }
 
-/// The differential-drive MPPI benchmark of REFERENCE.md sec. 4 (diff_drive_benchmark.hpp): MPPI
+/// The differential-drive MPPI benchmark of docs/models.md sec. 4 (diff_drive_benchmark.hpp): MPPI
 /// step time at 128 .. 16384 samples; the cost map lives in device memory.
 void bench_diff_drive(const cuda::GpuSettings& gpu, const std::string& tag) {
   const DiffDriveBenchmark<float> b;

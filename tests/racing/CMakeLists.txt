@@ -1,5 +1,7 @@
-# The car models are header-only systems code: their tests build in every configuration.
+# The car models are header-only code of the racing program (notebooks_cpp/racing/include), built
+# on ccmkit::systems: their tests build in every configuration.
 ccmkit_add_test(test_racing_models SOURCES test_car_models.cpp LIBS ccmkit::systems LABELS racing)
+target_include_directories(test_racing_models PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/include)
 # The racing support library lives in notebooks_cpp/ (absent with CCMKIT_BUILD_NOTEBOOKS=OFF or
 # CCMKIT_GPU_ONLY).
 if(TARGET ccmkit_racing_lib)

@@ -6,8 +6,8 @@
 #include <cmath>
 #include <random>
 
-#include "ccmkit/systems/autorally_plant.hpp"
-#include "ccmkit/systems/neural_car_model.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
+#include "ccmkit/racing/neural_car_model.hpp"
 
 using namespace ccmkit;
 using Plant = AutorallyPlant<double>;

@@ -9,7 +9,7 @@
 #include <vector>
 
 #include "ccmkit/racing/lqr_feedback.hpp"
-#include "ccmkit/systems/autorally_plant.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::racing;

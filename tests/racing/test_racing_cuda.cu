@@ -36,8 +36,8 @@
 #include "ccmkit/racing/lqr_feedback.hpp"
 #include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
-#include "ccmkit/systems/autorally_plant.hpp"
-#include "ccmkit/systems/neural_car_model.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
+#include "ccmkit/racing/neural_car_model.hpp"
 #include "parity.hpp"
 
 using namespace ccmkit;

@@ -9,8 +9,8 @@
 #include <vector>
 
 #include "ccmkit/racing/costs.hpp"
-#include "ccmkit/systems/autorally_plant.hpp"
-#include "ccmkit/systems/neural_car_model.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
+#include "ccmkit/racing/neural_car_model.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::racing;

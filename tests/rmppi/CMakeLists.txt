@@ -7,7 +7,7 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
 endif()
 if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_rmppi_gpu SOURCES test_rmppi_gpu.cu LIBS ccmkit::rmppi)
-  ccmkit_add_gpu_test(test_diff_drive_gpu SOURCES test_diff_drive_gpu.cu LIBS ccmkit::rmppi)
+  ccmkit_add_gpu_test(test_diff_drive_gpu SOURCES test_diff_drive_gpu.cu LIBS ccmkit_example_diff_drive)
 endif()
 if(CCMKIT_ENABLE_CUDA AND TARGET ccmkit::rmppi_cuda)
   # The CUDA back end against the CPU controllers (parity), skipped without a GPU.
@@ -17,6 +17,6 @@ endif()
 # The differential-drive benchmark problem. Its start-to-goal closed loop (about 3800 MPPI iterations
 # of 1024 x 100 rollouts) is a hidden Catch2 test run as its own ctest entry, labelled closed_loop
 # rather than unit, so the sanitizer pass (ctest -L unit) leaves it out.
-ccmkit_add_test(test_diff_drive SOURCES test_diff_drive.cpp LIBS ccmkit::rmppi LABELS rmppi)
+ccmkit_add_test(test_diff_drive SOURCES test_diff_drive.cpp LIBS ccmkit_example_diff_drive LABELS rmppi)
 add_test(NAME test_diff_drive_closed_loop COMMAND test_diff_drive "[closed_loop]")
 set_tests_properties(test_diff_drive_closed_loop PROPERTIES LABELS "rmppi;closed_loop")

@@ -1,4 +1,4 @@
-// The differential-drive MPPI benchmark (rmppi/diff_drive_benchmark.hpp): model step against closed
+// The differential-drive MPPI benchmark (examples/diff_drive/include/ccmkit/examples/diff_drive_benchmark.hpp): model step against closed
 // forms, the obstacle map, the cost's wrapping, float/double agreement of a rollout, and a closed
 // loop in which CPU MPPI with 1024 samples drives the robot from the start to the goal around the
 // obstacles.
@@ -11,7 +11,7 @@
 #include <type_traits>
 
 #include "ccmkit/rmppi/controllers.hpp"
-#include "ccmkit/rmppi/diff_drive_benchmark.hpp"
+#include "ccmkit/examples/diff_drive_benchmark.hpp"
 
 using namespace ccmkit;
 using namespace ccmkit::rmppi;

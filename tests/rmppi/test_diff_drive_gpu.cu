@@ -12,7 +12,7 @@
 #include <vector>
 
 #include "ccmkit/rmppi/controllers.hpp"
-#include "ccmkit/rmppi/diff_drive_benchmark.hpp"
+#include "ccmkit/examples/diff_drive_benchmark.hpp"
 #include "ccmkit/rmppi/sampling.hpp"
 
 using namespace ccmkit;

@@ -23,8 +23,8 @@
 #include "ccmkit/racing/track.hpp"
 #include "ccmkit/racing/training.hpp"
 #include "ccmkit/rmppi/controllers.hpp"
-#include "ccmkit/systems/autorally_plant.hpp"
-#include "ccmkit/systems/neural_car_model.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
+#include "ccmkit/racing/neural_car_model.hpp"
 #include "race_loop.hpp"
 
 namespace ccmkit::racing {
@@ -201,7 +201,7 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
 
   std::ofstream md(out + "/racing_report.md");
   md << "# AutoRally-style racing (the paper's Table I in simulation)\n\n";
-  md << "Plant: dynamic single-track car with Pacejka tyres and roll (`systems/autorally_plant.hpp`), 50 Hz. "
+  md << "Plant: dynamic single-track car with Pacejka tyres and roll (`notebooks_cpp/racing/include/ccmkit/racing/autorally_plant.hpp`), 50 Hz. "
      << "Controller model: " << model_note << ". Track: " << fmt(track.length(), 1) << " m centre line, "
      << fmt(2 * track.half_width(), 1) << " m wide. Cost: " << o.cost << " (slip limit " << o.slip_limit << " rad). "
      << "Disturbances: " << (o.disturbances ? std::to_string(o.friction_patches) + " friction patches (friction x 0.55-0.75), lateral pushes of 4-8 m/s^2 for 0.3 s at " + fmt(o.push_rate, 3) + "/s" : std::string("none"))

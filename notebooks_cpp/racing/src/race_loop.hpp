@@ -27,8 +27,8 @@
 #include "ccmkit/racing/race.hpp"
 #include "ccmkit/racing/track.hpp"
 #include "ccmkit/rmppi/settings.hpp"
-#include "ccmkit/systems/autorally_plant.hpp"
-#include "ccmkit/systems/neural_car_model.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
+#include "ccmkit/racing/neural_car_model.hpp"
 
 namespace ccmkit::racing::detail {
 

@@ -4,7 +4,7 @@
 // Both costs are state costs q(x_t, t) SUMMED over the horizon by the caller (not averaged), with
 // t the index of x_t in the horizon (rmppi's RolloutCost concept); there is no terminal cost. They
 // do not contain MPPI's control-cost (likelihood-ratio) term, which belongs to the sampler.
-// Weights follow REFERENCE.md section 4.
+// Weights follow docs/models.md sec. 4.
 //
 // Both also carry a wrong-way term w_wrong max(0, -v_along), v_along the world velocity projected
 // on the cost map's driving direction: without it a car that slows down can turn round for free

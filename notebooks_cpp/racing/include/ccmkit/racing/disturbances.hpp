@@ -8,7 +8,7 @@
 #include <vector>
 
 #include "ccmkit/racing/track.hpp"
-#include "ccmkit/systems/autorally_plant.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
 
 namespace ccmkit::racing {
 

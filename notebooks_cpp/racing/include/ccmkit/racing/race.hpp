@@ -23,7 +23,7 @@ struct SamplerSizes {
 /// CPU default ("fewer samples"): the whole program finishes in under 10 minutes on the 2-core
 /// development machine. alpha is above the nominal free energy at 9 m/s (~7500 with T = 40).
 inline constexpr SamplerSizes kCpuSamplerDefaults{64, 40, 8, 12000.0};
-/// GPU default: the paper's settings (about 2000 rollouts, horizon 100 = 2 s at 50 Hz; REFERENCE.md
+/// GPU default: the paper's settings (about 2000 rollouts, horizon 100 = 2 s at 50 Hz; docs/models.md
 /// sec. 4); alpha scaled with the horizon (costs are summed over it: 12000 x 100 / 40). Measured on
 /// the CPU at T = 100 (256 samples, 9 m/s, 10 s of driving, analytic and trained network models):
 /// free energies median ~6600, max ~9200, so 30000 stays above normal driving as 12000 does at T = 40.

@@ -18,8 +18,8 @@
 #include <vector>
 
 #include "ccmkit/racing/track.hpp"
-#include "ccmkit/systems/autorally_plant.hpp"
-#include "ccmkit/systems/neural_car_model.hpp"
+#include "ccmkit/racing/autorally_plant.hpp"
+#include "ccmkit/racing/neural_car_model.hpp"
 
 namespace ccmkit::racing {
 

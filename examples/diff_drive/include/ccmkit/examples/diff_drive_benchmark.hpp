@@ -1,5 +1,5 @@
 #pragma once
-// The differential-drive MPPI benchmark (REFERENCE.md section 4): the problem the MPPI-Generic
+// The differential-drive MPPI benchmark (docs/models.md sec. 4): the problem the MPPI-Generic
 // paper (Vlahov et al., arXiv 2409.07563) uses to compare GPU and CPU MPPI libraries.
 //
 // Problem (the paper's Table 1 and its comparison code, ACDSLab/MPPI_Paper_Example_Code,
@@ -239,7 +239,7 @@ inline double obstacle_profile(double d, double radius, double falloff) {
   return 0.5 * (1.0 + std::cos(3.141592653589793238463 * (d - radius) / falloff));
 }
 
-/// The benchmark's geometry (MPPI-Generic's comparison code, common.hpp): 11 m x 11 m at 0.1 m.
+/// The benchmark's geometry (MPPI-Generic's comparison code, its common header): 11 m x 11 m at 0.1 m.
 struct DiffDriveMapGeometry {
   int nx = 110, ny = 110;
   double resolution = 0.1;              ///< [m / cell]
