@@ -2,7 +2,7 @@
 // MPPI vs Tube-MPPI vs RMPPI under disturbances, RMPPI with two tracking feedbacks (iLQG gains
 // recomputed along the nominal each step, and CCM feedback with a certified metric through
 // rmppi::FixedFeedback), on two tasks:
-//  - the double-integrator circle task (REFERENCE.md: track a circle of radius 2, fail when leaving
+//  - the double-integrator circle task (docs/models.md: track a circle of radius 2, fail when leaving
 //    the annulus [1.675, 2.325]; dt 0.02, horizon 50, 1024 rollouts), with the standard and the
 //    robust cost, plus a harder setting (larger true noise and kicks); CCM: the committed
 //    offline/metrics/double_integrator.json (constant metric, lambda 0.8);
@@ -52,7 +52,7 @@ struct ComparisonSizes {
 /// about 1.2 us per rollout step, and 1024 takes about 13 CPU-minutes instead of the program's
 /// 3-minute budget on 2 cores), Manchester-3 with 256 (CCM solves a geodesic per rollout step).
 inline constexpr ComparisonSizes kComparisonCpuDefaults{256, 50, 64, 256, 30, 32};
-/// GPU default: the authors' circle test (1024 rollouts, horizon 50; REFERENCE.md sec. 1) and 1024
+/// GPU default: the authors' circle test (1024 rollouts, horizon 50; docs/models.md sec. 1) and 1024
 /// Manchester-3 rollouts with 64 samples per RMPPI candidate; horizons as on the CPU, so that the
 /// free energies (sums over the horizon) and the thresholds alpha keep their meaning.
 inline constexpr ComparisonSizes kComparisonGpuDefaults{1024, 50, 64, 1024, 30, 64};

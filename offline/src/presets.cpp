@@ -11,7 +11,7 @@ SynthesisSettings default_synthesis_settings(const std::string& name) {
   s.region_upper = model.upper;
   const double pi = 3.14159265358979323846;
   if (name == "double_integrator") {
-    // REFERENCE.md: constant metrics W = [[a I, b I], [b I, c I]]; C1 does not depend on x.
+    // docs/models.md: constant metrics W = [[a I, b I], [b I, c I]]; C1 does not depend on x.
     s.metric_states = {};
     s.degree = 0;
     s.region_lower = Eigen::VectorXd::Constant(4, -5.0);
@@ -44,7 +44,7 @@ SynthesisSettings default_synthesis_settings(const std::string& name) {
     s.bisection_steps = 4;
     s.initial_grid = 5;
   } else if (name == "flexible_link") {
-    // REFERENCE.md: W polynomial in x1 of degree 2, |x1| <= pi, |x2| <= 5.
+    // docs/models.md: W polynomial in x1 of degree 2, |x1| <= pi, |x2| <= 5.
     s.metric_states = {0};
     s.degree = 2;
     s.region_lower(0) = -pi;

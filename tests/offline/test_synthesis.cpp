@@ -1,4 +1,4 @@
-// Synthesis end to end: double integrator against REFERENCE.md, small Manchester-3 passing verify,
+// Synthesis end to end: double integrator against the published metrics (docs/models.md sec. 1), small Manchester-3 passing verify,
 // committed metrics re-verifying, bad settings.
 #include <catch2/catch.hpp>
 #include <Eigen/Dense>
@@ -29,7 +29,7 @@ TEST_CASE("Double integrator: constant metric with b + lambda a < 0 and W > 0", 
   CHECK(Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(C1).eigenvalues().maxCoeff() <= -s.eps);
   const Eigen::VectorXd ew = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(W).eigenvalues();
   CHECK(ew.minCoeff() >= s.w_lower * (1.0 - 1e-6));
-  // REFERENCE.md form W = [[a I, b I], [b I, c I]]: the optimum has that symmetry.
+  // docs/models.md form W = [[a I, b I], [b I, c I]]: the optimum has that symmetry.
   const double a = W(0, 0), b = W(0, 2), c = W(2, 2);
   CHECK(W(1, 1) == Approx(a).epsilon(1e-4));
   CHECK(W(1, 3) == Approx(b).epsilon(1e-4));

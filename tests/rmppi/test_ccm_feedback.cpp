@@ -13,7 +13,7 @@ using namespace ccmkit::rmppi::test;
 
 namespace {
 using Ccm = ccm::CcmFeedback<DI, 1>;
-// Published constant metric for lambda = 0.8 (REFERENCE.md sec. 1) with its exact bounds.
+// Published constant metric for lambda = 0.8 (docs/models.md sec. 1) with its exact bounds.
 Ccm make_ccm(double& w_lower, double& w_upper) {
   const auto metric = ccm::published_double_integrator_metric(0.8);
   w_lower = metric.w_lower;

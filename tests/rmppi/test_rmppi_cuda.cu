@@ -158,7 +158,7 @@ auto odd_step_kick(const Vec<double, NX>& d) {
 
 template <class S>
 ccm::CcmFeedback<DoubleIntegrator<S>, 1> di_ccm() {
-  // The published constant dual metric for lambda = 0.8 (REFERENCE.md sec. 1), read from the file
+  // The published constant dual metric for lambda = 0.8 (docs/models.md sec. 1), read from the file
   // the offline module certified.
   const auto data = ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/double_integrator.json");
   return ccm::CcmFeedback<DoubleIntegrator<S>, 1>(DoubleIntegrator<S>{}, ccm::to_polynomial_metric<S, 4, 1>(data));

@@ -1,5 +1,5 @@
 #pragma once
-// The CCM conditions at one point (REFERENCE.md sec. 2), shared by the online tests and the offline
+// The CCM conditions at one point (docs/models.md sec. 2), shared by the online tests and the offline
 // dense certifier so there is ONE implementation of C1.
 //
 // With A = df/dx and d_f W = sum_j (dW/dx_j) f_j:

@@ -1,5 +1,5 @@
 #pragma once
-// CCM tracking feedback laws (REFERENCE.md sec. 2), u = u_nom + k(x, x_nom, u_nom):
+// CCM tracking feedback laws (docs/models.md sec. 2), u = u_nom + k(x, x_nom, u_nom):
 //
 //  - min-norm (Singh et al.): with the geodesic gamma from x_nom (s = 0) to x (s = 1), its energy E
 //    and g0 = gamma_s(0), g1 = gamma_s(1),

@@ -1,5 +1,5 @@
 #pragma once
-// Pseudospectral geodesics (Leung & Manchester, ACC 2017; REFERENCE.md sec. 2) with the built-in
+// Pseudospectral geodesics (Leung & Manchester, ACC 2017; docs/models.md sec. 2) with the built-in
 // allocation-free __host__ __device__ Newton solver.
 //
 // Curve: gamma(s) = sum_{j=0}^{D} c_j T_j(2 s - 1), s in [0, 1], gamma(0) = x_start (the nominal

@@ -1,5 +1,5 @@
 #pragma once
-// Polynomial dual contraction metric W(x) = sum_i W_i m_i(x) (REFERENCE.md sec. 2), evaluated
+// Polynomial dual contraction metric W(x) = sum_i W_i m_i(x) (docs/models.md sec. 2), evaluated
 // allocation-free in host and device code.
 //
 //  - m_i(x) = prod_a x_{dep[a]}^{e_ia} are monomials of a chosen subset of the states (dep);

@@ -1,5 +1,5 @@
 #pragma once
-// The ccmkit metric file, format "ccmkit-metric" version 1 (see docs in metric_format.md, agreed
+// The ccmkit metric file, format "ccmkit-metric" version 1 (see docs/metric_format.md, agreed
 // with the offline synthesiser). Host-only. Loading validates everything and throws
 // MetricFileError (a std::invalid_argument) naming the JSON field; saving validates first, so a
 // file written by save_metric_file always loads.

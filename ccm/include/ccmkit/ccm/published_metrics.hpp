@@ -1,5 +1,5 @@
 #pragma once
-// The published constant dual metrics of the planar double integrator (REFERENCE.md sec. 1), as
+// The published constant dual metrics of the planar double integrator (docs/models.md sec. 1), as
 // ready-to-use PolynomialDualMetric objects with their exact bounds. They are the independent
 // reference the tests, benchmarks and examples compare against; the project's own synthesised
 // metric is offline/metrics/double_integrator.json.
@@ -26,7 +26,7 @@ struct DoubleIntegratorConstantMetric {
   double c = 0;
 };
 
-/// The three published metrics (REFERENCE.md sec. 1), by increasing rate.
+/// The three published metrics (docs/models.md sec. 1), by increasing rate.
 inline constexpr DoubleIntegratorConstantMetric kPublishedDoubleIntegratorMetrics[] = {
     {0.8, 2.0459, -1.9129, 5.2164},
     {1.5, 3.6390, -7.1124, 24.9434},

@@ -1,6 +1,6 @@
 #pragma once
 // Offline CCM synthesis: Ipopt NLP on a sample set + dense certification + exchange loop + outer
-// bisection over lambda. See src/ccm_nlp.cpp for the NLP and REFERENCE.md sec. 2 for the conditions.
+// bisection over lambda. See src/ccm_nlp.cpp for the NLP and docs/models.md sec. 2 for the conditions.
 //
 // Conventions: lambda is the contraction rate [1/s] in C1 (the "2 lambda W" term), eps the margin
 // (C1 matrix <= -eps I), w_lower fixed (default 1, C1 is homogeneous in W) and w_upper minimised,
