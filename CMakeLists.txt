@@ -2,12 +2,17 @@ cmake_minimum_required(VERSION 3.25)
 project(ccmkit VERSION 0.1.0 LANGUAGES CXX
         DESCRIPTION "Control contraction metrics, iLQG and Robust MPPI for nonlinear tracking control")
 
-set(CMAKE_CXX_STANDARD 20)
-set(CMAKE_CXX_STANDARD_REQUIRED ON)
-set(CMAKE_CXX_EXTENSIONS OFF)
-set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
-if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
-  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+# Global settings only when ccmkit is the top-level project: as a subproject (add_subdirectory,
+# FetchContent) it must not force the parent's build type or standard. Every ccmkit target asks for
+# C++20 itself (target_compile_features in cmake/CcmkitModule.cmake).
+if(PROJECT_IS_TOP_LEVEL)
+  set(CMAKE_CXX_STANDARD 20)
+  set(CMAKE_CXX_STANDARD_REQUIRED ON)
+  set(CMAKE_CXX_EXTENSIONS OFF)
+  set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+  if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+    set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+  endif()
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -19,9 +24,10 @@ include(CheckLanguage)
 # and their tests). This is the configuration used on the GPU machine, where Ipopt, NLopt and Ceres
 # cannot be installed.
 option(CCMKIT_GPU_ONLY "Build only the parts that need Eigen, CUDA and Catch2" OFF)
-option(CCMKIT_BUILD_TESTS "Build the Catch2 unit tests" ON)
-option(CCMKIT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
-option(CCMKIT_BUILD_NOTEBOOKS "Build the comparison programs in notebooks_cpp/" ON)
+# Tests, benchmarks and programs default to ON only when ccmkit is the top-level project.
+option(CCMKIT_BUILD_TESTS "Build the Catch2 unit tests" ${PROJECT_IS_TOP_LEVEL})
+option(CCMKIT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ${PROJECT_IS_TOP_LEVEL})
+option(CCMKIT_BUILD_NOTEBOOKS "Build the comparison programs in notebooks_cpp/" ${PROJECT_IS_TOP_LEVEL})
 option(CCMKIT_SANITIZE "Build host code with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 
 check_language(CUDA)
@@ -33,10 +39,9 @@ endif()
 option(CCMKIT_ENABLE_CUDA "Build the CUDA targets (default ON when nvcc is found)" ${_ccmkit_cuda_default})
 
 if(CCMKIT_ENABLE_CUDA)
-  if(NOT DEFINED CMAKE_CUDA_ARCHITECTURES)
-    # Hopper (H100/H200) is the development GPU; override on the command line for others.
-    set(CMAKE_CUDA_ARCHITECTURES 90)
-  endif()
+  # Hopper (H100/H200) is the development GPU; set e.g. -DCMAKE_CUDA_ARCHITECTURES="80;90" (or
+  # "native") for others. A value given by the user or a parent project wins.
+  set(CMAKE_CUDA_ARCHITECTURES 90 CACHE STRING "CUDA architectures to build the GPU back end for")
   enable_language(CUDA)
   # CMake 3.25's NVIDIA module stops at C++17; nvcc >= 12 accepts -std=c++20, so the CUDA20
   # dialect is declared here (later CMake versions do the same themselves).
@@ -95,6 +100,7 @@ add_subdirectory(systems)
 add_subdirectory(ilqg)
 add_subdirectory(ccm)
 add_subdirectory(rmppi)
+add_subdirectory(examples)
 if(NOT CCMKIT_GPU_ONLY)
   add_subdirectory(offline)
 endif()
@@ -106,6 +112,9 @@ endif()
 if(CCMKIT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+  if(NOT CCMKIT_GPU_ONLY)
+    add_subdirectory(docs)  # Doxygen and citation checks (docs/CMakeLists.txt)
+  endif()
 endif()
 
 # ---- Install and package config ------------------------------------------------------------

@@ -1,13 +1,14 @@
 #!/usr/bin/env bash
 # Installs the Debian packages ccmkit needs (only those missing), then configures and builds.
-# Usage: scripts/setup.sh <build-dir> [extra cmake arguments...]
+# Usage: [CCMKIT_BUILD_TARGETS="t1 t2"] scripts/setup.sh <build-dir> [extra cmake arguments...]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build=${1:-"$here/build"}
 shift || true
 
 packages=(build-essential cmake pkg-config libeigen3-dev catch2 coinor-libipopt-dev libnlopt-dev
-          libnlopt-cxx-dev libceres-dev nlohmann-json3-dev libcli11-dev gnuplot-nox libbenchmark-dev)
+          libnlopt-cxx-dev libceres-dev nlohmann-json3-dev libcli11-dev gnuplot-nox libbenchmark-dev
+          doxygen python3)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
@@ -29,4 +30,10 @@ if [ -x /usr/local/cuda/bin/nvcc ] && ! command -v nvcc >/dev/null; then
 fi
 jobs=$(nproc 2>/dev/null || echo 2)
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_WERROR=ON "${cuda_args[@]}" "$@"
-cmake --build "$build" -j"$jobs"
+# CCMKIT_BUILD_TARGETS (space-separated) builds only those targets and what they need.
+if [ -n "${CCMKIT_BUILD_TARGETS:-}" ]; then
+  read -ra targets <<< "$CCMKIT_BUILD_TARGETS"
+  cmake --build "$build" -j"$jobs" --target "${targets[@]}"
+else
+  cmake --build "$build" -j"$jobs"
+fi
