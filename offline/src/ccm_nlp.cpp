@@ -1,13 +1,16 @@
 // The CCM synthesis NLP for Ipopt.
 //
-// Formulation (REFERENCE.md sec. 2, issue 4). Every matrix inequality P(z) >= 0 at a sample is
-// replaced by the equality P(z) = L L^T with L lower triangular and diag(L) >= 0 (a Cholesky slack).
-// Why this form: a symmetric matrix is positive semidefinite iff it has such a factor, the
-// constraint is a polynomial (quadratic) in the slacks and linear in the metric coefficients, so
-// first and second derivatives are exact and cheap, and Ipopt's interior point handles the
-// diagonal bounds. Strictness comes from the margins in P itself (eps on C1, w_lower on W), not
-// from a lower bound delta > 0 on diag(L), which would impose an unnecessary (and
-// scale-dependent) extra margin.
+// Formulation (docs/models.md sec. 2, issue 4). Every matrix inequality P(z) >= 0 at a sample is
+// replaced by the equality P(z) = L L^T with L lower triangular and diag(L) >= delta (a Cholesky
+// slack). Why this form: a symmetric matrix is positive semidefinite iff it has such a factor with
+// delta = 0, the constraint is a polynomial (quadratic) in the slacks and linear in the metric
+// coefficients, so first and second derivatives are exact and cheap, and Ipopt's interior point
+// handles the diagonal bounds. The certified strictness comes from the margins in P itself (eps on
+// C1, w_lower on W). delta (NlpData::slack_diagonal_min) is the synthesis default 0.1
+// (SynthesisSettings::slack_diagonal_min): a lower bound on diag(L) keeps the constraint Jacobian,
+// which is linear in L, away from rank deficiency where P is nearly singular; its price is a small
+// extra margin (P's diagonal entries >= delta^2 and det P >= delta^(2n)), which is scale-dependent and
+// the reason delta is a setting (`ccmkit synthesize --slack-delta`) rather than a constant.
 //
 // Objective: w_upper + regularization * (|c|^2 + |rho|^2). With w_lower fixed (C1 is homogeneous in
 // W), w_upper / w_lower is the condition bound. The regulariser keeps the otherwise flat directions

@@ -1,5 +1,5 @@
 #pragma once
-// The sampling core shared by the CPU and (later) the GPU back ends: one function per rollout,
+// The sampling core shared by the CPU and the GPU back ends: one function per rollout,
 // CCMKIT_HD, allocation-free, templated on the scalar through the model.
 //
 // ---- The control-cost (likelihood-ratio) term, derived --------------------------------------

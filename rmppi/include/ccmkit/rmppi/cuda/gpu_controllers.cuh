@@ -9,7 +9,7 @@
 // One iteration (step):
 //   - one host-to-device copy (the measured state and two flags, from pinned memory),
 //   - a fixed chain of kernels (kernels.cuh): rollouts, free energies and weights, weighted noise
-//     sums, a small end-of-step kernel (MPPI: 3, Tube-MPPI: 4, RMPPI: 7 launches),
+//     sums, a small end-of-step kernel (MPPI and Tube-MPPI: 4 launches, RMPPI: 7),
 //   - one device-to-host copy: the StepOutput (applied control, free energies, candidate, ...).
 // The chain is captured once into a CUDA graph and replayed (GpuSettings::use_graph); all buffers
 // are allocated at construction, none per iteration. The control sequence, nominal state, gains and
