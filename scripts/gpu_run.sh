@@ -4,17 +4,20 @@
 # CUDA test binaries under compute-sanitizer memcheck and racecheck, runs the GPU benchmarks and
 # prints a summary table last. Logs and the benchmark table go to $OUT (or /tmp/ccmkit-gpu-out).
 #   scripts/gpu_run.sh [--prebuilt BUILD_DIR] [--no-tests] [--no-sanitizer] [--no-bench] [--bench-iterations N]
-#                      [--race] [--notebooks]
+#                      [--race] [--notebooks] [--profile]
 # --race: also a short GPU race of ccmkit_racing (1 lap at 7 m/s per controller, analytic model;
 # built when .deps/include holds CLI/CLI.hpp), output in $OUT/racing.
 # --notebooks: also ccmkit_free_energy_bound and ccmkit_controller_comparison on the GPU at their GPU
 # default sizes (built when .deps/include holds CLI/CLI.hpp; CCMKIT_NOTEBOOK_TIMEOUT seconds each,
 # default 420), output in $OUT/free_energy_bound and $OUT/controller_comparison.
+# --profile: the kernels of one differential-drive MPPI step under Nsight Compute (ncu, clocks left
+# alone), without the CUDA graph so every launch is seen, at 128, 2048 and 16384 samples: per-kernel
+# GPU durations in $OUT/profile_<n>.txt, to set against the step's host wall time.
 set -uo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 out=${OUT:-/tmp/ccmkit-gpu-out}
 mkdir -p "$out"
-sanitizer=1 bench=1 tests=1 iters=300 prebuilt="" race=0 notebooks=0
+sanitizer=1 bench=1 tests=1 iters=300 prebuilt="" race=0 notebooks=0 profile=0
 while (($#)); do
   case $1 in
     --prebuilt) prebuilt=$2; shift ;;  # run binaries built elsewhere (GPU_ONLY, static CUDA runtime)
@@ -24,6 +27,7 @@ while (($#)); do
     --bench-iterations) iters=$2; shift ;;
     --race) race=1 ;;
     --notebooks) notebooks=1 ;;
+    --profile) profile=1 ;;
     *) echo "unknown argument $1" >&2; exit 2 ;;
   esac
   shift
@@ -77,6 +81,22 @@ fi
 if ((bench)); then
   "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations "$iters" --markdown "$out/bench_rmppi_gpu.md" > "$out/bench.log" 2>&1
   row "bench_rmppi_gpu" "rc=$? (bench_rmppi_gpu.md)"
+fi
+
+if ((profile)); then
+  ncu_bin=$(command -v ncu || ls /usr/local/cuda/bin/ncu /opt/nvidia/nsight-compute/*/ncu 2>/dev/null | head -1)
+  if [[ -x $ncu_bin ]]; then
+    for n in 128 2048 16384; do
+      # 30 timed steps after warm-up; the summary averages each kernel over its launches.
+      timeout 150 "$ncu_bin" --clock-control none --cache-control none --print-summary per-kernel \
+        --metrics gpu__time_duration.sum,launch__grid_size,launch__block_size,launch__registers_per_thread \
+        "$build/rmppi/bench_gpu/bench_rmppi_gpu" --iterations 30 --only diff_drive_nograph --samples "$n" \
+        > "$out/profile_$n.txt" 2>&1
+      row "ncu diff-drive step, $n samples" "rc=$? (profile_$n.txt)"
+    done
+  else
+    row "ncu profile" "ncu not found"
+  fi
 fi
 
 if ((race)); then

@@ -4,7 +4,10 @@
 // applied control plus a seeded random push every step, so the geodesics and gains keep working),
 // discards warm-up steps, and reports the median and 90th percentile of the host wall time of
 // step(): one full iteration including the input copy, every kernel and the result copy.
-// Usage: bench_rmppi_gpu [--iterations N] [--markdown FILE]
+// Usage: bench_rmppi_gpu [--iterations N] [--markdown FILE] [--only diff_drive|diff_drive_nograph [--samples N]]
+// --only runs one differential-drive case (default GPU settings, or without the CUDA graph) at one
+// sample count (--samples, default all four): short enough to run under Nsight Compute
+// (scripts/gpu_run.sh --profile), which times every kernel of the step.
 #include <algorithm>
 #include <chrono>
 #include <cstdio>
@@ -143,7 +146,7 @@ void bench_rmppi(const cuda::GpuSettings& gpu, const std::string& tag, bool with
 
 /// The differential-drive MPPI benchmark of docs/models.md sec. 4 (diff_drive_benchmark.hpp): MPPI
 /// step time at 128 .. 16384 samples; the cost map lives in device memory.
-void bench_diff_drive(const cuda::GpuSettings& gpu, const std::string& tag) {
+void bench_diff_drive(const cuda::GpuSettings& gpu, const std::string& tag, int only_samples = 0) {
   const DiffDriveBenchmark<float> b;
   cuda::DeviceBuffer<float> cells(b.cells().size());
   cuda::check(cudaMemcpy(cells.data(), b.cells().data(), sizeof(float) * b.cells().size(), cudaMemcpyHostToDevice),
@@ -151,6 +154,7 @@ void bench_diff_drive(const cuda::GpuSettings& gpu, const std::string& tag) {
   auto cost = b.cost();
   cost.map.cells = cells.data();
   for (int n : {128, 2048, 8192, 16384}) {
+    if (only_samples > 0 && n != only_samples) continue;
     cuda::GpuMppi<DiffDriveModel<float>, DiffDriveCost<float>> c(b.model(), cost, b.settings(n), gpu);
     time_controller("MPPI differential drive" + tag, n, c, b.model(), b.start(), 0.0, 150);
   }
@@ -184,10 +188,25 @@ void bench_cpu_rmppi(int samples) {
 }  // namespace
 
 int main(int argc, char** argv) {
-  std::string markdown;
+  std::string markdown, only;
+  int only_samples = 0;
   for (int i = 1; i < argc; ++i) {
     if (!std::strcmp(argv[i], "--iterations") && i + 1 < argc) g_iterations = std::max(10, std::atoi(argv[++i]));
     else if (!std::strcmp(argv[i], "--markdown") && i + 1 < argc) markdown = argv[++i];
+    else if (!std::strcmp(argv[i], "--only") && i + 1 < argc) only = argv[++i];
+    else if (!std::strcmp(argv[i], "--samples") && i + 1 < argc) only_samples = std::atoi(argv[++i]);
+    else {
+      std::fprintf(stderr, "bench_rmppi_gpu: unknown or incomplete argument '%s'\n", argv[i]);
+      return 2;
+    }
+  }
+  if (!only.empty() && only != "diff_drive" && only != "diff_drive_nograph") {
+    std::fprintf(stderr, "bench_rmppi_gpu: --only '%s', expected diff_drive or diff_drive_nograph\n", only.c_str());
+    return 2;
+  }
+  if (only_samples != 0 && only_samples != 128 && only_samples != 2048 && only_samples != 8192 && only_samples != 16384) {
+    std::fprintf(stderr, "bench_rmppi_gpu: --samples %d, expected 128, 2048, 8192 or 16384\n", only_samples);
+    return 2;
   }
   std::string why;
   if (!cuda::device_available(&why)) {
@@ -199,6 +218,13 @@ int main(int argc, char** argv) {
   std::printf("device: %s, %d SMs\n", prop.name, prop.multiProcessorCount);
   try {
     cuda::GpuSettings def;
+    if (!only.empty()) {
+      cuda::GpuSettings g = def;
+      g.use_graph = only == "diff_drive";
+      bench_diff_drive(g, g.use_graph ? "" : ", no graph", only_samples);
+      for (const auto& r : g_results) std::printf("%s | %d | %.1f | %.1f\n", r.name.c_str(), r.samples, r.median_us, r.p90_us);
+      return 0;
+    }
     bench_diff_drive(def, "");
     for (int b : {32, 128, 256}) {
       cuda::GpuSettings g = def;
