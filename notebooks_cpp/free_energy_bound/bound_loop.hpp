@@ -13,12 +13,15 @@
 #include <initializer_list>
 #include <random>
 #include <string>
+#include <utility>
 #include <vector>
 
 #include "backend.hpp"
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/rmppi/costs.hpp"
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/rmppi/lemma3.hpp"
+#include "ccmkit/rmppi/lemma3_metric.hpp"
 #include "ccmkit/rmppi/model.hpp"
 #include "ccmkit/rmppi/settings.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
@@ -27,14 +30,23 @@
 
 namespace ccmkit::notebooks::bound {
 
+/// One form of Lemma 3's right-hand side along a run (docs/lemma3.md): per step t the bound on
+/// F_MC(x_{t+1}) - F_MC(x_t) as stated (alpha - F_MC(x*_t)) with the resampling E_M^V (`bound`), as
+/// proved (alpha - F_MC(x_t), `bound_proof`), as stated with the delta-method E_M^V (`bound_delta`),
+/// and the per-step rate gamma the form used.
+struct FormSeries {
+  std::string name;  // "CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG worst-case"
+  std::vector<double> bound, bound_proof, bound_delta, gamma;
+};
+
 struct CaseResult {
   std::string name, gamma_source;
-  // Per step t: growth F_MC(x_{t+1}) - F_MC(x_t), and Lemma 3's right-hand side at step t as stated
-  // (alpha - F_MC(x*_t), `bound`) and as proved (alpha - F_MC(x_t), `bound_proof`; settings.hpp).
-  std::vector<double> growth, bound, bound_proof;
-  double fraction_held = 0, median_ratio = 0, mean_ratio = 0, gamma_mean = 0;
-  double fraction_held_proof = 0, median_ratio_proof = 0;
-  int positive_steps = 0;
+  // Per step t: growth F_MC(x_{t+1}) - F_MC(x_t) of the real system's free energy, the forms of the
+  // bound that apply to the case's feedback, and the Monte-Carlo errors E_M^V at step t (delta
+  // method as the controllers report it; jackknife; bootstrap; all times mc_error_sigmas).
+  std::vector<double> growth;
+  std::vector<FormSeries> forms;
+  std::vector<double> effective_samples, mc_error_delta, mc_error_jackknife, mc_error_bootstrap;
   bool finite = true;
 };
 
@@ -45,32 +57,139 @@ inline double median_of(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-// Closed loop: the plant adds control noise of `noise_ratio` times the assumed covariance.
-template <class Controller, class Model>
-CaseResult run_case(const std::string& name, Controller& ctrl, const Model& model, typename Model::State x,
-                    const Mat<double, Model::kNU, Model::kNU>& sigma, double noise_ratio, int steps, std::uint64_t seed) {
+/// The last step's sample costs of an RMPPI controller of either back end, in double: S^real
+/// (F_MC(x)) and the nominal open-loop costs (F_MC(x*)).
+template <class Controller>
+void last_sample_costs(const Controller& ctrl, std::vector<double>& real, std::vector<double>& nominal) {
+  real.clear();
+  nominal.clear();
+  if constexpr (requires { ctrl.last_costs(0); }) {  // rmppi::cuda::GpuRmppi: (0) S^real, (2) nominal open loop
+    for (auto v : ctrl.last_costs(0)) real.push_back(double(v));
+    for (auto v : ctrl.last_costs(2)) nominal.push_back(double(v));
+  } else {  // rmppi::Rmppi
+    for (const auto& a : ctrl.last_augmented_costs()) {
+      real.push_back(double(a.real));
+      nominal.push_back(double(a.nominal_open_loop));
+    }
+  }
+}
+
+/// Resampling Monte-Carlo errors of F_MC(x) and F_MC(x*) (lemma3.hpp): sigmas times the larger of
+/// the two systems' jackknife and bootstrap standard errors (200 resamples seeded with `seed`).
+inline std::pair<double, double> resampling_mc_errors(const std::vector<double>& real, const std::vector<double>& nominal,
+                                                      double lambda, double sigmas, std::uint64_t seed) {
+  const int n = static_cast<int>(real.size());
+  const double jack = std::max(rmppi::free_energy_jackknife_std_error(real.data(), n, lambda),
+                               rmppi::free_energy_jackknife_std_error(nominal.data(), n, lambda));
+  const double boot = std::max(rmppi::free_energy_bootstrap_std_error(real.data(), n, lambda, 200, 2 * seed),
+                               rmppi::free_energy_bootstrap_std_error(nominal.data(), n, lambda, 200, 2 * seed + 1));
+  return {sigmas * jack, sigmas * boot};
+}
+
+/// The host's iLQG worst-case rate at one step: gains recomputed by a copy of the CPU provider along
+/// the nominal trajectory from x*_t under the controller's sequence U (after the step's update, which
+/// the GPU and CPU controllers both expose), then closed_loop_worst_case_rate over the nominal
+/// states, x*_t +- e_t and 4 states per step in the ball of radius ||e_t||, e_t = x_t - x*_t.
+template <class Model, class Ilqg>
+double ilqg_worst_case_rate(const Model& model, Ilqg provider, const typename Model::State& x_nom,
+                            const std::vector<typename Model::Control>& U, const typename Model::State& x, std::uint64_t seed) {
+  const int T = static_cast<int>(U.size());
+  std::vector<typename Model::State> xs(static_cast<std::size_t>(T + 1));
+  std::vector<typename Model::Control> us(U.size());
+  xs[0] = x_nom;
+  for (int t = 0; t < T; ++t) {
+    us[static_cast<std::size_t>(t)] = clamp_control(model.system, U[static_cast<std::size_t>(t)]);
+    xs[static_cast<std::size_t>(t + 1)] = model.step(xs[static_cast<std::size_t>(t)], us[static_cast<std::size_t>(t)]);
+  }
+  provider.update(xs.data(), us.data(), T);
+  const typename Model::State e0 = x - x_nom;
+  return rmppi::closed_loop_worst_case_rate(model, xs, us, provider.gains.K, e0, e0.norm(), 4, seed);
+}
+
+// Closed loop of one feedback of `sys`: the plant adds control noise of sys.noise_ratio times the
+// assumed covariance; every step evaluates the forms of Lemma 3 that apply (CCM: Euclidean and
+// metric; iLQG: empirical and worst-case rate) with the same library functions on either back end.
+template <class System, class Controller>
+CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps, std::uint64_t seed) {
+  using Model = typename System::Model;
+  using State = typename Model::State;
   using Control = typename Model::Control;
+  const auto& model = sys.model;
+  const auto& settings = use_ccm ? sys.ccm_settings : sys.ilqg_settings;
+  const auto& l3 = settings.lemma3;
+  const int T = settings.horizon;
   CaseResult r;
-  r.name = name;
+  r.name = sys.name + (use_ccm ? "_ccm" : "_ilqg");
+  r.forms.resize(2);
+  r.forms[0].name = use_ccm ? "CCM Euclidean" : "iLQG empirical";
+  r.forms[1].name = use_ccm ? "CCM metric" : "iLQG worst-case";
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0, 1);
-  const Mat<double, Model::kNU, Model::kNU> L = plant_noise_factor(noise_ratio, sigma);
-  double prev_F = 0, prev_bound = 0, prev_bound_proof = 0, gamma_sum = 0;
+  const Mat<double, Model::kNU, Model::kNU> L = plant_noise_factor(sys.noise_ratio, settings.sigma);
+  State x = sys.x0;
+  double prev_F = 0;
+  std::vector<double> real, nominal;
+  struct Pending {
+    double rhs[2], rhs_proof[2], rhs_delta[2], gamma[2];
+  } prev{};
   for (int k = 0; k <= steps; ++k) {
     const auto rep = ctrl.step(controller_state<Controller>(x));
     const Control u = rep.u_applied.template cast<double>();
-    const double F = double(rep.free_energy_real), rhs = double(rep.lemma3.rhs);
-    const double rhs_proof = double(rep.lemma3.rhs_proof);
-    if (!std::isfinite(F) || !std::isfinite(rhs) || !std::isfinite(rhs_proof) || !u.allFinite()) r.finite = false;
+    const State x_nom = rep.x_nominal.template cast<double>();
+    const double F = double(rep.free_energy_real), F_nom = double(rep.free_energy_nominal);
+    if (!std::isfinite(F) || !std::isfinite(F_nom) || !u.allFinite() || !x_nom.allFinite()) r.finite = false;
+    // Monte-Carlo errors.
+    last_sample_costs(ctrl, real, nominal);
+    const double e_delta = double(rep.lemma3.mc_error_bound);
+    const auto [e_jack, e_boot] = resampling_mc_errors(real, nominal, settings.lambda, l3.mc_error_sigmas, seed * 100003u + unsigned(k));
+    const double e_res = std::max(e_jack, e_boot);
+    // The forms' distances and growth factors.
+    const State x_next_nominal = model.step(x, u);
+    Pending cur{};
+    double growth[2], d_step[2], d_track[2];
+    if (use_ccm) {
+      growth[0] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, l3.gamma, T, l3.tracking_constant);
+      d_step[0] = (x_next_nominal - x).norm();
+      d_track[0] = (x_nom - x).norm();
+      growth[1] = rmppi::lemma3_growth_factor(sys.lipschitz_terminal_metric, sys.lipschitz_running_metric, l3.gamma, T, 1.0);
+      d_step[1] = rmppi::geodesic_distance_upper(sys.ccm.metric(), sys.ccm.solver(), x, x_next_nominal);
+      d_track[1] = rmppi::geodesic_distance_upper(sys.ccm.metric(), sys.ccm.solver(), x_nom, x);
+      cur.gamma[0] = cur.gamma[1] = l3.gamma;
+    } else {
+      std::vector<Control> U;
+      for (const auto& v : ctrl.control_sequence()) U.push_back(v.template cast<double>());
+      cur.gamma[0] = double(rep.lemma3.gamma);
+      cur.gamma[1] = ilqg_worst_case_rate(model, sys.ilqg, x_nom, U, x, seed * 100003u + unsigned(k));
+      for (int f = 0; f < 2; ++f) {
+        growth[f] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, cur.gamma[f], T, 1.0);
+        d_step[f] = (x_next_nominal - x).norm();
+        d_track[f] = (x_nom - x).norm();
+      }
+    }
+    for (int f = 0; f < 2; ++f) {
+      const auto b = rmppi::lemma3_bound(settings.alpha, F_nom, F, e_res, growth[f], d_step[f], d_track[f]);
+      cur.rhs[f] = b.rhs;
+      cur.rhs_proof[f] = b.rhs_proof;
+      cur.rhs_delta[f] = b.rhs - 2 * e_res + 2 * e_delta;
+      if (!std::isfinite(b.rhs) && !(b.rhs > 0)) r.finite = false;
+    }
     if (k > 0) {
       r.growth.push_back(F - prev_F);
-      r.bound.push_back(prev_bound);
-      r.bound_proof.push_back(prev_bound_proof);
+      for (int f = 0; f < 2; ++f) {
+        r.forms[static_cast<std::size_t>(f)].bound.push_back(prev.rhs[f]);
+        r.forms[static_cast<std::size_t>(f)].bound_proof.push_back(prev.rhs_proof[f]);
+        r.forms[static_cast<std::size_t>(f)].bound_delta.push_back(prev.rhs_delta[f]);
+        r.forms[static_cast<std::size_t>(f)].gamma.push_back(prev.gamma[f]);
+      }
+    }
+    if (k < steps) {
+      r.effective_samples.push_back(double(rep.effective_samples));
+      r.mc_error_delta.push_back(e_delta);
+      r.mc_error_jackknife.push_back(e_jack);
+      r.mc_error_bootstrap.push_back(e_boot);
     }
     prev_F = F;
-    prev_bound = rhs;
-    prev_bound_proof = rhs_proof;
-    gamma_sum += double(rep.lemma3.gamma);
+    prev = cur;
     if (k == steps) break;
     Control n;
     for (int i = 0; i < Model::kNU; ++i) n(i) = g(rng);
@@ -80,25 +199,6 @@ CaseResult run_case(const std::string& name, Controller& ctrl, const Model& mode
       break;
     }
   }
-  std::vector<double> ratios, ratios_proof;
-  int held = 0, held_proof = 0;
-  for (std::size_t i = 0; i < r.growth.size(); ++i) {
-    held += r.growth[i] <= r.bound[i] ? 1 : 0;
-    held_proof += r.growth[i] <= r.bound_proof[i] ? 1 : 0;
-    if (r.growth[i] > 0) {
-      ratios.push_back(r.bound[i] / r.growth[i]);
-      ratios_proof.push_back(r.bound_proof[i] / r.growth[i]);
-    }
-  }
-  r.positive_steps = static_cast<int>(ratios.size());
-  r.fraction_held = r.growth.empty() ? 0 : double(held) / double(r.growth.size());
-  r.fraction_held_proof = r.growth.empty() ? 0 : double(held_proof) / double(r.growth.size());
-  r.median_ratio = median_of(ratios);
-  r.median_ratio_proof = median_of(ratios_proof);
-  double sum = 0;
-  for (double v : ratios) sum += v;
-  r.mean_ratio = ratios.empty() ? std::nan("") : sum / double(ratios.size());
-  r.gamma_mean = gamma_sum / double(steps + 1);
   return r;
 }
 
@@ -127,6 +227,9 @@ struct BoundSystem {
   typename Model::State x0;
   std::vector<typename Model::Control> initial_sequence;  // empty: the controller's default (zeros)
   double noise_ratio = 0;
+  // The metric form's Lipschitz constants L_q^W, L_phi^W (lemma3_metric.hpp; how each is obtained is
+  // in the report). The Euclidean ones are in the settings' lemma3.
+  double lipschitz_running_metric = 0, lipschitz_terminal_metric = 0;
 };
 
 using Manchester3System = BoundSystem<Manchester3<double>, RungeKutta4, rmppi::QuadraticTrackingCost<double, 3>, 8>;
@@ -137,8 +240,7 @@ using DoubleIntegratorSystem = BoundSystem<DoubleIntegrator<double>, ForwardEule
 template <class System, class Controller>
 CaseResult run_feedback_case(const System& sys, Controller& ctrl, bool use_ccm, int steps, std::uint64_t seed) {
   if (!sys.initial_sequence.empty()) set_control_sequence_from(ctrl, sys.initial_sequence);
-  const auto& s = use_ccm ? sys.ccm_settings : sys.ilqg_settings;
-  return run_case(sys.name + (use_ccm ? "_ccm" : "_ilqg"), ctrl, sys.model, sys.x0, s.sigma, sys.noise_ratio, steps, seed);
+  return run_case(sys, ctrl, use_ccm, steps, seed);
 }
 
 /// Sizes and alignments of the types that cross from free_energy_bound.cpp (host compiler) to

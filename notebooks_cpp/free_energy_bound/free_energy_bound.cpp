@@ -13,6 +13,7 @@
 #include "free_energy_bound/bound_loop.hpp"
 #include "report.hpp"
 #include "rmppi_setups.hpp"
+#include "statistics.hpp"
 
 #ifndef CCMKIT_SOURCE_DIR
 #error "CCMKIT_SOURCE_DIR must be defined (the committed metric files are read from the source tree)"
@@ -80,22 +81,72 @@ void check(const FreeEnergyBoundSettings& s) {
     throw std::invalid_argument("free_energy_bound: " + name + " = " + format_number(v) + "; expected " + expected);
   };
   if (s.steps < 2) bad("steps", s.steps, ">= 2");
+  if (s.seeds < 1) bad("seeds", s.seeds, ">= 1");
   if (!(s.noise_ratio_manchester >= 0)) bad("noise_ratio_manchester", s.noise_ratio_manchester, ">= 0");
   if (!(s.noise_ratio_double_integrator >= 0)) bad("noise_ratio_double_integrator", s.noise_ratio_double_integrator, ">= 0");
 }
 
 void write_case(const CaseResult& c, const std::filesystem::path& out, MarkdownReport& report) {
-  CsvTable t({"step", "growth", "bound", "bound_proof"});
-  for (std::size_t i = 0; i < c.growth.size(); ++i) t.add_row({double(i), c.growth[i], c.bound[i], c.bound_proof[i]});
+  CsvTable t({"step", "growth", "bound_" + std::to_string(0), "bound_" + std::to_string(1), "bound_proof_0", "bound_proof_1",
+              "gamma_0", "gamma_1", "mc_error_delta", "mc_error_jackknife", "mc_error_bootstrap", "effective_samples"});
+  for (std::size_t i = 0; i < c.growth.size(); ++i)
+    t.add_row({double(i), c.growth[i], c.forms[0].bound[i], c.forms[1].bound[i], c.forms[0].bound_proof[i],
+               c.forms[1].bound_proof[i], c.forms[0].gamma[i], c.forms[1].gamma[i], c.mc_error_delta[i],
+               c.mc_error_jackknife[i], c.mc_error_bootstrap[i], c.effective_samples[i]});
   const auto csv = out / (c.name + ".csv");
   t.write(csv);
   if (plot_png(out / (c.name + ".png"),
                {{csv, 1, 2, "measured growth F(x_{t+1}) - F(x_t)", "lines lc rgb 'blue'"},
-                {csv, 1, 3, "Lemma 3 bound as stated (alpha - F(x*_t))", "lines lc rgb 'red'"},
-                {csv, 1, 4, "as proved (alpha - F(x_t))", "lines dt 2 lc rgb 'dark-green'"}},
-               {c.name + ": free-energy growth and the Lemma 3 bound", "step", "free energy", false}))
+                {csv, 1, 3, "Lemma 3 bound, " + c.forms[0].name, "lines lc rgb 'red'"},
+                {csv, 1, 4, "Lemma 3 bound, " + c.forms[1].name, "lines lc rgb 'dark-green'"}},
+               {c.name + " (seed 1 of the run): growth and the Lemma 3 bounds (log scale; growth <= 0 not shown)", "step",
+                "free energy", true}))
     report.image(c.name, c.name + ".png");
 }
+
+// Pooled statistics of one form over the seeds of one case.
+struct FormSummary {
+  std::string case_name, form;
+  long long steps = 0, held = 0, held_delta = 0, held_proof = 0, positive = 0;
+  Interval held_ci{}, median_ci{};
+  double median_ratio = 0, p90_ratio = 0, held_min = 1, held_max = 0, gamma_median = 0;
+};
+
+FormSummary summarize(const std::vector<CaseResult>& seeds, std::size_t form) {
+  FormSummary s;
+  s.case_name = seeds.front().name;
+  s.form = seeds.front().forms[form].name;
+  std::vector<std::vector<double>> ratios_by_seed;
+  std::vector<double> ratios, gammas;
+  for (const auto& c : seeds) {
+    const auto& f = c.forms[form];
+    long long held = 0;
+    std::vector<double> rs;
+    for (std::size_t i = 0; i < c.growth.size(); ++i) {
+      held += c.growth[i] <= f.bound[i] ? 1 : 0;
+      s.held_delta += c.growth[i] <= f.bound_delta[i] ? 1 : 0;
+      s.held_proof += c.growth[i] <= f.bound_proof[i] ? 1 : 0;
+      if (c.growth[i] > 0) rs.push_back(f.bound[i] / c.growth[i]);
+      gammas.push_back(f.gamma[i]);
+    }
+    const double frac = c.growth.empty() ? 0 : double(held) / double(c.growth.size());
+    s.held_min = std::min(s.held_min, frac);
+    s.held_max = std::max(s.held_max, frac);
+    s.held += held;
+    s.steps += static_cast<long long>(c.growth.size());
+    ratios.insert(ratios.end(), rs.begin(), rs.end());
+    ratios_by_seed.push_back(std::move(rs));
+  }
+  s.positive = static_cast<long long>(ratios.size());
+  s.held_ci = wilson_interval(s.held, s.steps);
+  s.median_ratio = quantile_of(ratios, 0.5);
+  s.p90_ratio = quantile_of(ratios, 0.9);
+  s.median_ci = bootstrap_median_interval(ratios_by_seed, 1000, 7);
+  s.gamma_median = quantile_of(gammas, 0.5);
+  return s;
+}
+
+std::string pct(double v) { return format_number(100 * v, 3) + "%"; }
 
 }  // namespace
 
@@ -126,7 +177,19 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
             << z.candidate_samples << ", " << fs.steps << " closed-loop steps per case\n";
   std::filesystem::create_directories(out);
   MarkdownReport report("Free-energy growth of RMPPI against the Lemma 3 bound: CCM vs iLQG");
-  std::vector<CaseResult> cases;
+  // Every case runs fs.seeds times: seed k (k = 0..seeds-1) uses fs.seed + k for the controller's
+  // noise and for the plant's.
+  const auto run_seeds = [&](auto sys, bool use_ccm) {
+    std::vector<CaseResult> runs;
+    for (int k = 0; k < fs.seeds; ++k) {
+      const unsigned seed = fs.seed + static_cast<unsigned>(k);
+      sys.ccm_settings.seed = sys.ilqg_settings.seed = seed;
+      runs.push_back(run_on(backend, sys, use_ccm, fs.steps, seed));
+    }
+    return runs;
+  };
+  std::vector<std::vector<CaseResult>> cases;
+  std::vector<std::string> lipschitz_notes;
 
   // ---------------- Manchester-3: regulation to the origin, dt = 0.05 s (RK4).
   {
@@ -146,6 +209,19 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     s.alpha = 200.0;
     s.lemma3.lipschitz_running = std::sqrt(3.0) * box;
     s.lemma3.lipschitz_terminal = s.lemma3.lipschitz_running;
+    // Metric form: L_q^W = sup sqrt(e^T Q W(x) Q e) on the same box, W(x) state-dependent: a sampled
+    // maximum (vertices, centre, 20000 uniform states) plus 10%, capped by the certified
+    // sqrt(w_upper) L_q (W <= w_upper I).
+    const Model::State lo = Model::State::Constant(-box), hi = Model::State::Constant(box);
+    const auto lw = rmppi::sampled_metric_lipschitz(
+        [&](const Model::State& x) { return Model::State(cost.Q * x); }, metric, lo, hi, s.lemma3.lipschitz_running, 20000, 11, 0.1);
+    const double Lw = std::min(lw.value, lw.certified);
+    lipschitz_notes.push_back("Manchester-3: L_q = L_phi = sqrt(3) * " + format_number(box, 3) + " = " +
+                              format_number(s.lemma3.lipschitz_running, 4) +
+                              " (analytic, |Q e| on the certified box); L_q^W = L_phi^W = " + format_number(Lw, 4) +
+                              " = sampled maximum " + format_number(lw.sampled_max, 4) + " over " + std::to_string(lw.samples) +
+                              " states of the box (vertices, centre, uniform) plus a 10% margin (not certified); the certified "
+                              "upper bound sqrt(w_upper) L_q is " + format_number(lw.certified, 4) + ".");
     auto sc = s;
     const auto ci = set_ccm_lemma3(sc, metric, model.dt);
     auto si = s;
@@ -161,12 +237,16 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                                si,
                                Model::State(2.0, -1.5, 1.5),
                                {},
-                               fs.noise_ratio_manchester};
-    cases.push_back(run_on(backend, m3, true, fs.steps, fs.seed));
-    cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
-                                format_number(ci.tracking_constant, 3) + " (certified metric)";
-    cases.push_back(run_on(backend, m3, false, fs.steps, fs.seed));
-    cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
+                               fs.noise_ratio_manchester,
+                               Lw,
+                               Lw};
+    cases.push_back(run_seeds(m3, true));
+    cases.back().front().gamma_source = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) +
+                                        " (certified metric, lambda " + format_number(double(metric.lambda), 3) +
+                                        "); Euclidean c = sqrt(w_upper/w_lower) = " + format_number(ci.tracking_constant, 3) +
+                                        ", metric c = 1";
+    cases.push_back(run_seeds(m3, false));
+    cases.back().front().gamma_source = "empirical: from the AIS rollouts each step; worst-case: max ||A + B K_t||_2 (no guarantee)";
     std::cerr << "[free_energy_bound] Manchester-3 done\n";
   }
   // ---------------- Double integrator: the circle task with the robust (Lipschitz) cost, dt = 0.02 s.
@@ -182,8 +262,23 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     const ccm::GeodesicSettings geodesic;
     auto s = base_settings<Model>(fs, z, 5.0, 0.5, 5.0);
     s.alpha = 2000.0;
-    s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(6.0, 1.0);
+    const double speed_max = 6.0, r_min = 1.0;
+    s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(speed_max, r_min);
     s.lemma3.lipschitz_terminal = cost.terminal_weight * s.lemma3.lipschitz_running;
+    // Metric form, analytic: the robust circle cost's gradient bound splits into the position block
+    // G_p = w_track + w_wall + 2 w_speed dv v_max / r_min and the velocity block G_v = 2 w_speed dv
+    // (dv = v_max + |v_target|; G_p + G_v = robust_lipschitz_bound), and for the constant W
+    // L^W <= sqrt(lambda_max(W_pp)) G_p + sqrt(lambda_max(W_vv)) G_v (metric_lipschitz_from_blocks).
+    const double dv = speed_max + std::abs(cost.target_speed);
+    const double w_wall = cost.crash_weight / (cost.half_width - cost.soft_fraction * cost.half_width);
+    const double Gv = 2 * cost.speed_weight * dv, Gp = cost.track_weight + w_wall + 2 * cost.speed_weight * dv * speed_max / r_min;
+    if (!metric.is_constant()) throw std::invalid_argument("free_energy_bound: the double-integrator metric " + path + " is not constant");
+    const double Lw = rmppi::metric_lipschitz_from_blocks<double, 4>(metric.W(Model::State::Zero().eval()), {{0, 2, Gp}, {2, 2, Gv}});
+    lipschitz_notes.push_back("Double integrator: L_q = " + format_number(s.lemma3.lipschitz_running, 5) +
+                              " (analytic bound of the robust circle cost on |v| <= 6, r >= 1; L_phi = terminal_weight L_q); "
+                              "L_q^W = " + format_number(Lw, 5) + " (analytic: position block " + format_number(Gp, 5) +
+                              ", velocity block " + format_number(Gv, 4) + ", weighted by sqrt(lambda_max) of the blocks of the "
+                              "committed constant W).");
     auto sc = s;
     const auto ci = set_ccm_lemma3(sc, metric, model.dt);
     auto si = s;
@@ -199,75 +294,120 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                                     si,
                                     Model::State(2.0, 0.0, 0.0, 2.0),
                                     circle_initial_sequence(z.horizon, model.dt),
-                                    fs.noise_ratio_double_integrator};
-    cases.push_back(run_on(backend, di, true, fs.steps, fs.seed));
-    cases.back().gamma_source = "exp(-lambda dt) = " + format_number(ci.gamma, 5) + " with c = sqrt(cond) = " +
-                                format_number(ci.tracking_constant, 3) + " (committed constant metric, lambda " +
-                                format_number(double(metric.lambda), 3) + ")";
-    cases.push_back(run_on(backend, di, false, fs.steps, fs.seed));
-    cases.back().gamma_source = "empirical, from the AIS rollouts each step (no guarantee)";
+                                    fs.noise_ratio_double_integrator,
+                                    Lw,
+                                    cost.terminal_weight * Lw};
+    cases.push_back(run_seeds(di, true));
+    cases.back().front().gamma_source = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) +
+                                        " (committed constant metric, lambda " + format_number(double(metric.lambda), 3) +
+                                        "); Euclidean c = sqrt(w_upper/w_lower) = " + format_number(ci.tracking_constant, 3) +
+                                        ", metric c = 1";
+    cases.push_back(run_seeds(di, false));
+    cases.back().front().gamma_source = "empirical: from the AIS rollouts each step; worst-case: max ||A + B K_t||_2 (no guarantee)";
     std::cerr << "[free_energy_bound] double integrator done\n";
   }
 
   report.paragraph("Back end: " + backend_note + "; chosen by " + backend.reason +
-                   ". The plant and its noise are simulated in double on the host.");
+                   ". The plant and its noise are simulated in double on the host; every form of the bound is evaluated "
+                   "on the host by the same library functions (rmppi/lemma3.hpp, lemma3_metric.hpp) for either back end.");
   report.paragraph("RMPPI (" + std::to_string(z.samples) + " rollouts x " + std::to_string(z.horizon) + " steps, 9 candidates x " +
-                   std::to_string(z.candidate_samples) + " samples, " + std::to_string(fs.steps) +
-                   " closed-loop steps) with CCM and with iLQG tracking feedback. The plant's control noise has " +
+                   std::to_string(z.candidate_samples) + " samples, " + std::to_string(fs.steps) + " closed-loop steps, " +
+                   std::to_string(fs.seeds) + " seed(s) " + std::to_string(fs.seed) + ".." +
+                   std::to_string(fs.seed + unsigned(fs.seeds) - 1) +
+                   " per case) with CCM and with iLQG tracking feedback. The plant's control noise has " +
                    format_number(fs.noise_ratio_manchester, 3) + " (Manchester-3) and " +
                    format_number(fs.noise_ratio_double_integrator, 3) +
-                   " (double integrator) times the variance RMPPI assumes. Blue: measured growth F_MC(x_{t+1}) - F_MC(x_t) "
-                   "of the real system's free energy; red: the right-hand side of Lemma 3 at step t, (alpha - F_MC(x*_t)) + "
-                   "2 E_M^V + c (L_phi gamma^T + L_q (1 - gamma^T)/(1 - gamma)) D_F, with E_M^V = 3 standard errors of the "
-                   "estimates, L_q = L_phi analytic (Manchester-3: |Q e| on the certified box; double integrator: the robust "
-                   "circle cost's bound) and c the tracking constant (sqrt(w_upper/w_lower) for CCM in the Euclidean norm, 1 "
-                   "for iLQG). Manchester-3 regulates from (2, -1.5, 1.5) to the origin (dt 0.05 s, RK4, alpha 200); the double "
-                   "integrator runs the circle task with the robust cost (dt 0.02 s, alpha 2000).");
+                   " (double integrator) times the variance RMPPI assumes. Manchester-3 regulates from (2, -1.5, 1.5) to the "
+                   "origin (dt 0.05 s, RK4, alpha 200); the double integrator runs the circle task with the robust cost (dt 0.02 "
+                   "s, alpha 2000). docs/lemma3.md derives the forms.");
+  report.heading("The forms of the bound");
+  report.paragraph("Every form is (alpha - F_MC(x*_t)) + 2 E_M^V + c (L_phi gamma^T + L_q sum_{t<T} gamma^t) D_F (the lemma as "
+                   "stated, disturbance bound D = 0 as in the statement). CCM Euclidean: norms, gamma = exp(-lambda dt), c = "
+                   "sqrt(w_upper/w_lower), Euclidean L. CCM metric: D_F = d_M(F(x_t, u), x_t) + d_M(x*_t, x_t) in geodesic "
+                   "distance (the geodesic solver's curve energy, capped by ||.||/sqrt(w_lower)), gamma = exp(-lambda dt), c = 1, "
+                   "L^W measured in the metric. iLQG empirical (no guarantee): gamma estimated from the AIS rollouts each step, "
+                   "c = 1. iLQG worst-case (no guarantee): gamma = max ||A_t(x) + B_t(x) K_t||_2 over the nominal trajectory, "
+                   "x*_t +- e_t and 4 states per step in the ball of radius ||e_t|| (may exceed 1). E_M^V = 3 x the larger of the "
+                   "jackknife and bootstrap (200 resamples) standard errors of F_MC(x_t) and F_MC(x*_t); the delta-method "
+                   "estimate (3 lambda sqrt(1/ESS - 1/N), at most 3 lambda) is kept for comparison.");
+  for (const auto& n : lipschitz_notes) report.paragraph(n);
+
   std::vector<std::vector<std::string>> rows;
-  CsvTable summary({"case", "fraction_held", "median_ratio", "mean_ratio", "positive_steps", "gamma_mean",
-                    "fraction_held_proof", "median_ratio_proof"});
+  CsvTable summary({"case", "form", "steps", "fraction_held", "held_lo", "held_hi", "median_ratio", "median_lo", "median_hi",
+                    "p90_ratio", "positive_steps", "fraction_held_delta_error", "fraction_held_proof", "held_min_seed",
+                    "held_max_seed", "gamma_median"});
   bool finite = true;
+  std::vector<FormSummary> sums;
   for (std::size_t i = 0; i < cases.size(); ++i) {
-    const auto& c = cases[i];
-    finite = finite && c.finite;
-    write_case(c, out, report);
-    summary.add_row({double(i), c.fraction_held, c.median_ratio, c.mean_ratio, double(c.positive_steps), c.gamma_mean,
-                     c.fraction_held_proof, c.median_ratio_proof});
-    rows.push_back({c.name, format_number(100 * c.fraction_held, 3) + "%", format_number(c.median_ratio, 3),
-                    format_number(c.mean_ratio, 3), std::to_string(c.positive_steps), format_number(c.gamma_mean, 5),
-                    c.gamma_source, format_number(100 * c.fraction_held_proof, 3) + "%",
-                    format_number(c.median_ratio_proof, 3)});
+    for (const auto& c : cases[i]) finite = finite && c.finite;
+    write_case(cases[i].front(), out, report);
+    for (std::size_t f = 0; f < 2; ++f) {
+      const FormSummary fsum = summarize(cases[i], f);
+      sums.push_back(fsum);
+      const auto frac = [&](long long k) { return double(k) / double(fsum.steps); };
+      const double steps = double(fsum.steps);
+      summary.add_row({double(i), double(f), steps, frac(fsum.held), fsum.held_ci.lo, fsum.held_ci.hi, fsum.median_ratio,
+                       fsum.median_ci.lo, fsum.median_ci.hi, fsum.p90_ratio, double(fsum.positive), frac(fsum.held_delta),
+                       frac(fsum.held_proof), fsum.held_min, fsum.held_max, fsum.gamma_median});
+      rows.push_back({fsum.case_name, fsum.form, pct(frac(fsum.held)) + " [" + pct(fsum.held_ci.lo) + ", " + pct(fsum.held_ci.hi) + "]",
+                      format_number(fsum.median_ratio, 3) + " [" + format_number(fsum.median_ci.lo, 3) + ", " +
+                          format_number(fsum.median_ci.hi, 3) + "]",
+                      format_number(fsum.p90_ratio, 3), std::to_string(fsum.positive) + " / " + std::to_string(fsum.steps),
+                      pct(frac(fsum.held_delta)), pct(frac(fsum.held_proof)),
+                      pct(fsum.held_min) + " .. " + pct(fsum.held_max), format_number(fsum.gamma_median, 4)});
+    }
   }
   summary.write(out / "summary.csv");
   report.heading("Summary");
-  report.table({"case", "steps where growth <= bound", "median bound / growth (growth > 0)", "mean bound / growth",
-                "steps with growth > 0", "mean gamma used", "how gamma was obtained",
-                "held, as proved (alpha - F(x_t))", "median ratio, as proved"},
+  report.table({"case", "form", "steps where growth <= bound [Wilson 95%]", "median bound / growth (growth > 0) [bootstrap 95%]",
+                "90th percentile", "steps with growth > 0", "held with the delta-method E_M^V", "held, as proved (alpha - F(x_t))",
+                "held, range over seeds", "median gamma"},
                rows);
-  report.paragraph("A tighter bound has a smaller ratio bound / growth. The paper reports that the CCM bounds are much "
-                   "tighter than the iLQG bounds; compare the median ratios of the CCM and iLQG rows of each system. With "
-                   "this program's conventions the bound's growth term scales with c (L_phi gamma^T + L_q sum gamma^t), so a "
-                   "large sqrt(cond) can make the CCM bound looser even though its gamma is certified.");
+  report.paragraph("Intervals: the held fraction's Wilson interval treats the pooled steps of all seeds as independent "
+                   "trials (steps of one run are correlated, so it is optimistic; the range over seeds is beside it); the "
+                   "median's interval is a percentile bootstrap that resamples whole seeds (1000 resamples; with one seed, the "
+                   "steps). A tighter bound has a smaller ratio bound / growth; the paper's Fig. 1 reports the CCM bound much "
+                   "tighter than the iLQG one. The iLQG forms carry no guarantee.");
+  {
+    std::vector<std::vector<std::string>> erows;
+    for (const auto& runs : cases) {
+      std::vector<double> ess, ed, ej, eb;
+      for (const auto& c : runs) {
+        ess.insert(ess.end(), c.effective_samples.begin(), c.effective_samples.end());
+        ed.insert(ed.end(), c.mc_error_delta.begin(), c.mc_error_delta.end());
+        ej.insert(ej.end(), c.mc_error_jackknife.begin(), c.mc_error_jackknife.end());
+        eb.insert(eb.end(), c.mc_error_bootstrap.begin(), c.mc_error_bootstrap.end());
+      }
+      erows.push_back({runs.front().name, format_number(quantile_of(ess, 0.5), 3), format_number(quantile_of(ed, 0.5), 3),
+                       format_number(quantile_of(ej, 0.5), 3), format_number(quantile_of(eb, 0.5), 3),
+                       format_number(quantile_of(ed, 0.9), 3), format_number(quantile_of(ej, 0.9), 3),
+                       format_number(quantile_of(eb, 0.9), 3)});
+    }
+    report.heading("Monte-Carlo error E_M^V (3 standard errors)");
+    report.table({"case", "median ESS", "median delta", "median jackknife", "median bootstrap", "p90 delta", "p90 jackknife",
+                  "p90 bootstrap"},
+                 erows);
+  }
   report.paragraph("The lemma as stated has alpha - F_MC(x*_t). Its proof bounds F_MC(x_{t+1}) itself by alpha + 2 E_M^V + "
-                   "the growth term and then subtracts the real state's estimate F_MC(x_t); that form is in the last two "
-                   "columns (green dashed line in the plots). The two differ by F_MC(x_t) - F_MC(x*_t): where a disturbance "
-                   "has put the real state's free energy far above the nominal's, the proved form demands that it fall at "
-                   "once and fails where it does not; the stated form does not follow from the proof where F_MC(x*_t) > "
-                   "F_MC(x_t).");
+                   "the growth term and then subtracts the real state's estimate F_MC(x_t); that form is in the column 'as "
+                   "proved'. The two differ by F_MC(x_t) - F_MC(x*_t).");
   report.write(out / "report.md");
   ProgramSummary sum;
   sum.name = "free_energy_bound";
   sum.report = out / "report.md";
   sum.ok = finite;
-  sum.headlines = {"median bound/growth: Manchester-3 CCM " + format_number(cases[0].median_ratio, 3) + " vs iLQG " +
-                       format_number(cases[1].median_ratio, 3) + "; double integrator CCM " + format_number(cases[2].median_ratio, 3) +
-                       " vs iLQG " + format_number(cases[3].median_ratio, 3),
-                   "bound held on " + format_number(100 * cases[0].fraction_held, 3) + "% / " +
-                       format_number(100 * cases[1].fraction_held, 3) + "% / " + format_number(100 * cases[2].fraction_held, 3) +
-                       "% / " + format_number(100 * cases[3].fraction_held, 3) + "% of steps",
+  const auto med = [&](std::size_t k) { return format_number(sums[k].median_ratio, 3); };
+  const auto held = [&](std::size_t k) { return pct(double(sums[k].held) / double(sums[k].steps)); };
+  sum.headlines = {"median bound/growth, Manchester-3: CCM Euclidean " + med(0) + ", CCM metric " + med(1) + ", iLQG empirical " +
+                       med(2) + ", iLQG worst-case " + med(3),
+                   "median bound/growth, double integrator: CCM Euclidean " + med(4) + ", CCM metric " + med(5) +
+                       ", iLQG empirical " + med(6) + ", iLQG worst-case " + med(7),
+                   "bound held (same order): " + held(0) + " / " + held(1) + " / " + held(2) + " / " + held(3) + "; " + held(4) +
+                       " / " + held(5) + " / " + held(6) + " / " + held(7) + " of " + std::to_string(sums[0].steps) +
+                       " steps per case",
                    std::string("back end: ") + backend.name() + (backend.gpu ? ", " + backend.device : std::string()) + " (" +
                        backend.reason + "); " + std::to_string(z.samples) + " samples x " + std::to_string(z.horizon) +
-                       " steps"};
+                       " steps; " + std::to_string(fs.seeds) + " seed(s)"};
   return sum;
 }
 

@@ -2,7 +2,9 @@
 // Free-energy growth against the Lemma 3 bound (the paper's Fig. 1 a-d): RMPPI with CCM feedback and
 // with iLQG feedback on Manchester-3 (true control-noise variance 150 times what RMPPI assumes) and on
 // the double integrator (100 times). Per step: the measured growth F_MC(x_{t+1}) - F_MC(x_t) of the
-// real system's free energy and the right-hand side of Lemma 3 at step t.
+// real system's free energy and the right-hand side of Lemma 3 at step t in every form that applies
+// (docs/lemma3.md): CCM in the Euclidean norm and in the contraction metric; iLQG with the empirical
+// and with a worst-case rate (both without a guarantee). `seeds` runs per case give intervals.
 //
 // Back ends (`backend`): auto (default) runs RMPPI on the GPU (rmppi::cuda::GpuRmppi in float,
 // free_energy_bound_gpu.cu) when the build has CUDA and a device is present at run time, else on
@@ -54,7 +56,10 @@ struct FreeEnergyBoundSettings {
   std::string manchester_metric;  // empty: the committed offline/metrics/manchester3.json
   std::string double_integrator_metric;  // empty: the committed offline/metrics/double_integrator.json
   int threads = 2;               // CPU back end: worker threads per controller
-  unsigned seed = 1;
+  unsigned seed = 1;             // first seed (controller noise and plant noise)
+  /// Runs per case, seeds seed .. seed + seeds - 1; the summary pools them and gives intervals. The
+  /// default 1 keeps the main job short; the recorded study uses --seeds 20 (README).
+  int seeds = 1;
 };
 
 /// The sampler sizes a run uses: the settings where set, else the back end's defaults.

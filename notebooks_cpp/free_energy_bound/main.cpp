@@ -28,7 +28,9 @@ int main(int argc, char** argv) {
   app.add_option("--metric", s.manchester_metric, "Manchester-3 metric file (default: the committed one)");
   app.add_option("--di-metric", s.double_integrator_metric, "double-integrator metric file (default: the committed one)");
   app.add_option("--threads", s.threads, "worker threads (CPU back end)")->capture_default_str();
-  app.add_option("--seed", s.seed, "seed")->capture_default_str();
+  app.add_option("--seed", s.seed, "first seed")->capture_default_str();
+  app.add_option("--seeds", s.seeds, "runs per case (seeds seed .. seed + seeds - 1); the recorded study uses 20")
+      ->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   if (samples_opt->count()) s.samples = samples;
   if (horizon_opt->count()) s.horizon = horizon;

@@ -1,12 +1,23 @@
 #pragma once
-// Helpers for the inputs of Lemma 3 (the free-energy growth bound, settings.hpp: Lemma3Settings).
+// Helpers for the inputs of Lemma 3 (the free-energy growth bound, settings.hpp: Lemma3Settings),
+// and the pieces of its right-hand side in any distance (docs/lemma3.md derives each):
+//  - lemma3_growth_factor / lemma3_bound: the bound from its constants and the two distances of
+//    D_F, the same formula for the Euclidean form (distances ||.||) and the metric form (geodesic
+//    distances d_M, lemma3_metric.hpp);
+//  - closed_loop_worst_case_rate: a worst-case per-step rate of a gain-scheduled (iLQG) loop;
+//  - free_energy_jackknife_std_error / free_energy_bootstrap_std_error: resampling estimates of the
+//    Monte-Carlo error of F_MC that do not collapse at a small effective sample size as the
+//    delta-method standard error (FreeEnergy::std_error <= lambda) does.
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <random>
 #include <stdexcept>
 #include <string>
+#include <vector>
 
+#include "ccmkit/rmppi/sampling.hpp"
 #include "ccmkit/systems/config.hpp"
 
 namespace ccmkit::rmppi {
@@ -62,6 +73,225 @@ inline CcmContractionInputs ccm_contraction_inputs(double w_lower, double w_uppe
     throw std::invalid_argument("ccm_contraction_inputs: lambda_ccm = " + std::to_string(lambda_ccm) + ", dt = " +
                                 std::to_string(dt) + ", expected both > 0");
   return {std::exp(-lambda_ccm * dt), std::sqrt(w_upper / w_lower)};
+}
+
+/// The growth factor c (L_phi gamma^T + L_q sum_{t=0}^{T-1} gamma^t) of Lemma 3 (any gamma > 0;
+/// gamma > 1 is allowed: a rate without contraction makes the sum grow geometrically). The same
+/// formula as lemma3_terms (controllers.hpp).
+template <class S>
+CCMKIT_HD S lemma3_growth_factor(S lipschitz_terminal, S lipschitz_running, S gamma, int horizon, S tracking_constant = S(1)) {
+  using std::abs;
+  using std::pow;
+  const S gT = pow(gamma, S(horizon));
+  const S geometric = abs(gamma - S(1)) < S(1e-12) ? S(horizon) : (S(1) - gT) / (S(1) - gamma);
+  return tracking_constant * (lipschitz_terminal * gT + lipschitz_running * geometric);
+}
+
+/// One form of Lemma 3's right-hand side at one step (docs/lemma3.md).
+template <class S>
+struct Lemma3Bound {
+  S growth_factor = S(0);  ///< c (L_phi gamma^T + L_q sum_{t<T} gamma^t)
+  S d_f = S(0);            ///< D_F = dist(F(x_0, u), x_0) + dist(x*_0, x_0) in the form's distance
+  S rhs = S(0);            ///< (alpha - F_MC(x*_0)) + 2 E_M^V + growth (D_F + D): the statement
+  S rhs_proof = S(0);      ///< (alpha - F_MC(x_0)) + 2 E_M^V + growth (D_F + D): the proof's form
+};
+
+/// Lemma 3's right-hand sides from the free-energy estimates, the Monte-Carlo error E_M^V, the growth
+/// factor and the two distances of D_F, dist_step = dist(F(x_0, u), x_0) and dist_track =
+/// dist(x*_0, x_0), and the disturbance bound in the same distance. In the Euclidean form the
+/// distances are norms (lemma3_terms); in the metric form they are geodesic distances and the
+/// constants are measured in the metric (lemma3_metric.hpp). Throws std::invalid_argument on a
+/// negative or NaN distance, error or disturbance.
+template <class S>
+Lemma3Bound<S> lemma3_bound(S alpha, S free_energy_nominal, S free_energy_real, S mc_error, S growth_factor, S dist_step,
+                            S dist_track, S disturbance = S(0)) {
+  const auto nonneg = [](S v, const char* what) {
+    if (!(v >= S(0)))
+      throw std::invalid_argument(std::string("lemma3_bound: ") + what + " = " + std::to_string(double(v)) + ", expected >= 0");
+  };
+  nonneg(mc_error, "mc_error");
+  nonneg(dist_step, "dist_step");
+  nonneg(dist_track, "dist_track");
+  nonneg(disturbance, "disturbance");
+  if (std::isnan(double(growth_factor))) throw std::invalid_argument("lemma3_bound: growth_factor is NaN");
+  Lemma3Bound<S> b;
+  b.growth_factor = growth_factor;
+  b.d_f = dist_step + dist_track;
+  const S common = S(2) * mc_error + growth_factor * (b.d_f + disturbance);
+  b.rhs = (alpha - free_energy_nominal) + common;
+  b.rhs_proof = (alpha - free_energy_real) + common;
+  return b;
+}
+
+/// Largest singular value ||A||_2 of a small square matrix: the square root of the largest
+/// eigenvalue of A^T A by cyclic Jacobi rotations (device-safe, no Eigen decomposition).
+template <class T, int N>
+CCMKIT_HD T largest_singular_value(const Mat<T, N, N>& A) {
+  using std::abs;
+  using std::sqrt;
+  Mat<T, N, N> B = A.transpose() * A;
+  for (int sweep = 0; sweep < 50; ++sweep) {
+    T off = T(0), diag = T(0);
+    for (int p = 0; p < N; ++p) {
+      diag += B(p, p) * B(p, p);
+      for (int q = p + 1; q < N; ++q) off += B(p, q) * B(p, q);
+    }
+    if (!(off > T(1e-30) * diag)) break;
+    for (int p = 0; p < N; ++p)
+      for (int q = p + 1; q < N; ++q) {
+        if (B(p, q) == T(0)) continue;
+        const T theta = (B(q, q) - B(p, p)) / (T(2) * B(p, q));
+        const T t = (theta >= T(0) ? T(1) : T(-1)) / (abs(theta) + sqrt(theta * theta + T(1)));
+        const T c = T(1) / sqrt(t * t + T(1)), s = t * c;
+        for (int k = 0; k < N; ++k) {  // B <- J^T B J with the rotation J in the (p, q) plane
+          const T bkp = B(k, p), bkq = B(k, q);
+          B(k, p) = c * bkp - s * bkq;
+          B(k, q) = s * bkp + c * bkq;
+        }
+        for (int k = 0; k < N; ++k) {
+          const T bpk = B(p, k), bqk = B(q, k);
+          B(p, k) = c * bpk - s * bqk;
+          B(q, k) = s * bpk + c * bqk;
+        }
+      }
+  }
+  T m = T(0);
+  for (int p = 0; p < N; ++p) m = B(p, p) > m ? B(p, p) : m;
+  return sqrt(m);
+}
+
+/// A worst-case per-step rate of a gain-scheduled loop u_t = u*_t + K_t (x - x*_t) (iLQG): the
+/// largest ||A_t(x) + B_t(x) K_t||_2 of the model's one-step Jacobians (for forward Euler
+/// I + dt (A(x) + B(x) K_t)) over the nominal states x*_t, t < T, and `samples_per_step` states
+/// x*_t + e per step, e drawn uniformly from the ball of radius `radius` (seeded, deterministic)
+/// plus e = +-e0 (the current tracking error; radius = ||e0|| in the programs). It may exceed 1. It
+/// is no guarantee: the loop's true worst case is over every state the error can reach, and the
+/// controls are clamped. xs: T+1 states, us and K: T entries.
+template <class Model, class Gain>
+typename Model::Scalar closed_loop_worst_case_rate(const Model& model, const std::vector<typename Model::State>& xs,
+                                                   const std::vector<typename Model::Control>& us, const std::vector<Gain>& K,
+                                                   const typename Model::State& e0, typename Model::Scalar radius,
+                                                   int samples_per_step, std::uint64_t seed) {
+  using S = typename Model::Scalar;
+  using State = typename Model::State;
+  constexpr int NX = Model::kNX;
+  if (us.empty() || K.size() < us.size() || xs.size() < us.size())
+    throw std::invalid_argument("closed_loop_worst_case_rate: got " + std::to_string(xs.size()) + " states, " +
+                                std::to_string(us.size()) + " controls and " + std::to_string(K.size()) +
+                                " gains, expected T + 1, T >= 1 and T");
+  if (!(radius >= S(0)) || samples_per_step < 0)
+    throw std::invalid_argument("closed_loop_worst_case_rate: radius = " + std::to_string(double(radius)) +
+                                ", samples_per_step = " + std::to_string(samples_per_step) + ", expected >= 0 both");
+  std::mt19937_64 rng(seed);
+  std::normal_distribution<double> G(0.0, 1.0);
+  std::uniform_real_distribution<double> U(0.0, 1.0);
+  S worst = S(0);
+  const auto at = [&](std::size_t t, const State& e) {
+    const auto J = model.jacobians(State(xs[t] + e), typename Model::Control(us[t] + K[t] * e));
+    const Mat<S, NX, NX> Acl = J.A + J.B * K[t];
+    const S g = largest_singular_value<S, NX>(Acl);
+    if (g == g && g > worst) worst = g;
+  };
+  for (std::size_t t = 0; t < us.size(); ++t) {
+    at(t, State::Zero());
+    at(t, e0);
+    at(t, State(-e0));
+    for (int k = 0; k < samples_per_step; ++k) {
+      State d;
+      for (int i = 0; i < NX; ++i) d(i) = S(G(rng));
+      const S n = d.norm();
+      if (!(n > S(0))) continue;
+      at(t, State(d * (radius * S(std::pow(U(rng), 1.0 / NX)) / n)));
+    }
+  }
+  return worst;
+}
+
+namespace detail {
+// exp(-(S_i - rho)/lambda) of the sanitized costs, rho = their minimum; the index of the minimum.
+template <class S>
+std::vector<S> free_energy_weights(const S* costs, int n, S lambda, S& rho, int& argmin) {
+  if (n < 2 || !(lambda > S(0)))
+    throw std::invalid_argument("free-energy error: n = " + std::to_string(n) + ", lambda = " + std::to_string(double(lambda)) +
+                                ", expected n >= 2 and lambda > 0");
+  argmin = 0;
+  for (int i = 1; i < n; ++i)
+    if (sanitized_cost(costs[i]) < sanitized_cost(costs[argmin])) argmin = i;
+  rho = sanitized_cost(costs[argmin]);
+  std::vector<S> w(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) w[static_cast<std::size_t>(i)] = std::exp(-(sanitized_cost(costs[i]) - rho) / lambda);
+  return w;
+}
+}  // namespace detail
+
+/// Jackknife standard error of F_MC = -lambda log((1/n) sum exp(-S_i / lambda)):
+/// sqrt((n-1)/n sum_i (F_(i) - mean F_(.))^2) over the n leave-one-out estimates F_(i), each in
+/// closed form from the weight sums (O(n), no random numbers). Leaving out the best rollout is what
+/// moves F_MC most when a few rollouts carry the weight, and the jackknife sees that move; the
+/// delta-method error lambda sqrt(1/ESS - 1/n) cannot exceed lambda however large it is.
+/// Non-finite costs count as the cost ceiling (sampling.hpp: sanitized_cost).
+template <class S>
+S free_energy_jackknife_std_error(const S* costs, int n, S lambda) {
+  S rho;
+  int best;
+  const std::vector<S> w = detail::free_energy_weights(costs, n, lambda, rho, best);
+  double eta = 0;
+  for (S v : w) eta += double(v);
+  // Without the best rollout: re-baselined at the second-best cost (avoids 0 / 0 when every other
+  // weight underflows).
+  int second = best == 0 ? 1 : 0;
+  for (int i = 0; i < n; ++i)
+    if (i != best && sanitized_cost(costs[i]) < sanitized_cost(costs[second])) second = i;
+  const double rho2 = double(sanitized_cost(costs[second]));
+  double eta2 = 0;
+  for (int i = 0; i < n; ++i)
+    if (i != best) eta2 += std::exp(-(double(sanitized_cost(costs[i])) - rho2) / double(lambda));
+  const double l = double(lambda), m = double(n - 1);
+  std::vector<double> f(static_cast<std::size_t>(n));
+  double mean = 0;
+  for (int i = 0; i < n; ++i) {
+    const double rest = eta - double(w[static_cast<std::size_t>(i)]);
+    f[static_cast<std::size_t>(i)] = i == best || !(rest > 0) ? rho2 - l * std::log(eta2 / m) : double(rho) - l * std::log(rest / m);
+    mean += f[static_cast<std::size_t>(i)];
+  }
+  mean /= double(n);
+  double ss = 0;
+  for (double v : f) ss += (v - mean) * (v - mean);
+  return S(std::sqrt(double(n - 1) / double(n) * ss));
+}
+
+/// Bootstrap standard error of F_MC: the standard deviation of F_MC over `resamples` resamples of
+/// the n costs with replacement (std::mt19937_64 seeded with `seed`: deterministic), each resample
+/// baselined at its own best cost (no underflow). Non-finite costs count as the cost ceiling.
+template <class S>
+S free_energy_bootstrap_std_error(const S* costs, int n, S lambda, int resamples = 200, std::uint64_t seed = 0) {
+  if (resamples < 2)
+    throw std::invalid_argument("free_energy_bootstrap_std_error: resamples = " + std::to_string(resamples) + ", expected >= 2");
+  if (n < 2 || !(lambda > S(0)))
+    throw std::invalid_argument("free_energy_bootstrap_std_error: n = " + std::to_string(n) + ", lambda = " +
+                                std::to_string(double(lambda)) + ", expected n >= 2 and lambda > 0");
+  std::vector<double> c(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) c[static_cast<std::size_t>(i)] = double(sanitized_cost(costs[i]));
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::vector<double> r(static_cast<std::size_t>(n));
+  double sum = 0, sum2 = 0;
+  const double l = double(lambda);
+  for (int b = 0; b < resamples; ++b) {
+    double m = 1e308;
+    for (auto& v : r) {
+      v = c[static_cast<std::size_t>(pick(rng))];
+      m = std::min(m, v);
+    }
+    double eta = 0;
+    for (double v : r) eta += std::exp(-(v - m) / l);
+    const double F = m - l * std::log(eta / double(n));
+    sum += F;
+    sum2 += F * F;
+  }
+  const double mean = sum / resamples;
+  const double var = (sum2 - resamples * mean * mean) / (resamples - 1);
+  return S(std::sqrt(var > 0 ? var : 0));
 }
 
 }  // namespace ccmkit::rmppi
