@@ -4,6 +4,9 @@ ccmkit_add_test(test_rmppi
 # CCM feedback plug-in (needs the ccm module's CcmFeedback).
 if(EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
   ccmkit_add_test(test_rmppi_ccm SOURCES test_ccm_feedback.cpp LIBS ccmkit::rmppi ccmkit::ccm LABELS rmppi)
+  # Lemma 3 in the contraction metric (the committed Manchester-3 metric is read from the source tree).
+  ccmkit_add_test(test_rmppi_lemma3 SOURCES test_lemma3_metric.cpp LIBS ccmkit::rmppi ccmkit::ccm LABELS rmppi)
+  target_compile_definitions(test_rmppi_lemma3 PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 endif()
 if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_rmppi_gpu SOURCES test_rmppi_gpu.cu LIBS ccmkit::rmppi)
