@@ -96,10 +96,10 @@ void write_case(const CaseResult& c, const std::filesystem::path& out, MarkdownR
   const auto csv = out / (c.name + ".csv");
   t.write(csv);
   if (plot_png(out / (c.name + ".png"),
-               {{csv, 1, 2, "measured growth F(x_{t+1}) - F(x_t)", "lines lc rgb 'blue'"},
+               {{csv, 1, 2, "measured growth F(x_{t+1}) - F(x_t) (> 0 only)", "points pt 7 ps 0.5 lc rgb 'blue'"},
                 {csv, 1, 3, "Lemma 3 bound, " + c.forms[0].name, "lines lc rgb 'red'"},
                 {csv, 1, 4, "Lemma 3 bound, " + c.forms[1].name, "lines lc rgb 'dark-green'"}},
-               {c.name + " (seed 1 of the run): growth and the Lemma 3 bounds (log scale; growth <= 0 not shown)", "step",
+               {c.name + ": free-energy growth and Lemma 3 bounds (first seed)", "step",
                 "free energy", true}))
     report.image(c.name, c.name + ".png");
 }

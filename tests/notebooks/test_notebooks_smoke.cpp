@@ -100,9 +100,16 @@ TEST_CASE("free_energy_bound runs small and writes finite outputs", "[notebooks]
   s.samples = 16;
   s.horizon = 8;
   s.candidate_samples = 4;
+  s.seeds = 2;  // the pooled summary and its intervals
   const auto dir = fresh_dir("free_energy");
   const auto summary = run_free_energy_bound(s, dir);
   check_outputs(dir, summary, 5);  // 4 cases + summary
+  const std::string report = ccmkit::notebooks::test::read_text(summary.report);
+  for (const char* form : {"CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG worst-case", "Wilson"})
+    CHECK(report.find(form) != std::string::npos);
+  s.seeds = 0;
+  CHECK_THROWS_WITH(run_free_energy_bound(s, dir), Catch::Matchers::Contains("seeds = 0"));
+  s.seeds = 1;
   s.steps = 1;
   CHECK_THROWS_WITH(run_free_energy_bound(s, dir), Catch::Matchers::Contains("steps = 1"));
   fs::remove_all(dir);
