@@ -12,8 +12,8 @@ using namespace ccmkit::notebooks;
 TEST_CASE("wilson_interval matches the closed form and its edge cases", "[notebooks][statistics]") {
   // 5 of 10 at z = 1.96: centre 0.5, half-width 1.96 sqrt(0.025 + 0.0096) / 1.38416.
   const auto a = wilson_interval(5, 10);
-  CHECK(a.lo == Approx(0.236593).epsilon(1e-5));
-  CHECK(a.hi == Approx(0.763407).epsilon(1e-5));
+  CHECK(a.lo == Approx(0.2365896).epsilon(1e-6));
+  CHECK(a.hi == Approx(0.7634104).epsilon(1e-6));
   // 0 of 10: lower end 0, upper end z^2 / (n + z^2).
   const auto b = wilson_interval(0, 10);
   CHECK(b.lo == 0.0);
