@@ -349,7 +349,8 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
       summary.add_row({double(i), double(f), steps, frac(fsum.held), fsum.held_ci.lo, fsum.held_ci.hi, fsum.median_ratio,
                        fsum.median_ci.lo, fsum.median_ci.hi, fsum.p90_ratio, double(fsum.positive), frac(fsum.held_delta),
                        frac(fsum.held_proof), fsum.held_min, fsum.held_max, fsum.gamma_median});
-      rows.push_back({fsum.case_name, fsum.form, pct(frac(fsum.held)) + " [" + pct(fsum.held_ci.lo) + ", " + pct(fsum.held_ci.hi) + "]",
+      const bool no_guarantee = fsum.form.rfind("iLQG", 0) == 0;
+      rows.push_back({fsum.case_name, fsum.form + (no_guarantee ? " (no guarantee)" : ""), pct(frac(fsum.held)) + " [" + pct(fsum.held_ci.lo) + ", " + pct(fsum.held_ci.hi) + "]",
                       format_number(fsum.median_ratio, 3) + " [" + format_number(fsum.median_ci.lo, 3) + ", " +
                           format_number(fsum.median_ci.hi, 3) + "]",
                       format_number(fsum.p90_ratio, 3), std::to_string(fsum.positive) + " / " + std::to_string(fsum.steps),
