@@ -20,10 +20,34 @@ else()
   find_package(CLI11 REQUIRED)
 endif()
 
-add_library(ccmkit_notebook_common STATIC common/report.cpp common/backend.cpp)
+add_library(ccmkit_notebook_common STATIC common/report.cpp common/backend.cpp common/campaign.cpp)
 target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
+target_link_libraries(ccmkit_notebook_common PUBLIC ccmkit::systems Threads::Threads)
 ccmkit_target_warnings(ccmkit_notebook_common)
+
+# Campaigns over MPI ranks (docs/campaigns.md): optional. Only the program executables link MPI,
+# through ccmkit_notebook_process (process_communicator.cpp); the program libraries see the
+# MPI-free campaign::Communicator. Without MPI the programs run as one process (--shard still works).
+find_package(MPI COMPONENTS CXX QUIET)
+set(_ccmkit_mpi_default OFF)
+if(MPI_CXX_FOUND)
+  set(_ccmkit_mpi_default ON)
+endif()
+option(CCMKIT_ENABLE_MPI "Build the comparison programs with MPI (default ON when MPI is found)" ${_ccmkit_mpi_default})
+add_library(ccmkit_notebook_process STATIC common/process_communicator.cpp)
+target_link_libraries(ccmkit_notebook_process PUBLIC ccmkit_notebook_common)
+ccmkit_target_warnings(ccmkit_notebook_process)
+if(CCMKIT_ENABLE_MPI)
+  if(NOT MPI_CXX_FOUND)
+    message(FATAL_ERROR "CCMKIT_ENABLE_MPI is ON but find_package(MPI COMPONENTS CXX) found no MPI (Debian: libopenmpi-dev)")
+  endif()
+  target_link_libraries(ccmkit_notebook_process PRIVATE MPI::MPI_CXX)
+  target_compile_definitions(ccmkit_notebook_process PRIVATE CCMKIT_NOTEBOOK_MPI=1)
+  message(STATUS "notebooks: MPI campaigns enabled (${MPI_CXX_LIBRARIES})")
+else()
+  message(STATUS "notebooks: MPI campaigns disabled (CCMKIT_ENABLE_MPI=OFF)")
+endif()
 
 # The GPU back ends of the programs that sample rollouts: built with CUDA (rmppi's CUDA controllers
 # include the ccm module's geodesic headers for the CCM feedback), chosen at run time when a device
@@ -56,7 +80,7 @@ function(ccmkit_add_program name)
   endif()
   ccmkit_target_warnings(${lib})
   add_executable(ccmkit_${name} ${name}/main.cpp)
-  target_link_libraries(ccmkit_${name} PRIVATE ${lib} CLI11::CLI11)
+  target_link_libraries(ccmkit_${name} PRIVATE ${lib} ccmkit_notebook_process CLI11::CLI11)
   ccmkit_target_warnings(ccmkit_${name})
 endfunction()
 

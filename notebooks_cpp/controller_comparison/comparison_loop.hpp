@@ -231,6 +231,51 @@ struct StudyOptions {
   bool performance_inside_region_only = false;
 };
 
+/// One seed of one (setting, controller) cell: the controller's sampler seed and the plant's seed
+/// follow from the base seed and the seed index alone (the same in every process and thread).
+template <class Task, class RunOne>
+RunResult run_seed(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s0, const Disturbance& d,
+                   unsigned base_seed, long long index, const RunOne& run_one) {
+  auto s = s0;
+  s.threads = 1;
+  s.seed = base_seed * 7919ull + std::uint64_t(index);
+  return run_one(kind, task, s, d, base_seed * 104729ull + std::uint64_t(index));
+}
+
+/// The cell of (setting, controller) from its runs in seed order; `first` (seed 0's run, or null
+/// when seed 0 is not among them) gives the traces.
+inline Cell aggregate_cell(const std::string& setting, Kind kind, const std::vector<RunResult>& runs,
+                           bool performance_inside_region_only, const RunResult* first) {
+  Cell c;
+  c.setting = setting;
+  c.controller = name_of(kind);
+  c.seeds = static_cast<int>(runs.size());
+  for (const auto& r : runs) {
+    c.failures += r.failed ? 1 : 0;
+    c.left_region += r.left_region ? 1 : 0;
+    c.not_regulated += r.not_regulated ? 1 : 0;
+    c.crashed_steps += r.crashed_steps;
+    c.regulation_time += r.regulation_time;
+    c.spikes += r.spikes;
+    c.finite = c.finite && r.finite;
+    if (!(performance_inside_region_only && r.left_region)) {
+      c.performance += r.performance;
+      ++c.performance_runs;
+    }
+    for (std::size_t i = 0; i < c.candidates.size(); ++i) c.candidates[i] += r.candidates[i];
+  }
+  const double n = double(runs.size());
+  c.crashed_steps /= n;
+  c.regulation_time /= n;
+  c.spikes /= n;
+  c.performance = c.performance_runs > 0 ? c.performance / c.performance_runs : std::nan("");
+  if (first) {
+    c.free_energy = first->free_energy;
+    c.distance = first->distance;
+  }
+  return c;
+}
+
 // Runs every seed of one (setting, controller) cell, `threads` seeds at a time (one controller
 // each; CPU controllers single-threaded, so results do not depend on the thread count).
 // run_one(kind, task, settings, disturbance, plant seed) builds the back end's controller and
@@ -244,12 +289,8 @@ std::vector<RunResult> run_seeds(Kind kind, const Task& task, const rmppi::Setti
   for (int th = 0; th < o.threads; ++th)
     pool.emplace_back([&, th] {
       try {
-        for (int i = th; i < o.seeds; i += o.threads) {
-          auto s = s0;
-          s.threads = 1;
-          s.seed = o.seed * 7919ull + std::uint64_t(i);
-          runs[static_cast<std::size_t>(i)] = run_one(kind, task, s, d, o.seed * 104729ull + std::uint64_t(i));
-        }
+        for (int i = th; i < o.seeds; i += o.threads)
+          runs[static_cast<std::size_t>(i)] = run_seed(kind, task, s0, d, o.seed, i, run_one);
       } catch (...) {
         errors[static_cast<std::size_t>(th)] = std::current_exception();
       }
@@ -260,50 +301,19 @@ std::vector<RunResult> run_seeds(Kind kind, const Task& task, const rmppi::Setti
   return runs;
 }
 
-/// Every setting (tasks[i] is the task of settings[i]) x controller x seed; one Cell per setting
-/// and controller, in that order.
+/// Every setting (tasks[i] is the task of settings[i]) x controller x seed 0..o.seeds-1; one Cell
+/// per setting and controller, in that order. (The program runs its seeds through campaign.hpp
+/// with run_seed and aggregate_cell; this is the all-in-one-process form.)
 template <class Task, class RunOne>
 std::vector<Cell> run_study(const std::vector<Setting>& settings, const std::vector<Task>& tasks,
                             const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o, const RunOne& run_one) {
   rmppi::validate(s0);  // configuration errors surface here, before any thread starts
   std::vector<Cell> cells;
-  const auto t0 = std::chrono::steady_clock::now();
-  for (std::size_t si = 0; si < settings.size(); ++si) {
-    const Setting& st = settings[si];
-    const Task& task = tasks.at(si);
+  for (std::size_t si = 0; si < settings.size(); ++si)
     for (Kind kind : kKinds) {
-      const auto runs = run_seeds(kind, task, s0, st.disturbance, o, run_one);
-      Cell c;
-      c.setting = st.name;
-      c.controller = name_of(kind);
-      c.seeds = o.seeds;
-      for (const auto& r : runs) {
-        c.failures += r.failed ? 1 : 0;
-        c.left_region += r.left_region ? 1 : 0;
-        c.not_regulated += r.not_regulated ? 1 : 0;
-        c.crashed_steps += r.crashed_steps;
-        c.regulation_time += r.regulation_time;
-        c.spikes += r.spikes;
-        c.finite = c.finite && r.finite;
-        if (!(o.performance_inside_region_only && r.left_region)) {
-          c.performance += r.performance;
-          ++c.performance_runs;
-        }
-        for (std::size_t i = 0; i < c.candidates.size(); ++i) c.candidates[i] += r.candidates[i];
-      }
-      const double n = o.seeds;
-      c.crashed_steps /= n;
-      c.regulation_time /= n;
-      c.spikes /= n;
-      c.performance = c.performance_runs > 0 ? c.performance / c.performance_runs : std::nan("");
-      c.free_energy = runs[0].free_energy;
-      c.distance = runs[0].distance;
-      cells.push_back(c);
-      std::cerr << "[controller_comparison] " << o.log_name << " " << st.name << " / " << c.controller << ": " << c.failures
-                << " of " << o.seeds << " runs failed ("
-                << format_number(std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(), 3) << " s)\n";
+      const auto runs = run_seeds(kind, tasks.at(si), s0, settings[si].disturbance, o, run_one);
+      cells.push_back(aggregate_cell(settings[si].name, kind, runs, o.performance_inside_region_only, &runs.at(0)));
     }
-  }
   return cells;
 }
 
@@ -333,6 +343,11 @@ std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std:
                                 const rmppi::Settings<double, 2>& s0, const StudyOptions& o);
 std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<RegulationTask>& tasks,
                                 const rmppi::Settings<double, 1>& s0, const StudyOptions& o);
+/// One closed-loop run on the GPU (the run_one of run_seed): the controller of `kind` in float.
+RunResult run_one_gpu(Kind kind, const CircleTask& task, const rmppi::Settings<double, 2>& s, const Disturbance& d,
+                      std::uint64_t seed);
+RunResult run_one_gpu(Kind kind, const RegulationTask& task, const rmppi::Settings<double, 1>& s, const Disturbance& d,
+                      std::uint64_t seed);
 #endif
 
 }  // namespace ccmkit::notebooks::comparison

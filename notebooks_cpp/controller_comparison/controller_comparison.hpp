@@ -34,7 +34,9 @@
 #include <filesystem>
 #include <optional>
 #include <string>
+#include <vector>
 
+#include "campaign.hpp"
 #include "program_summary.hpp"
 
 namespace ccmkit::notebooks {
@@ -58,15 +60,20 @@ inline constexpr ComparisonSizes kComparisonCpuDefaults{256, 50, 64, 256, 30, 32
 inline constexpr ComparisonSizes kComparisonGpuDefaults{1024, 50, 64, 1024, 30, 64};
 
 struct ControllerComparisonSettings {
-  int seeds = 20;                // closed-loop runs per (task, setting, controller)
+  int seeds = 20;                // closed-loop runs per (task, setting, controller): seed indices
+  long long first_seed = 0;      // first_seed .. first_seed + seeds - 1
   int threads = 2;               // seeds run in parallel on this many threads (one controller each)
-  unsigned seed = 1;
+  unsigned seed = 1;             // base seed: run i's sampler and plant seeds follow from (seed, i)
+  /// How the seeds run (one process, MPI ranks, a --shard of a job array, a --merge; --resume, -q):
+  /// docs/campaigns.md. Records per seed in <out>/campaign.
+  campaign::RunControl run;
   /// auto: the GPU when this build has the CUDA back end and a device is present at run time, the
   /// CPU otherwise; cpu; gpu (std::runtime_error when no GPU can be used).
   std::string backend = "auto";
 
   // Double-integrator circle task.
   bool double_integrator = true;  // run this part
+  std::vector<std::string> circle_settings{"standard", "robust", "robust_harder"};  // the settings run
   int steps = 150;               // control steps per run (dt = 0.02 s: 3 s, about half a lap at 2 m/s)
   // Sampler sizes, unset: the chosen back end's default (kComparisonCpuDefaults / kComparisonGpuDefaults).
   std::optional<int> samples;            // rollouts per iteration [CPU 256, GPU 1024]
@@ -81,6 +88,7 @@ struct ControllerComparisonSettings {
 
   // Manchester-3 regulation to the origin.
   bool manchester = true;        // run this part
+  std::vector<std::string> m3_settings{"standard", "harder"};  // the settings run
   int m3_steps = 100;            // control steps per run (dt = 0.05 s: 5 s)
   std::optional<int> m3_samples;            // rollouts per iteration [CPU 256, GPU 1024]
   std::optional<int> m3_horizon;            // steps per rollout [30]
@@ -104,8 +112,13 @@ ComparisonSizes comparison_sizes(const ControllerComparisonSettings& settings, b
 bool controller_comparison_gpu_available(std::string* why = nullptr);
 
 /// Validates the settings (std::invalid_argument naming the bad value), chooses the back end
-/// (std::runtime_error when "gpu" is asked for and none can be used), runs both tasks and writes
-/// CSV, PNG and report.md (which names the back end, why it was chosen, and the sizes that ran).
+/// (std::runtime_error when "gpu" is asked for and none can be used), runs both tasks as a campaign
+/// over the seeds (campaign.hpp: every seed's runs depend on the seed index alone; records in
+/// <out>/campaign) and, in the process that writes the outputs, writes CSV (runs.csv per seed,
+/// comparisons.csv with the paired tests), PNG and report.md (which names the back end, why it was
+/// chosen, and the sizes that ran; failure rates with Wilson intervals, means with bootstrap
+/// intervals, paired McNemar tests). The outputs are the same bytes for any partition of the seeds.
+/// Other ranks and --shard parts return a summary without a report.
 ProgramSummary run_controller_comparison(const ControllerComparisonSettings& settings, const std::filesystem::path& out_dir);
 
 }  // namespace ccmkit::notebooks

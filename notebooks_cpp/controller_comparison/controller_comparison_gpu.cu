@@ -105,4 +105,13 @@ std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std:
   return run_study_gpu_impl(settings, tasks, s0, o);
 }
 
+RunResult run_one_gpu(Kind kind, const CircleTask& task, const rmppi::Settings<double, 2>& s, const Disturbance& d,
+                      std::uint64_t seed) {
+  return GpuRunner<CircleTask>(task)(kind, task, s, d, seed);
+}
+RunResult run_one_gpu(Kind kind, const RegulationTask& task, const rmppi::Settings<double, 1>& s, const Disturbance& d,
+                      std::uint64_t seed) {
+  return GpuRunner<RegulationTask>(task)(kind, task, s, d, seed);
+}
+
 }  // namespace ccmkit::notebooks::comparison

@@ -4,17 +4,27 @@
 // unset take the chosen back end's default (shown as [CPU x, GPU y] in --help).
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <memory>
 #include <string>
 
+#include "campaign_options.hpp"
 #include "controller_comparison/controller_comparison.hpp"
+#include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
+  try {
+    run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_controller_comparison: " << e.what() << "\n";
+    return 2;
+  }
   ccmkit::notebooks::ControllerComparisonSettings s;
   std::string out = "out/controller_comparison";
   bool no_di = false, no_m3 = false;
   CLI::App app{"MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback): double-integrator circle task and Manchester-3 regulation"};
   app.add_option("--out", out, "output folder")->capture_default_str();
-  app.add_option("--seeds", s.seeds, "runs per cell (both tasks)")->capture_default_str();
+  ccmkit::notebooks::campaign::CampaignOptions campaign_options(app, s.seeds, s.first_seed);
   app.add_option("--threads", s.threads, "seeds run in parallel (host threads, one controller each)")->capture_default_str();
   app.add_option("--seed", s.seed, "base seed")->capture_default_str();
   app.add_option("--backend", s.backend, "auto (GPU when available, else CPU), cpu or gpu")->capture_default_str()
@@ -26,6 +36,8 @@ int main(int argc, char** argv) {
   int samples = 0, horizon = 0, candidate_samples = 0, m3_samples = 0, m3_horizon = 0, m3_candidate_samples = 0;
   // Circle task (the original flags keep their names).
   app.add_flag("--no-double-integrator", no_di, "skip the circle task");
+  app.add_option("--circle-settings", s.circle_settings, "circle: the settings run (standard, robust, robust_harder)")
+      ->delimiter(',')->capture_default_str();
   app.add_option("--steps", s.steps, "circle: control steps per run")->capture_default_str();
   auto* samples_opt =
       app.add_option("--samples", samples, "circle: rollouts per iteration" + per_backend(cpu.samples, gpu.samples));
@@ -41,6 +53,8 @@ int main(int argc, char** argv) {
   app.add_option("--di-metric", s.double_integrator_metric, "circle: CCM metric file (default: the committed one)");
   // Manchester-3 regulation.
   app.add_flag("--no-manchester", no_m3, "skip Manchester-3 regulation");
+  app.add_option("--m3-settings", s.m3_settings, "Manchester-3: the settings run (standard, harder)")
+      ->delimiter(',')->capture_default_str();
   app.add_option("--m3-steps", s.m3_steps, "Manchester-3: control steps per run (dt 0.05 s)")->capture_default_str();
   auto* m3_samples_opt = app.add_option("--m3-samples", m3_samples,
                                         "Manchester-3: rollouts per iteration" + per_backend(cpu.m3_samples, gpu.m3_samples));
@@ -69,12 +83,14 @@ int main(int argc, char** argv) {
   s.double_integrator = !no_di;
   s.manchester = !no_m3;
   try {
+    campaign_options.apply(s.seeds, s.first_seed, s.run);
+    s.run.comm = &run->communicator();
     const auto summary = ccmkit::notebooks::run_controller_comparison(s, out);
     for (const auto& line : summary.headlines) std::cout << line << "\n";
-    std::cout << "report: " << summary.report.string() << "\n";
+    if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_controller_comparison: " << e.what() << "\n";
-    return 2;
+    run->abort(2);
   }
 }
