@@ -343,7 +343,7 @@ bool controller_comparison_gpu_available(std::string* why) {
 ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs, const std::filesystem::path& out) {
   check(cs);
   const campaign::Communicator& comm = cs.run.comm ? *cs.run.comm : campaign::single_process();
-  const bool talk = comm.rank() == 0 && !cs.run.quiet;
+  const bool talk = comm.rank() == 0;  // -q silences the progress line only
   const Backend backend = choose_backend("controller_comparison", cs.backend, probe_gpu_backend());
   const ComparisonSizes z = comparison_sizes(cs, backend.gpu);
   const std::string backend_note =

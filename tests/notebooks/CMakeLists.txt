@@ -15,3 +15,25 @@ if(TARGET ccmkit_controller_comparison_lib AND TARGET ccmkit_free_energy_bound_l
       LIBS ccmkit_controller_comparison_lib ccmkit_free_energy_bound_lib)
   endif()
 endif()
+# Campaigns (docs/campaigns.md): the statistics and the campaign library (unit tests), and the
+# programs run as campaigns: `mpirun -np 2` against one process (same bytes; skipped without MPI),
+# and a SIGKILLed run resumed, and --shard + --merge, against an uninterrupted run (same bytes).
+if(TARGET ccmkit_notebook_common)
+  ccmkit_add_test(test_notebooks_campaign SOURCES test_notebooks_campaign.cpp LIBS ccmkit_notebook_common LABELS notebooks)
+endif()
+set(_ccmkit_campaign_test ${CMAKE_CURRENT_SOURCE_DIR}/campaign_test.sh)
+set(_ccmkit_comparison_tiny --backend cpu --steps 10 --samples 64 --horizon 20 --candidate-samples 8 --m3-steps 8
+    --m3-samples 16 --m3-horizon 8 --m3-candidate-samples 4 --threads 1)
+set(_ccmkit_validation_tiny --duration 0.3 --dt 0.05 --threads 1)
+if(TARGET ccmkit_controller_comparison)
+  add_test(NAME test_campaign_mpi_controller_comparison
+           COMMAND bash ${_ccmkit_campaign_test} mpi $<TARGET_FILE:ccmkit_controller_comparison>
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_mpi_comparison ${CCMKIT_ENABLE_MPI} "${MPIEXEC_EXECUTABLE}"
+                   -- ${_ccmkit_comparison_tiny} --seeds 4)
+  # Not "unit": the CI's sanitizer job runs -L unit, and OpenMPI's runtime trips LeakSanitizer.
+  set_tests_properties(test_campaign_mpi_controller_comparison PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
+  add_test(NAME test_campaign_resume_controller_comparison
+           COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_controller_comparison>
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_comparison -- ${_ccmkit_comparison_tiny} --seeds 12)
+  set_tests_properties(test_campaign_resume_controller_comparison PROPERTIES LABELS "unit;notebooks;campaign")
+endif()
