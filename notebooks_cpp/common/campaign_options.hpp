@@ -14,8 +14,9 @@ namespace ccmkit::notebooks::campaign {
 class CampaignOptions {
  public:
   /// Adds the flags to `app`; `seeds` (count) is bound directly, the rest is read by apply().
-  CampaignOptions(CLI::App& app, int& seeds, long long& /*first_seed*/) {
-    seeds_opt_ = app.add_option("--seeds", seeds, "seeds 0 .. N-1 (per cell, the same seeds for every controller)")
+  /// `seeds_names`: the option's names (a program may keep an older name beside --seeds).
+  CampaignOptions(CLI::App& app, int& seeds, long long& /*first_seed*/, const std::string& seeds_names = "--seeds") {
+    seeds_opt_ = app.add_option(seeds_names, seeds, "seeds 0 .. N-1 (per cell, the same seeds for every controller)")
                      ->capture_default_str();
     range_opt_ = app.add_option("--seed-range", range_, "seeds a .. b-1 (a:b; instead of --seeds)")->excludes(seeds_opt_);
     app.add_option("--shard", shard_, "job arrays: run part i of n (i/n) of the seeds and write only its record file");

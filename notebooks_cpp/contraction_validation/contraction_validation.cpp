@@ -4,15 +4,18 @@
 #include <array>
 #include <cmath>
 #include <iostream>
+#include <fstream>
 #include <random>
+#include <sstream>
 #include <stdexcept>
-#include <thread>
 
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ilqg/ilqg.hpp"
 #include "ccmkit/systems/systems.hpp"
+#include "campaign.hpp"
 #include "report.hpp"
 #include "metrics.hpp"
+#include "statistics.hpp"
 
 #ifndef CCMKIT_SOURCE_DIR
 #error "CCMKIT_SOURCE_DIR must be defined (the committed metric files are read from the source tree)"
@@ -50,6 +53,7 @@ struct Aggregate {
   std::string system, condition, controller;
   double traj_riemannian = 0, steps_riemannian = 0, traj_euclid_paper = 0, traj_euclid_ccm = 0, steps_euclid_paper = 0;
   double lambda_fit_median = 0, lambda_certified = 0, saturated = 0, out_of_region = 0, left_region = 0;
+  int held = 0, trials = 0;  // trajectories within the Riemannian bound, of trials
   bool finite = true;
 };
 
@@ -188,33 +192,105 @@ TrialResult run_trial(const Experiment<Sys>& ex, const typename Experiment<Sys>:
   return r;
 }
 
+// One system's feedbacks: iLQG tracking gains along the nominal (the feedback views them: kept in
+// place) and the CCM law of the certified metric.
 template <ControlAffineSystem Sys>
-std::vector<Aggregate> run_experiment(const Experiment<Sys>& ex, const ContractionValidationSettings& s,
-                                      const std::filesystem::path& out, MarkdownReport& report) {
+struct Feedbacks {
   using Model = typename Experiment<Sys>::Model;
-  const Model model{ex.sys, typename Sys::Scalar(s.dt)};
-  const auto gains = ilqg::compute_tracking_gains(model, ex.xs, ex.us, Mat<double, Sys::kNX, Sys::kNX>::Identity(),
-                                                  Mat<double, Sys::kNU, Sys::kNU>::Identity() * 0.1,
-                                                  Mat<double, Sys::kNX, Sys::kNX>::Identity() * 10.0);
-  ccm::CcmFeedbackSettings fs;
-  fs.saturate = false;  // saturation is the experiment's, applied identically to both controllers
-  const typename Experiment<Sys>::Ccm ccm_fb(ex.sys, ex.metric, ccm::GeodesicSettings{}, fs);
+  Feedbacks(const Experiment<Sys>& ex, double dt)
+      : gains(ilqg::compute_tracking_gains(Model{ex.sys, typename Sys::Scalar(dt)}, ex.xs, ex.us,
+                                           Mat<double, Sys::kNX, Sys::kNX>::Identity(),
+                                           Mat<double, Sys::kNU, Sys::kNU>::Identity() * 0.1,
+                                           Mat<double, Sys::kNX, Sys::kNX>::Identity() * 10.0)),
+        // Saturation is the experiment's, applied identically to both controllers.
+        ccm_fb(ex.sys, ex.metric, ccm::GeodesicSettings{}, unsaturated()) {}
+  Feedbacks(const Feedbacks&) = delete;
+  Feedbacks& operator=(const Feedbacks&) = delete;
+  static ccm::CcmFeedbackSettings unsaturated() {
+    ccm::CcmFeedbackSettings fs;
+    fs.saturate = false;
+    return fs;
+  }
+  ilqg::TrackingGains<Model> gains;
+  typename Experiment<Sys>::Ccm ccm_fb;
+};
+
+// One trial (index i) of one system: every condition x controller, in the order of the rows.
+template <ControlAffineSystem Sys>
+std::vector<TrialResult> run_trials_of(const Experiment<Sys>& ex, const Feedbacks<Sys>& fb, const ContractionValidationSettings& s,
+                                       long long i) {
+  std::vector<TrialResult> out;
+  for (std::size_t ci = 0; ci < kConditions.size(); ++ci)
+    for (Controller which : {Controller::kCcm, Controller::kIlqg})
+      out.push_back(run_trial(ex, fb.ccm_fb, fb.gains.feedback(), which, kConditions[ci], s,
+                              s.seed * 1000003ull + 7919ull * ci + std::uint64_t(i)));
+  return out;
+}
+
+// A trial's record: per result (both systems, every condition x controller) its counts, the fitted
+// rate (exactly) and the two ratio series (length, then values).
+void encode_trial(const TrialResult& r, std::string& s) {
+  const auto put = [&s](const std::string& f) {
+    if (!s.empty()) s += ' ';
+    s += f;
+  };
+  for (int v : {r.riemannian_ok_steps, r.euclid_paper_ok_steps, r.euclid_ccm_ok_steps, r.steps, r.saturated_steps,
+                r.out_of_region_steps, int(r.finite), int(r.left_region)})
+    put(std::to_string(v));
+  put(campaign::exact(r.lambda_fit));
+  for (const auto* v : {&r.d_ratio, &r.e_ratio}) {
+    put(std::to_string(v->size()));
+    for (double x : *v) put(campaign::exact(x));
+  }
+}
+std::vector<TrialResult> decode_trials(const std::string& text, std::size_t n, long long trial) {
+  const auto f = campaign::fields_of(text);
+  std::size_t i = 0;
+  const auto need = [&](std::size_t k) {
+    if (i + k > f.size())
+      throw std::runtime_error("contraction_validation: the record of trial " + std::to_string(trial) + " is too short (" +
+                               std::to_string(f.size()) + " fields)");
+  };
+  const auto integer = [&] { return static_cast<int>(campaign::parse_integer(f[i++])); };
+  std::vector<TrialResult> out(n);
+  for (auto& r : out) {
+    need(9);
+    r.riemannian_ok_steps = integer();
+    r.euclid_paper_ok_steps = integer();
+    r.euclid_ccm_ok_steps = integer();
+    r.steps = integer();
+    r.saturated_steps = integer();
+    r.out_of_region_steps = integer();
+    r.finite = integer() != 0;
+    r.left_region = integer() != 0;
+    r.lambda_fit = campaign::parse_double(f[i++]);
+    for (auto* v : {&r.d_ratio, &r.e_ratio}) {
+      need(1);
+      const auto len = static_cast<std::size_t>(integer());
+      need(len);
+      for (std::size_t k = 0; k < len; ++k) v->push_back(campaign::parse_double(f[i++]));
+    }
+  }
+  if (i != f.size())
+    throw std::runtime_error("contraction_validation: the record of trial " + std::to_string(trial) + " has " +
+                             std::to_string(f.size()) + " fields; expected " + std::to_string(i));
+  return out;
+}
+
+// The rows, tables and figures of one system from its trials: trials[t][ci * 2 + controller].
+template <ControlAffineSystem Sys>
+std::vector<Aggregate> report_experiment(const Experiment<Sys>& ex, const ContractionValidationSettings& s,
+                                         const std::vector<std::vector<TrialResult>>& trials, const std::filesystem::path& out,
+                                         MarkdownReport& report) {
   std::vector<Aggregate> rows;
   const int steps = static_cast<int>(ex.us.size());
   for (std::size_t ci = 0; ci < kConditions.size(); ++ci) {
     const Condition& cond = kConditions[ci];
     std::array<std::vector<TrialResult>, 2> results;
     for (Controller which : {Controller::kCcm, Controller::kIlqg}) {
-      auto& res = results[which == Controller::kCcm ? 0 : 1];
-      res.resize(static_cast<std::size_t>(s.trials));
-      std::vector<std::thread> pool;
-      for (int th = 0; th < s.threads; ++th)
-        pool.emplace_back([&, th] {
-          for (int i = th; i < s.trials; i += s.threads)
-            res[static_cast<std::size_t>(i)] =
-                run_trial(ex, ccm_fb, gains.feedback(), which, cond, s, s.seed * 1000003ull + 7919ull * ci + std::uint64_t(i));
-        });
-      for (auto& th : pool) th.join();
+      const std::size_t wi = which == Controller::kCcm ? 0 : 1;
+      auto& res = results[wi];
+      for (const auto& t : trials) res.push_back(t.at(ci * 2 + wi));
       Aggregate a{ex.name, cond.name, label(which)};
       std::vector<double> lambdas;
       double sat = 0, oor = 0, total_steps = 0, steps_r = 0, steps_e = 0;
@@ -231,7 +307,9 @@ std::vector<Aggregate> run_experiment(const Experiment<Sys>& ex, const Contracti
         oor += tr.out_of_region_steps;
         if (std::isfinite(tr.lambda_fit)) lambdas.push_back(tr.lambda_fit);
       }
-      const double n = double(s.trials);
+      const double n = double(res.size());
+      a.held = static_cast<int>(a.traj_riemannian);
+      a.trials = static_cast<int>(res.size());
       a.traj_riemannian /= n;
       a.traj_euclid_paper /= n;
       a.traj_euclid_ccm /= n;
@@ -243,8 +321,6 @@ std::vector<Aggregate> run_experiment(const Experiment<Sys>& ex, const Contracti
       a.lambda_fit_median = quantile(lambdas, 0.5);
       a.lambda_certified = double(ex.metric.lambda);
       rows.push_back(a);
-      std::cerr << "[contraction_validation] " << ex.name << " / " << cond.name << " / " << label(which)
-                << ": Riemannian bound held on " << format_number(100 * a.traj_riemannian, 3) << "% of trajectories\n";
     }
     // Per-step medians and 90th percentiles of the error ratios, with the bounds.
     CsvTable table({"t", "ccm_d_median", "ccm_d_p90", "ilqg_d_median", "ilqg_d_p90", "bound_riemannian", "ccm_e_median",
@@ -285,6 +361,15 @@ std::vector<Aggregate> run_experiment(const Experiment<Sys>& ex, const Contracti
     }
   }
   return rows;
+}
+
+// Hash of a file's bytes (the metric a campaign's records were computed with).
+std::string file_hash(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("contraction_validation: cannot read '" + path + "'");
+  std::uint64_t h = 1469598103934665603ull;
+  for (char c; in.get(c);) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return std::to_string(h);
 }
 
 template <class Metric>
@@ -374,8 +459,42 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
                    "to the nominal's range +- " + format_number(s.saturation_margin) + "; disturbed cases add noise of std " +
                    format_number(s.disturbance_std) + " per sqrt(s) on the actuated states.");
 
-  std::vector<Aggregate> rows = run_experiment(m3, s, out, report);
-  const auto rows_di = run_experiment(di, s, out, report);
+  // The campaign over trials: trial i runs both systems x conditions x controllers; its results
+  // depend on (seed, i) alone.
+  const Feedbacks<Manchester3<double>> m3_fb(m3, s.dt);
+  const Feedbacks<DoubleIntegrator<double>> di_fb(di, s.dt);
+  constexpr std::size_t kPerSystem = kConditions.size() * 2;
+  std::ostringstream fp;
+  fp << "contraction_validation v1 seed " << s.seed << " " << campaign::exact(s.duration) << " " << campaign::exact(s.dt) << " "
+     << campaign::exact(s.offset) << " " << campaign::exact(s.disturbance_std) << " " << campaign::exact(s.saturation_margin) << " "
+     << campaign::exact(s.tolerance) << " " << campaign::exact(s.rate_fit_window) << " metrics " << file_hash(m3_path) << " "
+     << file_hash(di_path);
+  campaign::CampaignSettings camp;
+  camp.seeds = {s.first_trial, s.first_trial + s.trials};
+  camp.threads = s.threads;
+  camp.control = s.run;
+  const auto result = campaign::run_campaign(camp, out / "campaign", "contraction_validation", fp.str(), [&](long long i) {
+    std::string text;
+    for (const auto& r : run_trials_of(m3, m3_fb, s, i)) encode_trial(r, text);
+    for (const auto& r : run_trials_of(di, di_fb, s, i)) encode_trial(r, text);
+    return text;
+  });
+  if (!result.writes_outputs) {
+    ProgramSummary part;
+    part.name = "contraction_validation";
+    part.report = out / "campaign";
+    part.headlines.push_back("contraction_validation: " + std::to_string(result.computed) + " trial(s) run, " +
+                             std::to_string(result.reused) + " from records; records in " + (out / "campaign").string());
+    return part;
+  }
+  std::vector<std::vector<TrialResult>> m3_trials, di_trials;
+  for (const auto& rec : result.records) {
+    auto all = decode_trials(rec.text, 2 * kPerSystem, rec.seed);
+    m3_trials.emplace_back(all.begin(), all.begin() + kPerSystem);
+    di_trials.emplace_back(all.begin() + kPerSystem, all.end());
+  }
+  std::vector<Aggregate> rows = report_experiment(m3, s, m3_trials, out, report);
+  const auto rows_di = report_experiment(di, s, di_trials, out, report);
   rows.insert(rows.end(), rows_di.begin(), rows_di.end());
 
   std::vector<std::vector<std::string>> cells;
@@ -387,7 +506,10 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
     const auto& a = rows[i];
     all_finite = all_finite && a.finite;
     const auto pct = [](double v) { return format_number(100 * v, 3) + "%"; };
-    cells.push_back({a.system, a.condition, a.controller, pct(a.traj_riemannian), pct(a.steps_riemannian),
+    const Interval w = wilson_interval(a.held, a.trials);
+    std::ostringstream held;
+    held << pct(a.traj_riemannian) << " [" << pct(w.lo) << ", " << pct(w.hi) << "]";
+    cells.push_back({a.system, a.condition, a.controller, held.str(), pct(a.steps_riemannian),
                      pct(a.traj_euclid_paper), pct(a.traj_euclid_ccm), format_number(a.lambda_fit_median, 3),
                      format_number(a.lambda_certified, 3), pct(a.saturated), pct(a.out_of_region)});
     summary.add_row({double(a.system == "manchester3" ? 0 : 1), double(i % 8 / 2), a.controller == "CCM" ? 1.0 : 0.0,
@@ -396,7 +518,7 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
   }
   summary.write(out / "summary.csv");
   report.heading("Summary");
-  report.table({"system", "condition", "controller", "trajectories within d_t <= gamma^t d_0", "steps within",
+  report.table({"system", "condition", "controller", "trajectories within d_t <= gamma^t d_0 [95% Wilson]", "steps within",
                 "trajectories within e_t <= gamma^t e_0 (paper)", "trajectories within sqrt(cond) gamma^t e_0",
                 "empirical rate (median, first " + format_number(s.rate_fit_window) + " s) [1/s]", "certified lambda",
                 "saturated steps", "steps outside region"},
@@ -408,7 +530,7 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
                    "the table shows by how much. Where iLQG meets a bound here, that is an observation for these offsets, "
                    "gains and this nominal, not a guarantee: it has no certificate, and its contraction rate in Lemma 3 "
                    "has to be estimated (the empirical-rate column is one such estimate).");
-  report.write(out / "report.md");
+  campaign::write_output(out / "report.md", report.text());
 
   const auto find = [&](const std::string& sys, const std::string& cond, const std::string& ctrl) {
     for (const auto& a : rows)

@@ -9,12 +9,14 @@
 #include <filesystem>
 #include <string>
 
+#include "campaign.hpp"
 #include "program_summary.hpp"
 
 namespace ccmkit::notebooks {
 
 struct ContractionValidationSettings {
-  int trials = 100;              // random initial offsets per (system, condition, controller)
+  int trials = 100;              // random initial offsets per (system, condition, controller): trial indices
+  long long first_trial = 0;     // first_trial .. first_trial + trials - 1 (trial i's offsets follow from (seed, i))
   double duration = 4.0;         // [s] simulated per trial
   double dt = 0.01;              // [s] control period; RK4 step with the control held (zero-order hold)
   double offset = 0.4;           // initial offsets uniform in [-offset, offset] per coordinate
@@ -26,6 +28,9 @@ struct ContractionValidationSettings {
   std::string double_integrator_metric;  // empty: the committed offline/metrics/double_integrator.json
   unsigned seed = 1;
   int threads = 2;
+  /// How the trials run (one process, MPI ranks, --shard, --merge, --resume, -q): docs/campaigns.md.
+  /// Records per trial in <out>/campaign; the outputs are the same bytes for any partition.
+  campaign::RunControl run;
 };
 
 ProgramSummary run_contraction_validation(const ContractionValidationSettings& settings,

@@ -1,15 +1,26 @@
 // ccmkit_contraction_validation: exponential-tracking validation of CCM vs iLQG (see the header).
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <memory>
 
+#include "campaign_options.hpp"
 #include "contraction_validation/contraction_validation.hpp"
+#include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
+  try {
+    run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_contraction_validation: " << e.what() << "\n";
+    return 2;
+  }
   ccmkit::notebooks::ContractionValidationSettings s;
   std::string out = "out/contraction_validation";
   CLI::App app{"Validating the contraction assumption: CCM vs iLQG tracking from random offsets"};
   app.add_option("--out", out, "output folder")->capture_default_str();
-  app.add_option("--trials", s.trials, "initial offsets per case")->capture_default_str();
+  // --seeds N / --seed-range a:b select the trials (trial i: the seed index of the campaign).
+  ccmkit::notebooks::campaign::CampaignOptions campaign_options(app, s.trials, s.first_trial, "--seeds,--trials");
   app.add_option("--duration", s.duration, "simulated time per trial [s]")->capture_default_str();
   app.add_option("--dt", s.dt, "control period [s]")->capture_default_str();
   app.add_option("--offset", s.offset, "initial offset range per coordinate")->capture_default_str();
@@ -22,12 +33,14 @@ int main(int argc, char** argv) {
   app.add_option("--threads", s.threads, "worker threads")->capture_default_str();
   CLI11_PARSE(app, argc, argv);
   try {
+    campaign_options.apply(s.trials, s.first_trial, s.run);
+    s.run.comm = &run->communicator();
     const auto summary = ccmkit::notebooks::run_contraction_validation(s, out);
     for (const auto& line : summary.headlines) std::cout << line << "\n";
-    std::cout << "report: " << summary.report.string() << "\n";
+    if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_contraction_validation: " << e.what() << "\n";
-    return 2;
+    run->abort(2);
   }
 }

@@ -37,3 +37,14 @@ if(TARGET ccmkit_controller_comparison)
                    ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_comparison -- ${_ccmkit_comparison_tiny} --seeds 12)
   set_tests_properties(test_campaign_resume_controller_comparison PROPERTIES LABELS "unit;notebooks;campaign")
 endif()
+if(TARGET ccmkit_contraction_validation)
+  add_test(NAME test_campaign_mpi_contraction_validation
+           COMMAND bash ${_ccmkit_campaign_test} mpi $<TARGET_FILE:ccmkit_contraction_validation>
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_mpi_validation ${CCMKIT_ENABLE_MPI} "${MPIEXEC_EXECUTABLE}"
+                   -- ${_ccmkit_validation_tiny} --seeds 4)
+  set_tests_properties(test_campaign_mpi_contraction_validation PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
+  add_test(NAME test_campaign_resume_contraction_validation
+           COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_contraction_validation>
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_validation -- ${_ccmkit_validation_tiny} --seeds 40)
+  set_tests_properties(test_campaign_resume_contraction_validation PROPERTIES LABELS "unit;notebooks;campaign")
+endif()

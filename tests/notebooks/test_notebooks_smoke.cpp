@@ -63,7 +63,7 @@ TEST_CASE("controller_comparison runs small and writes finite outputs", "[notebo
   const auto summary = run_controller_comparison(s, dir);
   // Circle: 3 free-energy traces, summary, candidate histogram; Manchester-3: 2 distance and
   // 2 free-energy traces, summary, candidate histogram.
-  check_outputs(dir, summary, 11);
+  check_outputs(dir, summary, 13);  // and runs.csv (per seed), comparisons.csv (paired tests)
   for (const char* f : {"summary.csv", "candidates.csv", "candidates.png", "free_energy_robust.csv", "manchester3_summary.csv",
                         "manchester3_candidates.csv", "manchester3_candidates.png", "manchester3_distance_standard.csv",
                         "manchester3_distance_harder.png", "manchester3_free_energy_harder.csv"})
