@@ -487,6 +487,9 @@ ProgramSummary run_contraction_validation(const ContractionValidationSettings& s
                              std::to_string(result.reused) + " from records; records in " + (out / "campaign").string());
     return part;
   }
+  if (!s.run.comm || s.run.comm->rank() == 0)
+    std::cout << "ccmkit_contraction_validation: " << result.records.size() << " trials (" << result.computed << " run here, "
+              << result.reused << " from records)\n";
   std::vector<std::vector<TrialResult>> m3_trials, di_trials;
   for (const auto& rec : result.records) {
     auto all = decode_trials(rec.text, 2 * kPerSystem, rec.seed);

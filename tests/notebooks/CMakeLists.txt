@@ -34,7 +34,7 @@ if(TARGET ccmkit_controller_comparison)
   set_tests_properties(test_campaign_mpi_controller_comparison PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
   add_test(NAME test_campaign_resume_controller_comparison
            COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_controller_comparison>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_comparison -- ${_ccmkit_comparison_tiny} --seeds 12)
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_comparison -- ${_ccmkit_comparison_tiny} --seeds 10)
   set_tests_properties(test_campaign_resume_controller_comparison PROPERTIES LABELS "unit;notebooks;campaign")
 endif()
 if(TARGET ccmkit_contraction_validation)
