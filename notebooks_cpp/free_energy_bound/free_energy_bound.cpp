@@ -138,7 +138,7 @@ FormSummary summarize(const std::vector<CaseResult>& seeds, std::size_t form) {
     ratios_by_seed.push_back(std::move(rs));
   }
   s.positive = static_cast<long long>(ratios.size());
-  s.held_ci = wilson_interval(s.held, s.steps);
+  s.held_ci = s.steps > 0 ? wilson_interval(s.held, s.steps) : Interval{0.0, 1.0};  // no step: no information
   s.median_ratio = quantile_of(ratios, 0.5);
   s.p90_ratio = quantile_of(ratios, 0.9);
   s.median_ci = bootstrap_median_interval(ratios_by_seed, 1000, 7);

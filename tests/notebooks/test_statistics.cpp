@@ -21,8 +21,7 @@ TEST_CASE("wilson_interval matches the closed form and its edge cases", "[notebo
   const auto c = wilson_interval(10, 10);
   CHECK(c.hi == 1.0);
   CHECK(c.lo == Approx(10 / (10 + 1.96 * 1.96)).epsilon(1e-12));
-  CHECK(wilson_interval(0, 0).lo == 0.0);
-  CHECK(wilson_interval(0, 0).hi == 1.0);
+  CHECK_THROWS_WITH(wilson_interval(0, 0), Catch::Matchers::Contains("n = 0"));  // no trials: no interval
   CHECK_THROWS_WITH(wilson_interval(11, 10), Catch::Matchers::Contains("successes = 11"));
 }
 
