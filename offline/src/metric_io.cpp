@@ -5,11 +5,7 @@
 #include <stdexcept>
 
 #include "ccmkit/ccm/ccm_conditions.hpp"
-#include "ccmkit/systems/double_integrator.hpp"
-#include "ccmkit/systems/flexible_link.hpp"
-#include "ccmkit/systems/kinematic_car.hpp"
-#include "ccmkit/systems/manchester3.hpp"
-#include "ccmkit/systems/pvtol.hpp"
+#include "ccmkit/systems/builtin_systems.hpp"
 
 namespace ccmkit::offline {
 namespace {
@@ -73,13 +69,7 @@ CertificateResult verify_metric(const ccm::MetricFileData& data, const CertifySe
     s.grid_dims = relevant_states(model, data.depends_on, data.region_lower, data.region_upper);
     if (s.grid_dims.empty()) s.grid_budget = 1;
   }
-  if (n == "double_integrator") return verify_for(DoubleIntegrator<double>{}, data, s);
-  if (n == "manchester3") return verify_for(Manchester3<double>{}, data, s);
-  if (n == "pvtol") return verify_for(Pvtol<double>{}, data, s);
-  if (n == "flexible_link") return verify_for(FlexibleLink<double>{}, data, s);
-  if (n == "kinematic_car") return verify_for(KinematicCar<double>{}, data, s);
-  (void)system_model_by_name(n);  // throws the "unknown system" message
-  throw std::invalid_argument("unknown system '" + n + "'");
+  return visit_builtin_system(n, [&](auto sys) { return verify_for(sys, data, s); });
 }
 
 std::string utc_now_iso8601() {

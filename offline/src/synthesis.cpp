@@ -5,6 +5,7 @@
 #include <chrono>
 #include <cmath>
 #include <iostream>
+#include <sstream>
 #include <random>
 #include <stdexcept>
 #include <string>
@@ -13,6 +14,18 @@
 
 namespace ccmkit::offline {
 namespace {
+
+/// One progress line (verbosity >= 1): to settings.progress when set, else to stderr.
+template <class Write>
+void progress_line(const SynthesisSettings& s, Write write) {
+  std::ostringstream os;
+  write(os);
+  if (s.progress) {
+    s.progress(os.str());
+  } else {
+    std::cerr << os.str() << "\n";
+  }
+}
 
 using detail::tri_index;
 using detail::tri_size;
@@ -302,9 +315,11 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       const detail::NlpResult r = detail::solve_ccm_nlp(d);
       ++solves;
       if (s.verbosity >= 1)
-        std::cerr << "[synthesize] lambda " << lambda << " round " << round << ": " << c1_samples.size() << " C1 + "
-                  << bound_samples.size() << " bound samples, Ipopt " << r.status << " (" << r.iterations
-                  << " it), w_upper " << r.w_upper << "\n";
+        progress_line(s, [&](std::ostream& os) {
+          os << "[synthesize] lambda " << lambda << " round " << round << ": " << c1_samples.size() << " C1 + "
+             << bound_samples.size() << " bound samples, Ipopt " << r.status << " (" << r.iterations << " it), w_upper "
+             << r.w_upper;
+        });
       if (!r.success) {
         out.message = "NLP at lambda " + std::to_string(lambda) + ": " + r.status + " (constraint violation " +
                       std::to_string(r.max_constraint_violation) + ")";
@@ -315,8 +330,10 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       const PointEvaluator ev = make_point_evaluator(model, metric, lambda, s.rho_form);
       const CertificateResult c = certify_region(ev, lo, hi, s.eps, s.w_lower, s.condition_cap * s.w_lower, cert);
       if (s.verbosity >= 1)
-        std::cerr << "[synthesize]   dense check of " << c.points_checked << " points: C1 margin "
-                  << c.worst_condition_margin << ", W in [" << c.w_min << ", " << c.w_max << "]\n";
+        progress_line(s, [&](std::ostream& os) {
+          os << "[synthesize]   dense check of " << c.points_checked << " points: C1 margin " << c.worst_condition_margin
+             << ", W in [" << c.w_min << ", " << c.w_max << "]";
+        });
       if (c.passed()) {
         out.certified = true;
         out.metric = metric;
@@ -378,7 +395,9 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       lam_hi = mid;
     }
     if (s.verbosity >= 1)
-      std::cerr << "[synthesize] bisection: certified lambda " << lam_lo << ", bracket [" << lam_lo << ", " << lam_hi << "]\n";
+      progress_line(s, [&](std::ostream& os) {
+        os << "[synthesize] bisection: certified lambda " << lam_lo << ", bracket [" << lam_lo << ", " << lam_hi << "]";
+      });
   }
   return finish(best);
 }

@@ -2,11 +2,7 @@
 
 #include <stdexcept>
 
-#include "ccmkit/systems/double_integrator.hpp"
-#include "ccmkit/systems/flexible_link.hpp"
-#include "ccmkit/systems/kinematic_car.hpp"
-#include "ccmkit/systems/manchester3.hpp"
-#include "ccmkit/systems/pvtol.hpp"
+#include "ccmkit/systems/builtin_systems.hpp"
 
 namespace ccmkit::offline {
 
@@ -17,19 +13,11 @@ std::vector<int> SystemModel::actuated_states() const {
   return out;
 }
 
-std::vector<std::string> known_system_names() {
-  return {"double_integrator", "manchester3", "pvtol", "flexible_link", "kinematic_car"};
-}
+std::vector<std::string> known_system_names() { return builtin_system_names(); }
 
 SystemModel system_model_by_name(const std::string& name) {
-  if (name == "double_integrator") return make_system_model(DoubleIntegrator<double>{});
-  if (name == "manchester3") return make_system_model(Manchester3<double>{});
-  if (name == "pvtol") return make_system_model(Pvtol<double>{});
-  if (name == "flexible_link") return make_system_model(FlexibleLink<double>{});
-  if (name == "kinematic_car") return make_system_model(KinematicCar<double>{});
-  std::string known;
-  for (const auto& n : known_system_names()) known += (known.empty() ? "" : ", ") + n;
-  throw std::invalid_argument("unknown system '" + name + "', expected one of: " + known);
+  // Throws "unknown system '<name>', expected one of: ..." for names not in the registry.
+  return visit_builtin_system(name, [](auto sys) { return make_system_model(sys); });
 }
 
 }  // namespace ccmkit::offline

@@ -165,7 +165,7 @@ int main(int argc, char** argv) {
 
   SynthOptions so;
   auto* syn = app.add_subcommand("synthesize", "Find and certify a CCM (dual metric W) with Ipopt; writes a metric file");
-  syn->add_option("--system", so.system, "System: double_integrator, manchester3, pvtol, flexible_link, kinematic_car")->required();
+  syn->add_option("--system", so.system, "System: " + ccmkit::builtin_system_names_joined())->required();
   syn->add_option("-o,--output", so.output, "Metric file to write (JSON, format ccmkit-metric v1)")->required();
   auto* ms = syn->add_option("--metric-states", so.metric_states, "0-based states W depends on (comma separated; unactuated only)")
                  ->delimiter(',');

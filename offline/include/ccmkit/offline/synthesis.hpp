@@ -8,6 +8,7 @@
 // structure: the metric may depend only on unactuated states (checked, B is constant).
 
 #include <Eigen/Core>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -45,6 +46,9 @@ struct SynthesisSettings {
   int ipopt_max_iterations = 400;
   CertifySettings certify;          // the dense check used inside the exchange loop
   int verbosity = 1;                // 0 silent, 1 progress on stderr, 2 also Ipopt output
+  // Receives each progress line (verbosity >= 1, no trailing newline) instead of stderr; called
+  // from the thread that runs synthesize.
+  std::function<void(const std::string& line)> progress;
 };
 
 struct SynthesisResult {

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "ccmkit/systems/builtin_systems.hpp"  // the registry behind system_model_by_name
 #include "ccmkit/systems/system.hpp"
 
 namespace ccmkit::offline {
@@ -51,7 +52,7 @@ SystemModel make_system_model(const Sys& sys) {
   return m;
 }
 
-/// Names accepted by system_model_by_name (the systems with a constant input matrix).
+/// Names accepted by system_model_by_name: the registry of ccmkit/systems/builtin_systems.hpp.
 std::vector<std::string> known_system_names();
 
 /// The model of that name with default parameters; throws std::invalid_argument naming the

@@ -1,0 +1,89 @@
+#include "ccmkit/runtime/controller.hpp"
+
+#include <stdexcept>
+
+#include "ccmkit/systems/builtin_systems.hpp"
+#include "controller_impl.hpp"
+
+// Instantiated in controller_<name>.cpp.
+extern template std::unique_ptr<ccmkit::runtime::Controller>
+ccmkit::runtime::detail::make_controller_typed<ccmkit::DoubleIntegrator<double>>(
+    const ccmkit::DoubleIntegrator<double>&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,
+    const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo);
+extern template std::unique_ptr<ccmkit::runtime::Controller>
+ccmkit::runtime::detail::make_controller_typed<ccmkit::Manchester3<double>>(
+    const ccmkit::Manchester3<double>&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,
+    const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo);
+extern template std::unique_ptr<ccmkit::runtime::Controller>
+ccmkit::runtime::detail::make_controller_typed<ccmkit::Pvtol<double>>(
+    const ccmkit::Pvtol<double>&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,
+    const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo);
+extern template std::unique_ptr<ccmkit::runtime::Controller>
+ccmkit::runtime::detail::make_controller_typed<ccmkit::FlexibleLink<double>>(
+    const ccmkit::FlexibleLink<double>&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,
+    const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo);
+extern template std::unique_ptr<ccmkit::runtime::Controller>
+ccmkit::runtime::detail::make_controller_typed<ccmkit::KinematicCar<double>>(
+    const ccmkit::KinematicCar<double>&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,
+    const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo);
+
+namespace ccmkit::runtime {
+
+Algorithm parse_algorithm(const std::string& name) {
+  if (name == "mppi") return Algorithm::Mppi;
+  if (name == "tube_mppi") return Algorithm::TubeMppi;
+  if (name == "rmppi") return Algorithm::Rmppi;
+  throw std::invalid_argument("algorithm '" + name + "', expected mppi, tube_mppi or rmppi");
+}
+Backend parse_backend(const std::string& name) {
+  if (name == "cpu") return Backend::Cpu;
+  if (name == "gpu") return Backend::Gpu;
+  throw std::invalid_argument("back end '" + name + "', expected cpu or gpu");
+}
+FeedbackType parse_feedback_type(const std::string& name) {
+  if (name == "none") return FeedbackType::None;
+  if (name == "ilqg") return FeedbackType::Ilqg;
+  if (name == "ccm") return FeedbackType::Ccm;
+  throw std::invalid_argument("feedback '" + name + "', expected none, ilqg or ccm");
+}
+const char* to_string(Algorithm a) {
+  switch (a) {
+    case Algorithm::Mppi: return "mppi";
+    case Algorithm::TubeMppi: return "tube_mppi";
+    case Algorithm::Rmppi: return "rmppi";
+  }
+  return "unknown";
+}
+const char* to_string(Backend b) { return b == Backend::Gpu ? "gpu" : "cpu"; }
+const char* to_string(FeedbackType f) {
+  switch (f) {
+    case FeedbackType::None: return "none";
+    case FeedbackType::Ilqg: return "ilqg";
+    case FeedbackType::Ccm: return "ccm";
+  }
+  return "unknown";
+}
+
+bool backend_available(Backend b) { return b == Backend::Cpu; }
+
+std::unique_ptr<Controller> make_controller(Algorithm algorithm, Backend backend, const System& system,
+                                            const QuadraticCost& cost, const FeedbackSpec& feedback,
+                                            const ControllerSettings& settings) {
+  if (!backend_available(backend))
+    throw std::invalid_argument(std::string("make_controller: GPU back end not built (ccmkit::runtime has the CPU "
+                                            "controllers only; the CUDA controllers are used from C++ through "
+                                            "ccmkit/rmppi/cuda/gpu_controllers.cuh)"));
+  ControllerInfo info;
+  info.algorithm = algorithm;
+  info.backend = backend;
+  info.feedback = feedback.type;
+  info.system = system.name();
+  info.nx = system.nx();
+  info.nu = system.nu();
+  info.horizon = settings.horizon;
+  return visit_builtin_system(system.name(), [&](auto sys) {
+    return detail::make_controller_typed(sys, algorithm, cost, feedback, settings, info);
+  });
+}
+
+}  // namespace ccmkit::runtime

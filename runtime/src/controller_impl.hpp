@@ -1,0 +1,249 @@
+#pragma once
+// The typed side of make_controller: for one system Sys, the eleven compiled controllers (MPPI;
+// Tube-MPPI and RMPPI with no, iLQG or CCM feedback at each capacity of kCcmCapacities) behind the
+// run-time Controller interface. Included by one source file per system (controller_<name>.cpp),
+// which explicitly instantiates make_controller_typed<Sys>, so the systems compile in parallel.
+
+#include <optional>
+#include <stdexcept>
+#include <utility>
+#include <vector>
+
+#include "ccmkit/rmppi/controllers.hpp"
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/runtime/controller.hpp"
+#include "ccmkit/systems/discrete_model.hpp"
+#include "typed.hpp"
+
+namespace ccmkit::runtime::detail {
+
+template <class Sys>
+std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algorithm, const QuadraticCost& cost,
+                                                  const FeedbackSpec& feedback, const ControllerSettings& settings,
+                                                  ControllerInfo info);
+
+template <class Sys>
+using EulerModel = DiscretizedSystem<Sys, ForwardEuler>;
+
+/// Wraps a compiled controller; `make` rebuilds it (construction and reset).
+template <class Sys, class Ctrl, class Make>
+class TypedController final : public Controller {
+ public:
+  using State = typename Sys::State;
+  using Control = typename Sys::Control;
+  static constexpr bool kHasNominal = requires(Ctrl& c, const State& x) { c.set_nominal_state(x); };
+
+  TypedController(ControllerInfo info, Make make, std::vector<State> reference)
+      : Controller(std::move(info)), make_(std::move(make)), reference_(std::move(reference)) {
+    reset();
+  }
+
+  StepReport step(const Eigen::VectorXd& x) override {
+    require_vector(x, Sys::kNX, "Controller::step: x");
+    const auto r = ctrl_->step(State(x));
+    if (!reference_.empty() && offset_ + 1 < reference_.size()) {
+      ++offset_;
+      point_reference();
+    }
+    ++steps_;
+    StepReport o;
+    o.u_applied = r.u_applied;
+    o.x_nominal = r.x_nominal;
+    o.free_energy_real = r.free_energy_real;
+    o.free_energy_nominal = r.free_energy_nominal;
+    o.std_error_real = r.std_error_real;
+    o.std_error_nominal = r.std_error_nominal;
+    o.effective_samples = r.effective_samples;
+    o.candidate = r.candidate;
+    o.nominal_reset = r.nominal_reset;
+    const auto& l = r.lemma3;
+    o.lemma3 = Lemma3Report{l.alpha_minus_free_energy_nominal, l.alpha_minus_free_energy_real, l.mc_error_bound, l.gamma,
+                            l.growth_factor, l.d_f, l.rhs, l.rhs_proof};
+    return o;
+  }
+  void reset() override {
+    ctrl_.reset();
+    ctrl_.emplace(make_());
+    offset_ = 0;
+    steps_ = 0;
+    point_reference();
+  }
+  void set_nominal_state(const Eigen::VectorXd& x) override {
+    if constexpr (kHasNominal) {
+      require_vector(x, Sys::kNX, "Controller::set_nominal_state: x");
+      ctrl_->set_nominal_state(State(x));
+    } else {
+      (void)x;
+      throw std::invalid_argument("set_nominal_state: MPPI has no nominal state (use tube_mppi or rmppi)");
+    }
+  }
+  Eigen::VectorXd nominal_state() const override {
+    if constexpr (kHasNominal) {
+      return ctrl_->nominal_state();
+    } else {
+      throw std::invalid_argument("nominal_state: MPPI has no nominal state (use tube_mppi or rmppi)");
+    }
+  }
+  Eigen::MatrixXd control_sequence() const override {
+    const auto& U = ctrl_->control_sequence();
+    Eigen::MatrixXd out(static_cast<Eigen::Index>(U.size()), Sys::kNU);
+    for (std::size_t t = 0; t < U.size(); ++t) out.row(static_cast<Eigen::Index>(t)) = U[t].transpose();
+    return out;
+  }
+  void set_control_sequence(const Eigen::MatrixXd& U) override {
+    require_matrix(U, info().horizon, Sys::kNU, "set_control_sequence: U (horizon x nu)");
+    std::vector<Control> u(static_cast<std::size_t>(U.rows()));
+    for (std::size_t t = 0; t < u.size(); ++t) u[t] = U.row(static_cast<Eigen::Index>(t)).transpose();
+    ctrl_->set_control_sequence(u);
+  }
+  void set_reference(const std::vector<Eigen::VectorXd>& reference) override {
+    std::vector<State> r(reference.size());
+    for (std::size_t t = 0; t < r.size(); ++t) {
+      require_vector(reference[t], Sys::kNX, "set_reference: reference[" + std::to_string(t) + "]");
+      r[t] = reference[t];
+    }
+    reference_ = std::move(r);
+    offset_ = 0;
+    point_reference();
+  }
+  long iteration() const override { return steps_; }
+
+ private:
+  void point_reference() {
+    auto& c = ctrl_->cost();
+    if (reference_.empty()) {
+      c.reference = nullptr;
+      c.reference_length = 0;
+    } else {
+      c.reference = reference_.data() + offset_;
+      c.reference_length = static_cast<int>(reference_.size() - offset_);
+    }
+  }
+
+  Make make_;
+  std::optional<Ctrl> ctrl_;
+  std::vector<State> reference_;
+  std::size_t offset_ = 0;
+  long steps_ = 0;
+};
+
+template <class Sys, class Make>
+std::unique_ptr<Controller> wrap(ControllerInfo info, Make make, std::vector<typename Sys::State> reference) {
+  using Ctrl = decltype(make());
+  return std::make_unique<TypedController<Sys, Ctrl, Make>>(std::move(info), std::move(make), std::move(reference));
+}
+
+template <class Sys>
+std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algorithm, const QuadraticCost& cost,
+                                                  const FeedbackSpec& feedback, const ControllerSettings& st,
+                                                  ControllerInfo info) {
+  constexpr int NX = Sys::kNX, NU = Sys::kNU;
+  using Model = EulerModel<Sys>;
+  using Cost = rmppi::QuadraticTrackingCost<double, NX>;
+  using S = rmppi::Settings<double, NU>;
+  using State = typename Sys::State;
+
+  if (!(st.dt > 0) || !std::isfinite(st.dt))
+    throw std::invalid_argument("controller settings: dt = " + std::to_string(st.dt) + ", expected a finite value > 0");
+  const Model model{sys, st.dt};
+
+  S s;
+  s.samples = st.samples;
+  s.horizon = st.horizon;
+  s.lambda = st.lambda;
+  s.sigma = weight_or(st.sigma, Eigen::MatrixXd::Identity(NU, NU), true, "controller settings: sigma");
+  s.beta = st.beta;
+  s.alpha = st.alpha;
+  s.candidates = st.candidates;
+  s.candidate_samples = st.candidate_samples;
+  if (st.control_lower.size() > 0) {
+    if (st.control_lower.size() != NU)
+      throw std::invalid_argument("controller settings: control_lower has " + std::to_string(st.control_lower.size()) +
+                                  " entries, expected nu = " + std::to_string(NU));
+    s.control_lower = st.control_lower;
+  }
+  if (st.control_upper.size() > 0) {
+    if (st.control_upper.size() != NU)
+      throw std::invalid_argument("controller settings: control_upper has " + std::to_string(st.control_upper.size()) +
+                                  " entries, expected nu = " + std::to_string(NU));
+    s.control_upper = st.control_upper;
+  }
+  if (st.shift_fill.size() > 0) {
+    require_vector(st.shift_fill, NU, "controller settings: shift_fill");
+    s.shift_fill = st.shift_fill;
+  }
+  s.seed = st.seed;
+  s.threads = st.threads;
+  s.lemma3.lipschitz_running = st.lipschitz_running;
+  s.lemma3.lipschitz_terminal = st.lipschitz_terminal;
+  s.lemma3.gamma = st.gamma;
+  s.lemma3.tracking_constant = st.tracking_constant;
+  s.lemma3.mc_error_bound = st.mc_error_bound;
+  s.lemma3.mc_error_sigmas = st.mc_error_sigmas;
+  s.lemma3.disturbance_bound = st.disturbance_bound;
+  rmppi::validate(s);
+  (void)rmppi::detail::make_constants(model, s);  // the box intersection check, before any work
+
+  Cost c;
+  c.Q = weight_or(cost.Q, Eigen::MatrixXd::Identity(NX, NX), false, "cost: Q");
+  c.Qf = weight_or(cost.Qf, Eigen::MatrixXd::Zero(NX, NX), false, "cost: Qf");
+  if (cost.x_ref.size() > 0) {
+    require_vector(cost.x_ref, NX, "cost: x_ref");
+    c.x_ref = cost.x_ref;
+  }
+  std::vector<State> reference(cost.reference.size());
+  for (std::size_t t = 0; t < reference.size(); ++t) {
+    require_vector(cost.reference[t], NX, "cost: reference[" + std::to_string(t) + "]");
+    reference[t] = cost.reference[t];
+  }
+
+  if (algorithm == Algorithm::Mppi) {
+    if (feedback.type != FeedbackType::None)
+      throw std::invalid_argument(std::string("make_controller: MPPI takes no tracking feedback, got '") +
+                                  to_string(feedback.type) + "' (use tube_mppi or rmppi)");
+    return wrap<Sys>(std::move(info), [model, c, s] { return rmppi::Mppi<Model, Cost>(model, c, s); },
+                     std::move(reference));
+  }
+
+  auto with_provider = [&](auto provider) {
+    using P = decltype(provider);
+    if (algorithm == Algorithm::TubeMppi)
+      return wrap<Sys>(std::move(info), [model, c, s, provider] { return rmppi::TubeMppi<Model, Cost, P>(model, c, s, provider); },
+                       std::move(reference));
+    return wrap<Sys>(std::move(info), [model, c, s, provider] { return rmppi::Rmppi<Model, Cost, P>(model, c, s, provider); },
+                     std::move(reference));
+  };
+
+  switch (feedback.type) {
+    case FeedbackType::None:
+      return with_provider(rmppi::FixedFeedback<rmppi::NoFeedback<Model>>{});
+    case FeedbackType::Ilqg: {
+      rmppi::IlqgTrackingFeedback<Model> fb;
+      fb.model = model;
+      fb.Q = weight_or(feedback.Q, Eigen::MatrixXd::Identity(NX, NX), false, "iLQG feedback: Q");
+      fb.R = weight_or(feedback.R, Eigen::MatrixXd::Identity(NU, NU), true, "iLQG feedback: R");
+      fb.Qf = weight_or(feedback.Qf, Eigen::MatrixXd::Identity(NX, NX), false, "iLQG feedback: Qf");
+      return with_provider(std::move(fb));
+    }
+    case FeedbackType::Ccm: {
+      if (!feedback.metric) throw std::invalid_argument("make_controller: CCM feedback needs a metric (feedback.metric is empty)");
+      validate_ccm_options(feedback.ccm);
+      ccm::validate_metric_data(*feedback.metric, ccm::SystemSignature{Sys::name(), NX, NU});
+      const int cap = ccm_capacity_for(terms_needed(*feedback.metric));
+      info.ccm_capacity = cap;
+      return with_ccm_capacity(cap, [&](auto k) {
+        auto law = make_typed_ccm<Sys, decltype(k)::value>(sys, *feedback.metric, feedback.ccm);
+        return with_provider(rmppi::FixedFeedback<decltype(law)>{law});
+      });
+    }
+  }
+  throw std::invalid_argument("make_controller: unknown feedback type");
+}
+
+}  // namespace ccmkit::runtime::detail
+
+/// Explicit instantiation for one system (in controller_<name>.cpp).
+#define CCMKIT_RUNTIME_INSTANTIATE_CONTROLLERS(SYS)                                                              \
+  template std::unique_ptr<ccmkit::runtime::Controller> ccmkit::runtime::detail::make_controller_typed<SYS>(    \
+      const SYS&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,                            \
+      const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo)

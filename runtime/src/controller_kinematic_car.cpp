@@ -1,0 +1,5 @@
+// The compiled controllers of one built-in system (see controller_impl.hpp).
+#include "ccmkit/systems/kinematic_car.hpp"
+#include "controller_impl.hpp"
+
+CCMKIT_RUNTIME_INSTANTIATE_CONTROLLERS(ccmkit::KinematicCar<double>);
