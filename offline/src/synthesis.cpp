@@ -202,7 +202,11 @@ std::vector<int> relevant_states(const SystemModel& model, const std::vector<int
       for (int i = 0; i < model.nx; ++i) x(i) = lower(i) + (upper(i) - lower(i)) * u01(rng);
       Eigen::VectorXd y = x;
       y(j) = lower(j) + (upper(j) - lower(j)) * u01(rng);
-      if ((model.A(x) - model.A(y)).cwiseAbs().maxCoeff() > 0.0) rel = true;
+      // Relative tolerance: a finite-difference A(x) (a Python-defined system) carries rounding
+      // noise of about 1e-10 relative, which must not make every state relevant.
+      const Eigen::MatrixXd Ax = model.A(x), Ay = model.A(y);
+      const double scale = 1.0 + std::max(Ax.cwiseAbs().maxCoeff(), Ay.cwiseAbs().maxCoeff());
+      if ((Ax - Ay).cwiseAbs().maxCoeff() > 1e-8 * scale) rel = true;
       const Eigen::VectorXd fx = model.f(x), fy = model.f(y);
       for (int v : metric_states)
         if (fx(v) != fy(v)) rel = true;

@@ -1,0 +1,32 @@
+# The Python package `ccmkit` (pybind11 extension _ccmkit + the pure-Python ccmkit/__init__.py),
+# built into <build>/python/ccmkit so that PYTHONPATH=<build>/python imports it from the build tree.
+pybind11_add_module(ccmkit_python MODULE src/module.cpp src/user_system.cpp)
+set_target_properties(ccmkit_python PROPERTIES OUTPUT_NAME _ccmkit
+  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/ccmkit)
+target_link_libraries(ccmkit_python PRIVATE ccmkit::runtime ccmkit::offline nlohmann_json::nlohmann_json)
+target_compile_features(ccmkit_python PRIVATE cxx_std_20)
+ccmkit_target_warnings(ccmkit_python)
+
+set(_ccmkit_py_sources ccmkit/__init__.py)
+foreach(f IN LISTS _ccmkit_py_sources)
+  configure_file(${CMAKE_CURRENT_SOURCE_DIR}/${f} ${CMAKE_BINARY_DIR}/python/${f} COPYONLY)
+endforeach()
+
+set(CCMKIT_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages"
+    CACHE STRING "Where `cmake --install` puts the ccmkit Python package (relative to the prefix or absolute)")
+install(TARGETS ccmkit_python LIBRARY DESTINATION ${CCMKIT_PYTHON_INSTALL_DIR}/ccmkit)
+install(FILES ${_ccmkit_py_sources} DESTINATION ${CCMKIT_PYTHON_INSTALL_DIR}/ccmkit)
+
+if(CCMKIT_BUILD_TESTS)
+  execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy, pytest" RESULT_VARIABLE _ccmkit_py_test_deps
+                  OUTPUT_QUIET ERROR_QUIET)
+  if(_ccmkit_py_test_deps EQUAL 0)
+    add_test(NAME python_ccmkit
+             COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_SOURCE_DIR}/tests/python
+             WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+    set_tests_properties(python_ccmkit PROPERTIES LABELS "unit;python"
+      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MPLBACKEND=Agg;CCMKIT_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+  else()
+    message(STATUS "python: numpy or pytest missing for ${Python3_EXECUTABLE}; the pytest suite is not registered")
+  endif()
+endif()
