@@ -32,6 +32,13 @@ using SystemPtr = std::shared_ptr<runtime::System>;  // pybind11 holders cannot 
 
 SystemPtr system_by_name(const std::string& name) { return std::const_pointer_cast<runtime::System>(runtime::make_system(name)); }
 
+/// A numpy copy of an Eigen object. Needed wherever an Eigen lvalue goes into a dict or list:
+/// pybind11 would otherwise make a numpy view of memory that dies with the C++ object.
+template <class E>
+py::object copy_array(const E& e) {
+  return py::cast(typename E::PlainObject(e));
+}
+
 /// A 2-D array (rows = time) as a vector of rows, each with `cols` entries.
 std::vector<VectorXd> rows_of(const py::object& obj, Eigen::Index cols, const std::string& what, bool allow_empty = false) {
   std::vector<VectorXd> out;
@@ -98,7 +105,7 @@ py::dict certificate_dict(const offline::CertificateResult& c) {
   py::dict d;
   d["points_checked"] = c.points_checked;
   d["worst_margin"] = c.worst_margin;
-  d["worst_point"] = c.worst_point;
+  d["worst_point"] = copy_array(c.worst_point);
   d["worst_condition_margin"] = c.worst_condition_margin;
   d["worst_lower_margin"] = c.worst_lower_margin;
   d["worst_upper_margin"] = c.worst_upper_margin;
@@ -161,8 +168,9 @@ struct PyStepReport {
   runtime::StepReport r;
   py::dict to_dict() const {
     py::dict d, l;
-    d["u_applied"] = r.u_applied;
-    d["x_nominal"] = r.x_nominal;
+    d["u_applied"] = copy_array(r.u_applied);
+    d["x_nominal"] = copy_array(r.x_nominal);
+    d["u_nominal"] = copy_array(r.u_nominal);
     d["free_energy_real"] = r.free_energy_real;
     d["free_energy_nominal"] = r.free_energy_nominal;
     d["std_error_real"] = r.std_error_real;
@@ -284,7 +292,7 @@ PYBIND11_MODULE(_ccmkit, m) {
                                py::dict c;
                                c["points_checked"] = d.certificate.points_checked;
                                c["worst_margin"] = d.certificate.worst_margin;
-                               c["worst_point"] = d.certificate.worst_point;
+                               c["worst_point"] = copy_array(d.certificate.worst_point);
                                c["condition_number"] = d.certificate.condition_number;
                                c["date"] = d.certificate.date;
                                c["command"] = d.certificate.command;
@@ -550,6 +558,7 @@ PYBIND11_MODULE(_ccmkit, m) {
   py::class_<PyStepReport>(m, "StepReport", "What one controller step reports (attributes, or to_dict())")
       .def_property_readonly("u_applied", [](const PyStepReport& s) { return s.r.u_applied; })
       .def_property_readonly("x_nominal", [](const PyStepReport& s) { return s.r.x_nominal; })
+      .def_property_readonly("u_nominal", [](const PyStepReport& s) { return s.r.u_nominal; })
       .def_property_readonly("free_energy_real", [](const PyStepReport& s) { return s.r.free_energy_real; })
       .def_property_readonly("free_energy_nominal", [](const PyStepReport& s) { return s.r.free_energy_nominal; })
       .def_property_readonly("std_error_real", [](const PyStepReport& s) { return s.r.std_error_real; })
@@ -557,7 +566,7 @@ PYBIND11_MODULE(_ccmkit, m) {
       .def_property_readonly("effective_samples", [](const PyStepReport& s) { return s.r.effective_samples; })
       .def_property_readonly("candidate", [](const PyStepReport& s) { return s.r.candidate; })
       .def_property_readonly("nominal_reset", [](const PyStepReport& s) { return s.r.nominal_reset; })
-      .def_property_readonly("lemma3", [](const PyStepReport& s) { return s.to_dict()["lemma3"]; })
+      .def_property_readonly("lemma3", [](const PyStepReport& s) { return py::object(s.to_dict()["lemma3"]); })
       .def("to_dict", &PyStepReport::to_dict)
       .def("__repr__", [](const PyStepReport& s) {
         std::ostringstream os;

@@ -40,6 +40,10 @@ class TypedController final : public Controller {
 
   StepReport step(const Eigen::VectorXd& x) override {
     require_vector(x, Sys::kNX, "Controller::step: x");
+    constexpr bool kRmppi = requires(const Ctrl& c) { c.last_propagation(); };
+    constexpr bool kMppi = !kHasNominal;
+    Control u_before = Control::Zero();
+    if constexpr (kRmppi) u_before = ctrl_->control_sequence().front();
     const auto r = ctrl_->step(State(x));
     if (!reference_.empty() && offset_ + 1 < reference_.size()) {
       ++offset_;
@@ -56,6 +60,13 @@ class TypedController final : public Controller {
     o.effective_samples = r.effective_samples;
     o.candidate = r.candidate;
     o.nominal_reset = r.nominal_reset;
+    if constexpr (kRmppi) {
+      // U_0 after the nominal state propagation (the sequence of the chosen candidate); on a step
+      // without propagation (the first, or after set_nominal_state) the sequence held before.
+      o.u_nominal = r.candidate >= 0 ? Control(ctrl_->last_propagation().sequence.front()) : u_before;
+    } else if constexpr (kMppi) {
+      o.u_nominal = r.u_applied;
+    }
     const auto& l = r.lemma3;
     o.lemma3 = Lemma3Report{l.alpha_minus_free_energy_nominal, l.alpha_minus_free_energy_real, l.mc_error_bound, l.gamma,
                             l.growth_factor, l.d_f, l.rhs, l.rhs_proof};

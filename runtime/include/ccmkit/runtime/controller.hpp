@@ -83,6 +83,9 @@ struct Lemma3Report {
 struct StepReport {
   Eigen::VectorXd u_applied;
   Eigen::VectorXd x_nominal;
+  /// U_0 of the step: RMPPI's nominal control at x_nominal (u_applied = clamp(u_nominal + k(x,
+  /// x_nominal, u_nominal) + weighted noise)); MPPI: u_applied; Tube-MPPI: empty (not reported).
+  Eigen::VectorXd u_nominal;
   double free_energy_real = 0, free_energy_nominal = 0;
   double std_error_real = 0, std_error_nominal = 0;
   double effective_samples = 0;
