@@ -111,17 +111,24 @@ endif()
 
 # Python bindings (python/): default ON when pybind11 and the Python 3 headers are found.
 if(NOT CCMKIT_GPU_ONLY)
+  # Debian's interpreter (where python3-numpy and python3-pytest live) unless one is named with
+  # -DPython3_EXECUTABLE=... (a pyenv shim or virtualenv earlier on PATH would otherwise win).
+  if(NOT DEFINED Python3_EXECUTABLE AND EXISTS /usr/bin/python3)
+    set(Python3_EXECUTABLE /usr/bin/python3)
+  endif()
   find_package(Python3 COMPONENTS Interpreter Development.Module QUIET)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG QUIET)
 endif()
-if(TARGET pybind11::module AND Python3_Development.Module_FOUND)
+# Not under the sanitizers: an ASan-instrumented extension cannot be loaded by a plain interpreter.
+if(TARGET pybind11::module AND Python3_Development.Module_FOUND AND NOT CCMKIT_SANITIZE)
   set(_ccmkit_python_default ON)
 else()
   set(_ccmkit_python_default OFF)
 endif()
 option(CCMKIT_BUILD_PYTHON "Build the ccmkit Python package (pybind11)" ${_ccmkit_python_default})
 if(CCMKIT_BUILD_PYTHON)
+  message(STATUS "python: building the ccmkit package for ${Python3_EXECUTABLE}")
   add_subdirectory(python)
 endif()
 

@@ -24,7 +24,7 @@ if(CCMKIT_BUILD_TESTS)
     add_test(NAME python_ccmkit
              COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_SOURCE_DIR}/tests/python
              WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
-    set_tests_properties(python_ccmkit PROPERTIES LABELS "unit;python"
+    set_tests_properties(python_ccmkit PROPERTIES LABELS "python"
       ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MPLBACKEND=Agg;CCMKIT_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
   else()
     message(STATUS "python: numpy or pytest missing for ${Python3_EXECUTABLE}; the pytest suite is not registered")

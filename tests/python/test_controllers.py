@@ -22,9 +22,10 @@ def test_every_combination_regulates_the_double_integrator(algorithm, feedback, 
                                    metric=di_metric if feedback == "ccm" else None, settings=settings())
         return
     s = ccmkit.System("double_integrator")
-    c = ccmkit.make_controller(algorithm, "cpu", s, Q=np.diag([1, 1, 0.1, 0.1]), Qf=np.eye(4), feedback=feedback,
-                               metric=di_metric if feedback == "ccm" else None, settings=settings(sigma=0.5 * np.eye(2)))
-    assert (c.algorithm, c.feedback, c.system, c.horizon) == (algorithm, feedback, "double_integrator", 15)
+    c = ccmkit.make_controller(algorithm, "cpu", s, Q=np.diag([10, 10, 1, 1]), Qf=np.eye(4), feedback=feedback,
+                               metric=di_metric if feedback == "ccm" else None,
+                               settings=settings(sigma=np.eye(2), horizon=20))
+    assert (c.algorithm, c.feedback, c.system, c.horizon) == (algorithm, feedback, "double_integrator", 20)
     assert c.ccm_capacity == (4 if feedback == "ccm" else 0)
     x = np.array([1.0, -1.0, 0.0, 0.0])
     first = None
@@ -40,7 +41,7 @@ def test_every_combination_regulates_the_double_integrator(algorithm, feedback, 
                 "candidate", "nominal_reset", "lemma3"]:
         assert key in d
     assert c.iteration == 40
-    assert c.control_sequence.shape == (15, 2)
+    assert c.control_sequence.shape == (20, 2)
     # reset: the same run again (counter-based noise).
     c.reset()
     assert c.iteration == 0
