@@ -14,8 +14,8 @@ endforeach()
 
 set(CCMKIT_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages"
     CACHE STRING "Where `cmake --install` puts the ccmkit Python package (relative to the prefix or absolute)")
-install(TARGETS ccmkit_python LIBRARY DESTINATION ${CCMKIT_PYTHON_INSTALL_DIR}/ccmkit)
-install(FILES ${_ccmkit_py_sources} DESTINATION ${CCMKIT_PYTHON_INSTALL_DIR}/ccmkit)
+install(TARGETS ccmkit_python LIBRARY DESTINATION ${CCMKIT_PYTHON_INSTALL_DIR}/ccmkit COMPONENT python)
+install(FILES ${_ccmkit_py_sources} DESTINATION ${CCMKIT_PYTHON_INSTALL_DIR}/ccmkit COMPONENT python)
 
 if(CCMKIT_BUILD_TESTS)
   execute_process(COMMAND ${Python3_EXECUTABLE} -c "import numpy, pytest" RESULT_VARIABLE _ccmkit_py_test_deps
@@ -29,4 +29,12 @@ if(CCMKIT_BUILD_TESTS)
   else()
     message(STATUS "python: numpy or pytest missing for ${Python3_EXECUTABLE}; the pytest suite is not registered")
   endif()
+endif()
+
+if(CCMKIT_BUILD_TESTS)
+  add_test(NAME python_install
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_CURRENT_BINARY_DIR}/install-check
+            -DPYDIR=${CCMKIT_PYTHON_INSTALL_DIR} -DPYTHON=${Python3_EXECUTABLE}
+            -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_install.cmake)
+  set_tests_properties(python_install PROPERTIES LABELS "install;python" TIMEOUT 300)
 endif()
