@@ -2,14 +2,14 @@
 # built into <build>/python/ccmkit so that PYTHONPATH=<build>/python imports it from the build tree.
 pybind11_add_module(ccmkit_python MODULE src/module.cpp src/user_system.cpp)
 set_target_properties(ccmkit_python PROPERTIES OUTPUT_NAME _ccmkit
-  LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/python/ccmkit)
+  LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python/ccmkit)
 target_link_libraries(ccmkit_python PRIVATE ccmkit::runtime ccmkit::offline nlohmann_json::nlohmann_json)
 target_compile_features(ccmkit_python PRIVATE cxx_std_20)
 ccmkit_target_warnings(ccmkit_python)
 
 set(_ccmkit_py_sources ccmkit/__init__.py)
 foreach(f IN LISTS _ccmkit_py_sources)
-  configure_file(${CMAKE_CURRENT_SOURCE_DIR}/${f} ${CMAKE_BINARY_DIR}/python/${f} COPYONLY)
+  configure_file(${CMAKE_CURRENT_SOURCE_DIR}/${f} ${PROJECT_BINARY_DIR}/python/${f} COPYONLY)
 endforeach()
 
 set(CCMKIT_PYTHON_INSTALL_DIR "${CMAKE_INSTALL_LIBDIR}/python3/dist-packages"

@@ -1,6 +1,6 @@
 #pragma once
 // Run-time (type-erased) view of the built-in systems: sizes, boxes and a description from the
-// registry (system_list.hpp), and f(x), B(x), A(x) = df/dx and a discrete step with dynamic-size
+// registry (ccmkit/systems/builtin_systems.hpp), and f(x), B(x), A(x) = df/dx and a discrete step with dynamic-size
 // Eigen vectors. Every call validates its arguments (size, finiteness) and throws
 // std::invalid_argument naming the bad argument. The fixed-size models of ccmkit::systems remain
 // the fast path; this layer forwards to them and never re-implements a model.
