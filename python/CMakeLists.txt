@@ -22,10 +22,10 @@ if(CCMKIT_BUILD_TESTS)
                   OUTPUT_QUIET ERROR_QUIET)
   if(_ccmkit_py_test_deps EQUAL 0)
     add_test(NAME python_ccmkit
-             COMMAND ${Python3_EXECUTABLE} -m pytest -q ${CMAKE_SOURCE_DIR}/tests/python
-             WORKING_DIRECTORY ${CMAKE_BINARY_DIR})
+             COMMAND ${Python3_EXECUTABLE} -m pytest -q ${PROJECT_SOURCE_DIR}/tests/python
+             WORKING_DIRECTORY ${PROJECT_BINARY_DIR})
     set_tests_properties(python_ccmkit PROPERTIES LABELS "python"
-      ENVIRONMENT "PYTHONPATH=${CMAKE_BINARY_DIR}/python;MPLBACKEND=Agg;CCMKIT_SOURCE_DIR=${CMAKE_SOURCE_DIR}")
+      ENVIRONMENT "PYTHONPATH=${PROJECT_BINARY_DIR}/python;MPLBACKEND=Agg;CCMKIT_SOURCE_DIR=${PROJECT_SOURCE_DIR}")
   else()
     message(STATUS "python: numpy or pytest missing for ${Python3_EXECUTABLE}; the pytest suite is not registered")
   endif()
@@ -33,7 +33,7 @@ endif()
 
 if(CCMKIT_BUILD_TESTS)
   add_test(NAME python_install
-    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${CMAKE_BINARY_DIR} -DPREFIX=${CMAKE_CURRENT_BINARY_DIR}/install-check
+    COMMAND ${CMAKE_COMMAND} -DBUILD_DIR=${PROJECT_BINARY_DIR} -DPREFIX=${CMAKE_CURRENT_BINARY_DIR}/install-check
             -DPYDIR=${CCMKIT_PYTHON_INSTALL_DIR} -DPYTHON=${Python3_EXECUTABLE}
             -P ${CMAKE_CURRENT_SOURCE_DIR}/cmake/check_install.cmake)
   set_tests_properties(python_install PROPERTIES LABELS "install;python" TIMEOUT 300)
