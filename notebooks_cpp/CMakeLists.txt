@@ -23,6 +23,8 @@ endif()
 add_library(ccmkit_notebook_common STATIC common/report.cpp common/backend.cpp)
 target_include_directories(ccmkit_notebook_common PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_compile_features(ccmkit_notebook_common PUBLIC cxx_std_20)
+# atomic_file.hpp: every report, CSV and plot script is written through a temporary file + rename.
+target_link_libraries(ccmkit_notebook_common PRIVATE ccmkit::systems)
 ccmkit_target_warnings(ccmkit_notebook_common)
 
 # The GPU back ends of the programs that sample rollouts: built with CUDA (rmppi's CUDA controllers

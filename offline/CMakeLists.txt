@@ -19,9 +19,14 @@ ccmkit_add_module(offline
   DEPS ccmkit::systems ccmkit::ccm Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::IPOPT Threads::Threads)
 
-# The command line tool.
+# The command line: its commands as a function (run_cli, src/cli/cli.hpp) in a small library that
+# the tool, the tests and the fuzzer (fuzz/) link, and the tool itself.
+add_library(ccmkit_cli STATIC src/cli/cli.cpp)
+target_link_libraries(ccmkit_cli PUBLIC ccmkit::offline PRIVATE CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_include_directories(ccmkit_cli PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/src/cli)
+ccmkit_target_warnings(ccmkit_cli)
 add_executable(ccmkit src/cli/main.cpp)
-target_link_libraries(ccmkit PRIVATE ccmkit::offline CLI11::CLI11 nlohmann_json::nlohmann_json)
+target_link_libraries(ccmkit PRIVATE ccmkit_cli)
 ccmkit_target_warnings(ccmkit)
 install(TARGETS ccmkit RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
 

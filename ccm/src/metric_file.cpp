@@ -9,6 +9,8 @@
 #include <set>
 #include <sstream>
 
+#include "ccmkit/systems/atomic_file.hpp"
+
 namespace ccmkit::ccm {
 namespace {
 
@@ -335,10 +337,13 @@ json to_metric_json(const MetricFileData& d) {
 
 void save_metric_file(const MetricFileData& data, const std::string& path) {
   const json j = to_metric_json(data);
-  std::ofstream out(path);
-  if (!out) throw MetricFileError("(file): cannot open '" + path + "' for writing");
-  out << j.dump(2) << '\n';
-  if (!out) throw MetricFileError("(file): writing '" + path + "' failed");
+  // Temporary file + rename (atomic_file.hpp): a killed `ccmkit synthesize` never leaves a truncated
+  // metric file, and a failed write leaves a previous file at `path` untouched.
+  try {
+    write_file_atomically(path, j.dump(2) + "\n");
+  } catch (const std::exception& e) {
+    throw MetricFileError(std::string("(file): ") + e.what());
+  }
 }
 
 }  // namespace ccmkit::ccm

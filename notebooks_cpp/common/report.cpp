@@ -8,6 +8,8 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "ccmkit/systems/atomic_file.hpp"
+
 namespace ccmkit::notebooks {
 
 CsvTable::CsvTable(std::vector<std::string> columns) : columns_(std::move(columns)) {
@@ -22,14 +24,16 @@ void CsvTable::add_row(const std::vector<double>& values) {
 }
 
 void CsvTable::write(const std::filesystem::path& file) const {
-  std::ofstream out(file);
-  if (!out) throw std::runtime_error("CsvTable::write: cannot open '" + file.string() + "' for writing");
+  // Temporary file + rename: a killed program never leaves a truncated CSV.
+  AtomicOutputFile af(file);
+  std::ostream& out = af.stream();
   for (std::size_t i = 0; i < columns_.size(); ++i) out << (i ? "," : "") << columns_[i];
   out << '\n' << std::setprecision(10);
   for (const auto& row : rows_) {
     for (std::size_t i = 0; i < row.size(); ++i) out << (i ? "," : "") << row[i];
     out << '\n';
   }
+  af.commit();
 }
 
 namespace {
@@ -44,8 +48,8 @@ bool plot_png(const std::filesystem::path& png, const std::vector<PlotSeries>& s
   if (series.empty()) throw std::invalid_argument("plot_png: no series given for '" + png.string() + "'");
   const std::filesystem::path script = png.string() + ".gp";
   {
-    std::ofstream gp(script);
-    if (!gp) throw std::runtime_error("plot_png: cannot write '" + script.string() + "'");
+    AtomicOutputFile gp_file(script);
+    std::ostream& gp = gp_file.stream();
     gp << "set terminal pngcairo size " << settings.width_px << "," << settings.height_px << " noenhanced\n"
        << "set output " << quoted(png.string()) << "\n"
        << "set datafile separator ','\n"
@@ -62,6 +66,7 @@ bool plot_png(const std::filesystem::path& png, const std::vector<PlotSeries>& s
          << s.y_column << " with " << s.style << " title " << quoted(s.title);
     }
     gp << "\n";
+    gp_file.commit();
   }
   const std::string cmd = "gnuplot " + quoted(script.string()) + " > /dev/null 2>&1";
   return std::system(cmd.c_str()) == 0 && std::filesystem::exists(png);
@@ -97,9 +102,7 @@ void MarkdownReport::image(const std::string& alt, const std::string& relative_p
 }
 
 void MarkdownReport::write(const std::filesystem::path& file) const {
-  std::ofstream out(file);
-  if (!out) throw std::runtime_error("MarkdownReport::write: cannot open '" + file.string() + "'");
-  out << text_;
+  write_file_atomically(file, text_);
 }
 
 std::string format_number(double value, int significant) {

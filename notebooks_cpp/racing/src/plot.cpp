@@ -5,6 +5,8 @@
 #include <fstream>
 #include <stdexcept>
 
+#include "ccmkit/systems/atomic_file.hpp"
+
 namespace ccmkit::racing {
 namespace {
 std::string quoted(const std::string& s) {
@@ -25,22 +27,26 @@ bool write_png(const std::string& png_path, const std::vector<PlotSeries>& serie
       throw std::invalid_argument("write_png: series '" + s.title + "' has " + std::to_string(s.x.size()) + " x and " +
                                   std::to_string(s.y.size()) + " y values");
     const std::string dat = png_path + "." + std::to_string(k) + ".dat";
-    std::ofstream f(dat);
-    if (!f) throw std::runtime_error("write_png: cannot write '" + dat + "'");
-    f.precision(9);
-    for (std::size_t i = 0; i < s.x.size(); ++i) f << s.x[i] << ' ' << s.y[i] << '\n';
+    {
+      AtomicOutputFile af(dat);
+      std::ostream& f = af.stream();
+      f.precision(9);
+      for (std::size_t i = 0; i < s.x.size(); ++i) f << s.x[i] << ' ' << s.y[i] << '\n';
+      af.commit();
+    }
     plot_cmd += (k ? ", " : "plot ") + quoted(dat) + " using 1:2 with " + s.style + (s.title.empty() ? std::string(" notitle") : " title " + quoted(s.title));
   }
   const std::string gp = png_path + ".gp";
   {
-    std::ofstream f(gp);
-    if (!f) throw std::runtime_error("write_png: cannot write '" + gp + "'");
+    AtomicOutputFile af(gp);
+    std::ostream& f = af.stream();
     f << "set terminal pngcairo size " << st.width << "," << st.height << " enhanced font 'Sans,11'\n";
     f << "set output " << quoted(png_path) << "\n";
     f << "set title " << quoted(st.title) << "\nset xlabel " << quoted(st.xlabel) << "\nset ylabel " << quoted(st.ylabel) << "\n";
     f << "set grid\nset key outside right top\n";
     if (st.equal_axes) f << "set size ratio -1\n";
     f << (plot_cmd.empty() ? "plot 0 notitle" : plot_cmd) << "\n";
+    af.commit();
   }
   std::error_code ec;
   std::filesystem::remove(png_path, ec);

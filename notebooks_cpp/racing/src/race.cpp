@@ -23,6 +23,7 @@
 #include "ccmkit/racing/track.hpp"
 #include "ccmkit/racing/training.hpp"
 #include "ccmkit/rmppi/controllers.hpp"
+#include "ccmkit/systems/atomic_file.hpp"
 #include "ccmkit/systems/autorally_plant.hpp"
 #include "ccmkit/systems/neural_car_model.hpp"
 #include "race_loop.hpp"
@@ -103,8 +104,8 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
   // Time series.
   for (const auto& r : runs) {
     const std::string path = out + "/racing_" + r.controller + "_" + fmt(r.target_speed, 0) + ".csv";
-    std::ofstream f(path);
-    if (!f) throw std::runtime_error("cannot write '" + path + "'");
+    AtomicOutputFile af(path);  // temporary file + rename: never a truncated CSV
+    std::ostream& f = af.stream();
     f << "t,px,py,yaw,roll,vx,vy,yaw_rate,steering,throttle,free_energy_real,free_energy_nominal,candidate,nominal_reset,crash,lap,solve_ms\n";
     f << std::setprecision(7);
     for (const auto& s : r.samples) {
@@ -113,17 +114,21 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
       f << ',' << s.u(0) << ',' << s.u(1) << ',' << s.f_real << ',' << s.f_nominal << ',' << s.candidate << ','
         << int(s.nominal_reset) << ',' << int(s.crashed) << ',' << s.lap << ',' << s.solve_ms << '\n';
     }
+    af.commit();
   }
   {
-    std::ofstream f(out + "/racing_laps.csv");
+    AtomicOutputFile af(out + "/racing_laps.csv");
+    std::ostream& f = af.stream();
     f << "controller,target_speed,lap,warmup,start_time,lap_time,distance,mean_speed,speed_std,top_speed,max_slip,crashes\n";
     for (const auto& r : runs)
       for (const auto& l : r.laps)
         f << r.controller << ',' << r.target_speed << ',' << l.index << ',' << int(l.index <= o.warmup_laps) << ',' << l.start_time
           << ',' << l.time << ',' << l.distance << ',' << l.mean_speed << ',' << l.speed_std << ',' << l.top_speed << ','
           << l.max_slip << ',' << l.crashes << '\n';
+    af.commit();
   }
-  std::ofstream csv(out + "/racing_summary.csv");
+  AtomicOutputFile csv_file(out + "/racing_summary.csv");
+  std::ostream& csv = csv_file.stream();
   csv << "controller,target_speed,timed_laps,mean_lap_time,lap_time_std,mean_speed,speed_std,fastest_lap,top_speed,max_slip,"
          "mean_lap_distance,lap_distance_std,crashes,crashes_timed,nominal_resets,solve_ms_mean,solve_ms_max,finished\n";
   std::ostringstream table;
@@ -146,6 +151,8 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
     table << " | " << r.crashes_timed << " / " << r.crashes << " | " << fmt(r.solve_ms_mean) << " / " << fmt(r.solve_ms_max, 1)
           << " |\n";
   }
+
+  csv_file.commit();
 
   // Plots.
   std::vector<std::string> pngs;
@@ -199,7 +206,8 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
     if (o.plots && write_png(png, {real, nom}, ps)) pngs.push_back(fs::path(png).filename().string());
   }
 
-  std::ofstream md(out + "/racing_report.md");
+  AtomicOutputFile md_file(out + "/racing_report.md");
+  std::ostream& md = md_file.stream();
   md << "# AutoRally-style racing (the paper's Table I in simulation)\n\n";
   md << "Plant: dynamic single-track car with Pacejka tyres and roll (`systems/autorally_plant.hpp`), 50 Hz. "
      << "Controller model: " << model_note << ". Track: " << fmt(track.length(), 1) << " m centre line, "
@@ -216,6 +224,7 @@ void write_outputs(const std::vector<RunResult>& runs, const Track& track, const
   md << table.str() << "\n";
   md << "Mean speed and its std are over all timed samples (as in the paper); lap time and distance stds are over laps.\n\n";
   for (const auto& p : pngs) md << "![" << p << "](" << p << ")\n\n";
+  md_file.commit();
 }
 
 void validate(const RacingSettings& o) {
@@ -358,7 +367,12 @@ notebooks::ProgramSummary run_racing(const RacingSettings& o, const std::filesys
   write_outputs(runs, track, o, sizes, backend_note, model_note, out);
   const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_start).count();
   std::cout << "ccmkit_racing: done in " << fmt(wall, 1) << " s; report " << out << "/racing_report.md\n";
-  std::ofstream(out + "/racing_report.md", std::ios::app) << "Wall time of the whole program: " << fmt(wall, 1) << " s.\n";
+  {
+    // Appending in place would not be atomic: the report is read back and rewritten whole.
+    std::ifstream in(out + "/racing_report.md", std::ios::binary);
+    std::string report((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+    write_file_atomically(out + "/racing_report.md", report + "Wall time of the whole program: " + fmt(wall, 1) + " s.\n");
+  }
   notebooks::ProgramSummary summary;
   summary.name = "racing";
   summary.report = out_dir / "racing_report.md";

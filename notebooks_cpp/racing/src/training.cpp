@@ -9,6 +9,8 @@
 #include <stdexcept>
 #include <string>
 
+#include "ccmkit/systems/atomic_file.hpp"
+
 namespace ccmkit::racing {
 namespace {
 
@@ -276,9 +278,7 @@ void save_network(const Model& model, const std::string& path) {
   j["input_scale"] = to_json_matrix(model.input_scale);
   j["output_mean"] = to_json_matrix(model.output_mean);
   j["output_scale"] = to_json_matrix(model.output_scale);
-  std::ofstream f(path);
-  if (!f) throw std::runtime_error("save_network: cannot open '" + path + "' for writing");
-  f << j.dump();
+  write_file_atomically(path, j.dump());  // temporary file + rename: never a truncated network file
 }
 
 Model load_network(const std::string& path) {

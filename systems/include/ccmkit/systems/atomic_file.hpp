@@ -34,8 +34,14 @@ class AtomicOutputFile {
     if (target_.empty()) throw std::invalid_argument("AtomicOutputFile: empty target path, expected a file name");
     std::random_device rd;
     const auto dir = target_.has_parent_path() ? target_.parent_path() : std::filesystem::path(".");
-    temp_ = dir / ("." + target_.filename().string() + ".tmp." + std::to_string(::getpid()) + "." +
-                   std::to_string(rd() & 0xffffffu));
+    // Built with append: GCC 12 reports a false -Wrestrict for `"." + std::string` chains.
+    std::string name(1, '.');
+    name.append(target_.filename().string());
+    name.append(".tmp.");
+    name.append(std::to_string(::getpid()));
+    name.push_back('.');
+    name.append(std::to_string(rd() & 0xffffffu));
+    temp_ = dir / name;
     out_.open(temp_, mode | std::ios::out | std::ios::trunc);
     if (!out_)
       throw std::runtime_error("cannot write '" + target_.string() + "': cannot create a temporary file in '" +
