@@ -3,7 +3,7 @@ ccmkit_add_test(test_rmppi
   LIBS ccmkit::rmppi LABELS rmppi)
 # CCM feedback plug-in (needs the ccm module's CcmFeedback).
 if(EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
-  ccmkit_add_test(test_rmppi_ccm SOURCES test_ccm_feedback.cpp LIBS ccmkit::rmppi ccmkit::ccm LABELS rmppi)
+  ccmkit_add_test(test_rmppi_ccm SOURCES test_ccm_feedback.cpp test_exception_safety.cpp LIBS ccmkit::rmppi ccmkit::ccm LABELS rmppi)
 endif()
 if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_rmppi_gpu SOURCES test_rmppi_gpu.cu LIBS ccmkit::rmppi)

@@ -11,6 +11,27 @@
 // the control sequence U has T entries, U[0] is applied now; after a step U is shifted by one with
 // settings.shift_fill appended; every control that leaves a controller is clamped to the box
 // (settings bounds intersected with the model's).
+//
+// Exception safety (strong guarantee of step(), optimize(), set_control_sequence() and
+// set_nominal_state()): a call either succeeds or throws and leaves the controller exactly as it was
+// before the call: control sequence, nominal state (and whether it is set), iteration counter (the
+// noise key, so the RNG stream), last_noise/last_weights/last_costs and the other last_* reports,
+// the feedback provider and RMPPI's gamma estimate. How: every step computes into scratch buffers
+// (Scratch below, and a scratch copy of the provider) and commits them with O(1) swaps only after
+// every check has passed; nothing that can throw runs after the first swap.
+//   - A non-finite measured state or control sequence: std::invalid_argument naming the value.
+//   - A non-finite cost or model output inside a rollout: not an error. The rollout's total cost is
+//     replaced by cost_ceiling() (sanitized_cost, sampling.hpp), i.e. weight 0; if every rollout is
+//     non-finite the weights are uniform. This is the documented safe result.
+//   - A non-finite result that leaves the controller (applied control, updated sequence, nominal
+//     state or trajectory, Lemma 3's D_F = ||step(x, u) - x|| + ||x* - x||: e.g. the model returns
+//     NaN on the nominal trajectory or at the measured state, or a feedback law returns NaN):
+//     std::runtime_error naming the quantity; nothing committed.
+//   - A failed feedback update (iLQG: Quu not positive definite, non-finite nominal trajectory):
+//     the provider's exception propagates; nothing committed.
+//   - CCM feedback with a geodesic that fails or does not converge: CcmFeedback returns its
+//     documented safe correction (the law on the last iterate, or 0 when the metric is not positive
+//     definite on the curve; ccm_feedback.hpp), so the step succeeds with finite controls.
 
 #include <algorithm>
 #include <cmath>
@@ -50,6 +71,25 @@ struct FixedFeedback {
 };
 
 namespace detail {
+
+/// std::invalid_argument naming `what` and the values unless v is finite (measured states, sequences).
+template <class V>
+void require_finite_input(const V& v, const std::string& what) {
+  if (v.allFinite()) return;
+  std::string s;
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(double(v(i)));
+  throw std::invalid_argument("rmppi controller: " + what + " (" + s + ") is not finite, expected finite values");
+}
+
+/// std::runtime_error unless a computed result is finite (nothing has been committed when it throws).
+template <class V>
+void require_finite_result(const V& v, const std::string& what) {
+  if (v.allFinite()) return;
+  std::string s;
+  for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(double(v(i)));
+  throw std::runtime_error("rmppi controller step: " + what + " (" + s +
+                           ") is not finite (model or feedback returned NaN/inf); the controller is unchanged");
+}
 
 template <RolloutModel M>
 SamplerConstants<typename M::Scalar, M::kNU> make_constants(const M& model, const Settings<typename M::Scalar, M::kNU>& s) {
@@ -153,7 +193,8 @@ class SamplerCore {
         pool_(std::make_unique<ThreadPool>(settings.threads)) {
     const std::size_t T = static_cast<std::size_t>(settings_.horizon);
     U_.assign(T, clamp_box(Control(Control::Zero()), consts_));
-    eps_.resize(T * static_cast<std::size_t>(settings_.samples));
+    // Zero until the first pass (Eigen vectors are not value-initialised by resize).
+    eps_.assign(T * static_cast<std::size_t>(settings_.samples), Control(Control::Zero()));
     costs_.resize(static_cast<std::size_t>(settings_.samples));
   }
 
@@ -164,10 +205,13 @@ class SamplerCore {
   C& cost() { return cost_; }  ///< e.g. to advance a tracking reference between steps
   const SamplerConstants<S, M::kNU>& constants() const { return consts_; }
   const std::vector<Control>& control_sequence() const { return U_; }
+  /// Replaces U (clamped to the box). std::invalid_argument for a wrong length or a non-finite
+  /// control; U is then unchanged.
   void set_control_sequence(const std::vector<Control>& U) {
     if (U.size() != U_.size())
       throw std::invalid_argument("set_control_sequence: got " + std::to_string(U.size()) + " controls, expected horizon = " +
                                   std::to_string(U_.size()));
+    for (std::size_t t = 0; t < U.size(); ++t) detail::require_finite_input(U[t], "set_control_sequence: control " + std::to_string(t));
     for (std::size_t t = 0; t < U.size(); ++t) U_[t] = clamp_box(U[t], consts_);
   }
   /// The noise of the last sampling pass, sample-major: eps[n * T + t].
@@ -189,36 +233,49 @@ class SamplerCore {
     return c;
   }
 
-  /// Open-loop pass from x around U (stream 0): costs_[n] = total cost; eps_ filled if store.
-  void open_loop_pass(const State& x, const std::vector<Control>& U, std::vector<S>& out, bool store) {
+  /// Where a step computes before it commits (strong guarantee, see the header comment): the
+  /// buffers are swapped with the live ones on commit, so no copy and, after warm-up, no allocation.
+  struct Scratch {
+    std::vector<Control> U, eps;
+    std::vector<S> costs, costs_real, weights;
+  };
+
+  /// Open-loop pass from x around U (stream 0): out[n] = total cost; eps (N*T) filled if non-null.
+  void open_loop_pass(const State& x, const std::vector<Control>& U, std::vector<S>& out, std::vector<Control>* eps) {
     const auto c = constants_for(0);
     const int T_ = T();
     out.resize(static_cast<std::size_t>(N()));
+    if (eps != nullptr) eps->resize(static_cast<std::size_t>(N()) * static_cast<std::size_t>(T_));
     pool_->parallel_for(N(), [&](int b, int e) {
       for (int n = b; n < e; ++n)
         out[static_cast<std::size_t>(n)] =
-            open_loop_rollout(model_, cost_, c, x, U.data(), T_, n, store ? &eps_[static_cast<std::size_t>(n * T_)] : nullptr)
+            open_loop_rollout(model_, cost_, c, x, U.data(), T_, n, eps ? &(*eps)[static_cast<std::size_t>(n * T_)] : nullptr)
                 .total;
     });
   }
 
-  /// U_out[t] = clamp(U[t] + sum_n w_n eps[n, t]).
-  void weighted_update(const std::vector<Control>& U, const std::vector<S>& w, std::vector<Control>& U_out) {
+  /// U_out[t] = clamp(U[t] + sum_n w_n eps[n, t]) (U_out must not alias U).
+  void weighted_update(const std::vector<Control>& U, const std::vector<S>& w, const std::vector<Control>& eps,
+                       std::vector<Control>& U_out) {
     const int T_ = T(), N_ = N();
     U_out.resize(U.size());
     pool_->parallel_for(T_, [&](int b, int e) {
       for (int t = b; t < e; ++t) {
         Control d = Control::Zero();
-        for (int n = 0; n < N_; ++n) d += w[static_cast<std::size_t>(n)] * eps_[static_cast<std::size_t>(n * T_ + t)];
+        for (int n = 0; n < N_; ++n) d += w[static_cast<std::size_t>(n)] * eps[static_cast<std::size_t>(n * T_ + t)];
         U_out[static_cast<std::size_t>(t)] = clamp_box(Control(U[static_cast<std::size_t>(t)] + d), consts_);
       }
     });
   }
 
-  Control weighted_first_noise(const std::vector<S>& w) const {
+  Control weighted_first_noise(const std::vector<S>& w, const std::vector<Control>& eps) const {
     Control d = Control::Zero();
-    for (int n = 0; n < N(); ++n) d += w[static_cast<std::size_t>(n)] * eps_[static_cast<std::size_t>(n * T())];
+    for (int n = 0; n < N(); ++n) d += w[static_cast<std::size_t>(n)] * eps[static_cast<std::size_t>(n * T())];
     return d;
+  }
+
+  static void require_finite_sequence(const std::vector<Control>& U, const char* what) {
+    for (std::size_t t = 0; t < U.size(); ++t) detail::require_finite_result(U[t], std::string(what) + " " + std::to_string(t));
   }
 
   static void shift(std::vector<Control>& U, const Control& fill) {
@@ -237,6 +294,7 @@ class SamplerCore {
   std::vector<Control> eps_;
   std::vector<S> costs_, weights_;
   std::uint64_t iteration_ = 0;
+  Scratch scratch_;
 };
 
 /// Information-theoretic MPPI (Williams et al.) with importance sampling around U.
@@ -253,25 +311,48 @@ class Mppi : public SamplerCore<M, C> {
   using Base::Base;
 
   /// One importance-sampling iteration at x (no shift, nothing applied): U <- U + sum_n w_n E^n.
+  /// Strong guarantee (header comment).
   FreeEnergy<S> optimize(const State& x) {
-    this->open_loop_pass(x, this->U_, this->costs_, true);
-    const FreeEnergy<S> f = free_energy(this->costs_.data(), this->N(), this->settings_.lambda);
-    detail::normalised_weights(this->costs_, f, this->settings_.lambda, this->weights_);
-    this->weighted_update(this->U_, this->weights_, this->U_);
-    ++this->iteration_;
+    const FreeEnergy<S> f = compute(x);
+    commit();
     return f;
   }
 
-  /// optimize, apply U[0], shift.
+  /// optimize, apply U[0], shift. Strong guarantee (header comment).
   Report step(const State& x) {
-    const FreeEnergy<S> f = optimize(x);
+    const FreeEnergy<S> f = compute(x);
+    auto& s = this->scratch_;
     Report r;
-    r.u_applied = clamp_box(this->U_[0], this->consts_);
+    r.u_applied = clamp_box(s.U[0], this->consts_);
     r.x_nominal = x;
     complete_report(this->model_, this->settings_, x, f, f, f.effective_samples, f.value,
                     lemma3_gamma(this->settings_, S(1)), r);
-    Base::shift(this->U_, this->fill());
+    detail::require_finite_result(r.u_applied, "applied control");
+    detail::require_finite_result(Vec<S, 1>::Constant(r.lemma3.d_f), "Lemma 3's D_F (model step at the measured state)");
+    Base::shift(s.U, this->fill());
+    commit();
     return r;
+  }
+
+ private:
+  /// The iteration into scratch_ (U, eps, costs, weights); throws before anything is committed.
+  FreeEnergy<S> compute(const State& x) {
+    detail::require_finite_input(x, "measured state");
+    auto& s = this->scratch_;
+    this->open_loop_pass(x, this->U_, s.costs, &s.eps);
+    const FreeEnergy<S> f = free_energy(s.costs.data(), this->N(), this->settings_.lambda);
+    detail::normalised_weights(s.costs, f, this->settings_.lambda, s.weights);
+    this->weighted_update(this->U_, s.weights, s.eps, s.U);
+    Base::require_finite_sequence(s.U, "updated control");
+    return f;
+  }
+  void commit() noexcept {
+    auto& s = this->scratch_;
+    std::swap(this->U_, s.U);
+    std::swap(this->eps_, s.eps);
+    std::swap(this->costs_, s.costs);
+    std::swap(this->weights_, s.weights);
+    ++this->iteration_;
   }
 };
 
@@ -293,60 +374,81 @@ class TubeMppi : public SamplerCore<M, C> {
   using typename Base::State;
 
   TubeMppi(const M& model, const C& cost, const SettingsType& settings, P provider = P{})
-      : Base(model, cost, settings), provider_(std::move(provider)) {}
+      : Base(model, cost, settings), provider_(std::move(provider)), provider_scratch_(provider_) {}
 
   P& provider() { return provider_; }
   const State& nominal_state() const { return x_nom_; }
+  /// Sets x*; std::invalid_argument (nothing changed) unless x is finite.
   void set_nominal_state(const State& x) {
+    detail::require_finite_input(x, "set_nominal_state: state");
     x_nom_ = x;
     initialised_ = true;
   }
   /// Total costs of the last pass from the real state (same noise as last_costs()).
   const std::vector<S>& last_real_costs() const { return costs_real_; }
 
+  /// One Tube-MPPI iteration. Strong guarantee (header comment): computes into scratch (buffers,
+  /// nominal state and trajectory, a copy of the provider) and commits after every check.
   Report step(const State& x) {
-    if (!initialised_) set_nominal_state(x);
-    this->open_loop_pass(x_nom_, this->U_, this->costs_, true);
-    this->open_loop_pass(x, this->U_, costs_real_, false);  // same key: same noise
+    detail::require_finite_input(x, "measured state");
+    auto& s = this->scratch_;
+    const State x_start = initialised_ ? x_nom_ : x;
+    this->open_loop_pass(x_start, this->U_, s.costs, &s.eps);
+    this->open_loop_pass(x, this->U_, s.costs_real, nullptr);  // same key: same noise
     const S lambda = this->settings_.lambda;
-    const FreeEnergy<S> f_nom = free_energy(this->costs_.data(), this->N(), lambda);
-    const FreeEnergy<S> f_real = free_energy(costs_real_.data(), this->N(), lambda);
+    const FreeEnergy<S> f_nom = free_energy(s.costs.data(), this->N(), lambda);
+    const FreeEnergy<S> f_real = free_energy(s.costs_real.data(), this->N(), lambda);
     Report r;
     r.nominal_reset = f_real.value - f_nom.value < this->settings_.alpha;
+    const State xn = r.nominal_reset ? x : x_start;
     if (r.nominal_reset) {
-      x_nom_ = x;
-      detail::normalised_weights(costs_real_, f_real, lambda, this->weights_);
+      detail::normalised_weights(s.costs_real, f_real, lambda, s.weights);
     } else {
-      detail::normalised_weights(this->costs_, f_nom, lambda, this->weights_);
+      detail::normalised_weights(s.costs, f_nom, lambda, s.weights);
     }
-    this->weighted_update(this->U_, this->weights_, this->U_);
-    nominal_trajectory();
-    provider_.update(xs_nom_.data(), this->U_.data(), this->T());
-    const auto fb = provider_.feedback();
-    const Control u0 = this->U_[0];
-    r.u_applied = clamp_box(Control(u0 + fb(0, x, x_nom_, u0)), this->consts_);
-    r.x_nominal = x_nom_;
+    this->weighted_update(this->U_, s.weights, s.eps, s.U);
+    Base::require_finite_sequence(s.U, "updated control");
+    xs_scratch_.resize(s.U.size() + 1);
+    xs_scratch_[0] = xn;
+    for (std::size_t t = 0; t < s.U.size(); ++t) {
+      xs_scratch_[t + 1] = this->model_.step(xs_scratch_[t], s.U[t]);
+      detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
+    }
+    provider_scratch_ = provider_;  // copy-assignment reuses the scratch copy's storage
+    provider_scratch_.update(xs_scratch_.data(), s.U.data(), this->T());
+    const auto fb = provider_scratch_.feedback();
+    const Control u0 = s.U[0];
+    r.u_applied = clamp_box(Control(u0 + fb(0, x, xn, u0)), this->consts_);
+    r.x_nominal = xn;
     const FreeEnergy<S>& f_used = r.nominal_reset ? f_real : f_nom;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_used.effective_samples, f_used.value,
                     lemma3_gamma(this->settings_, S(1)), r);
-    x_nom_ = this->model_.step(x_nom_, clamp_box(u0, this->consts_));
-    Base::shift(this->U_, this->fill());
+    const State x_next = this->model_.step(xn, clamp_box(u0, this->consts_));
+    detail::require_finite_result(r.u_applied, "applied control");
+    detail::require_finite_result(Vec<S, 1>::Constant(r.lemma3.d_f), "Lemma 3's D_F (model step at the measured state)");
+    detail::require_finite_result(x_next, "next nominal state");
+    Base::shift(s.U, this->fill());
+    // Commit (no-throw from here on).
+    std::swap(this->U_, s.U);
+    std::swap(this->eps_, s.eps);
+    std::swap(this->costs_, s.costs);
+    std::swap(costs_real_, s.costs_real);
+    std::swap(this->weights_, s.weights);
+    std::swap(xs_nom_, xs_scratch_);
+    std::swap(provider_, provider_scratch_);
+    x_nom_ = x_next;
+    initialised_ = true;
     ++this->iteration_;
     return r;
   }
 
  private:
-  void nominal_trajectory() {
-    xs_nom_.resize(this->U_.size() + 1);
-    xs_nom_[0] = x_nom_;
-    for (std::size_t t = 0; t < this->U_.size(); ++t) xs_nom_[t + 1] = this->model_.step(xs_nom_[t], this->U_[t]);
-  }
-
   P provider_;
+  P provider_scratch_;  // a copy of provider_ that each step updates; swapped in on commit
   State x_nom_ = State::Zero();
   bool initialised_ = false;
   std::vector<S> costs_real_;
-  std::vector<State> xs_nom_;
+  std::vector<State> xs_nom_, xs_scratch_;
 };
 
 /// Result of Algorithm 3 (nominal state propagation).
@@ -378,12 +480,14 @@ class Rmppi : public SamplerCore<M, C> {
   using Propagation = NominalPropagation<S, M::kNX, M::kNU>;
 
   Rmppi(const M& model, const C& cost, const SettingsType& settings, P provider = P{})
-      : Base(model, cost, settings), provider_(std::move(provider)) {}
+      : Base(model, cost, settings), provider_(std::move(provider)), provider_scratch_(provider_) {}
 
   P& provider() { return provider_; }
   const State& nominal_state() const { return x_nom_; }
-  /// Sets x* (and skips the next nominal state propagation, as on the first call).
+  /// Sets x* (and skips the next nominal state propagation, as on the first call);
+  /// std::invalid_argument (nothing changed) unless x is finite.
   void set_nominal_state(const State& x) {
+    detail::require_finite_input(x, "set_nominal_state: state");
     x_nom_ = x;
     initialised_ = true;
     skip_propagation_ = true;
@@ -394,6 +498,7 @@ class Rmppi : public SamplerCore<M, C> {
 
   /// Algorithm 3 for the real state x from the current x* (= x*_{t-1}) and U (no side effects).
   Propagation nominal_state_propagation(const State& x) const {
+    detail::require_finite_input(x, "measured state");
     const int R = this->settings_.candidates, Nc = this->settings_.candidate_samples;
     const int T_ = this->T();
     Propagation p;
@@ -425,65 +530,93 @@ class Rmppi : public SamplerCore<M, C> {
     return p;
   }
 
+  /// One RMPPI iteration. Strong guarantee (header comment): computes into scratch (buffers,
+  /// propagation, nominal trajectory, a copy of the provider) and commits after every check.
   Report step(const State& x) {
+    detail::require_finite_input(x, "measured state");
+    auto& s = this->scratch_;
     Report r;
+    State xn = x;
+    const bool propagate = initialised_ && !skip_propagation_;
     if (!initialised_) {
-      x_nom_ = x;
-      initialised_ = true;
-    } else if (!skip_propagation_) {
-      prop_ = nominal_state_propagation(x);
-      x_nom_ = prop_.x_nominal;
-      this->U_ = prop_.sequence;
-      r.candidate = prop_.chosen;
-      r.nominal_reset = prop_.chosen == this->settings_.candidates - 1;
+      u_start_ = this->U_;
+    } else if (!propagate) {
+      xn = x_nom_;
+      u_start_ = this->U_;
+    } else {
+      prop_scratch_ = nominal_state_propagation(x);
+      xn = prop_scratch_.x_nominal;
+      u_start_ = prop_scratch_.sequence;
+      r.candidate = prop_scratch_.chosen;
+      r.nominal_reset = prop_scratch_.chosen == this->settings_.candidates - 1;
     }
-    skip_propagation_ = false;
 
-    // Feedback along the nominal trajectory.
-    xs_nom_.resize(this->U_.size() + 1);
-    xs_nom_[0] = x_nom_;
-    for (std::size_t t = 0; t < this->U_.size(); ++t)
-      xs_nom_[t + 1] = this->model_.step(xs_nom_[t], clamp_box(this->U_[t], this->consts_));
-    provider_.update(xs_nom_.data(), this->U_.data(), this->T());
-    const auto fb = provider_.feedback();
+    // Feedback along the nominal trajectory (into the scratch copy of the provider).
+    xs_scratch_.resize(u_start_.size() + 1);
+    xs_scratch_[0] = xn;
+    for (std::size_t t = 0; t < u_start_.size(); ++t) {
+      xs_scratch_[t + 1] = this->model_.step(xs_scratch_[t], clamp_box(u_start_[t], this->consts_));
+      detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
+    }
+    provider_scratch_ = provider_;  // copy-assignment reuses the scratch copy's storage
+    provider_scratch_.update(xs_scratch_.data(), u_start_.data(), this->T());
+    const auto fb = provider_scratch_.feedback();
 
     // Algorithm 2.
     const auto c = this->constants_for(0);
     const int T_ = this->T();
-    aug_.resize(static_cast<std::size_t>(this->N()));
-    const State x0 = x, xn0 = x_nom_;
+    const std::size_t N_ = static_cast<std::size_t>(this->N());
+    aug_scratch_.resize(N_);
+    s.eps.resize(N_ * static_cast<std::size_t>(T_));
+    const State x0 = x, xn0 = xn;
     this->pool_->parallel_for(this->N(), [&](int b, int e) {
       for (int n = b; n < e; ++n)
-        aug_[static_cast<std::size_t>(n)] = augmented_rollout(this->model_, this->cost_, fb, c, x0, xn0, this->U_.data(), T_, n,
-                                                              &this->eps_[static_cast<std::size_t>(n * T_)]);
+        aug_scratch_[static_cast<std::size_t>(n)] = augmented_rollout(this->model_, this->cost_, fb, c, x0, xn0, u_start_.data(),
+                                                                      T_, n, &s.eps[static_cast<std::size_t>(n * T_)]);
     });
     const S lambda = this->settings_.lambda;
-    real_.resize(aug_.size());
-    nom_.resize(aug_.size());
-    nom_open_.resize(aug_.size());
+    real_.resize(N_);
+    nom_.resize(N_);
+    nom_open_.resize(N_);
     S contraction = S(-1);
-    for (std::size_t n = 0; n < aug_.size(); ++n) {
-      real_[n] = aug_[n].real;
-      nom_[n] = aug_[n].nominal;
-      nom_open_[n] = aug_[n].nominal_open_loop;
-      contraction = std::max(contraction, aug_[n].contraction);
+    for (std::size_t n = 0; n < N_; ++n) {
+      real_[n] = aug_scratch_[n].real;
+      nom_[n] = aug_scratch_[n].nominal;
+      nom_open_[n] = aug_scratch_[n].nominal_open_loop;
+      contraction = std::max(contraction, aug_scratch_[n].contraction);
     }
-    if (contraction >= S(0) && std::isfinite(contraction)) gamma_estimate_ = contraction;
+    const S gamma_next = (contraction >= S(0) && std::isfinite(contraction)) ? contraction : gamma_estimate_;
     const FreeEnergy<S> f_real = free_energy(real_.data(), this->N(), lambda);
     const FreeEnergy<S> f_nom_mixed = free_energy(nom_.data(), this->N(), lambda);
     const FreeEnergy<S> f_nom = free_energy(nom_open_.data(), this->N(), lambda);
 
     // Applied control from the real-system weights, with the pre-update U_0 (Algorithm 1).
-    detail::normalised_weights(real_, f_real, lambda, this->weights_);
-    const Control u0 = this->U_[0];
-    r.u_applied = clamp_box(Control(u0 + fb(0, x, x_nom_, u0) + this->weighted_first_noise(this->weights_)), this->consts_);
+    detail::normalised_weights(real_, f_real, lambda, s.weights);
+    const Control u0 = u_start_[0];
+    r.u_applied = clamp_box(Control(u0 + fb(0, x, xn, u0) + this->weighted_first_noise(s.weights, s.eps)), this->consts_);
     // Sequence update from the nominal (mixed) weights.
-    detail::normalised_weights(nom_, f_nom_mixed, lambda, this->weights_);
-    this->weighted_update(this->U_, this->weights_, this->U_);
+    detail::normalised_weights(nom_, f_nom_mixed, lambda, s.weights);
+    this->weighted_update(u_start_, s.weights, s.eps, s.U);
 
-    r.x_nominal = x_nom_;
+    r.x_nominal = xn;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_nom_mixed.effective_samples, f_nom.value,
-                    lemma3_gamma(this->settings_, gamma_estimate_), r);
+                    lemma3_gamma(this->settings_, gamma_next), r);
+    detail::require_finite_result(r.u_applied, "applied control");
+    detail::require_finite_result(Vec<S, 1>::Constant(r.lemma3.d_f), "Lemma 3's D_F (model step at the measured state)");
+    Base::require_finite_sequence(s.U, "updated control");
+
+    // Commit (no-throw from here on).
+    std::swap(this->U_, s.U);
+    std::swap(this->eps_, s.eps);
+    std::swap(this->weights_, s.weights);
+    std::swap(aug_, aug_scratch_);
+    std::swap(xs_nom_, xs_scratch_);
+    std::swap(provider_, provider_scratch_);
+    if (propagate) std::swap(prop_, prop_scratch_);
+    x_nom_ = xn;
+    initialised_ = true;
+    skip_propagation_ = false;
+    gamma_estimate_ = gamma_next;
     ++this->iteration_;
     return r;
   }
@@ -492,10 +625,12 @@ class Rmppi : public SamplerCore<M, C> {
   P provider_;
   State x_nom_ = State::Zero();
   bool initialised_ = false, skip_propagation_ = false;
-  std::vector<AugmentedCosts<S>> aug_;
-  std::vector<S> real_, nom_, nom_open_;
-  std::vector<State> xs_nom_;
-  Propagation prop_;
+  std::vector<AugmentedCosts<S>> aug_, aug_scratch_;
+  std::vector<S> real_, nom_, nom_open_;  // per-step temporaries (no accessor)
+  std::vector<State> xs_nom_, xs_scratch_;
+  std::vector<Control> u_start_;  // the sequence this step samples around (scratch)
+  Propagation prop_, prop_scratch_;
+  P provider_scratch_;  // a copy of provider_ that each step updates; swapped in on commit
   S gamma_estimate_ = S(1);
 };
 
