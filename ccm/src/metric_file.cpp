@@ -338,12 +338,8 @@ json to_metric_json(const MetricFileData& d) {
 void save_metric_file(const MetricFileData& data, const std::string& path) {
   const json j = to_metric_json(data);
   // Temporary file + rename (atomic_file.hpp): a killed `ccmkit synthesize` never leaves a truncated
-  // metric file, and a failed write leaves a previous file at `path` untouched.
-  try {
-    write_file_atomically(path, j.dump(2) + "\n");
-  } catch (const std::exception& e) {
-    throw MetricFileError(std::string("(file): ") + e.what());
-  }
+  // metric file, and a failed write (OutputFileError) leaves a previous file at `path` untouched.
+  write_file_atomically(path, j.dump(2) + "\n");
 }
 
 }  // namespace ccmkit::ccm

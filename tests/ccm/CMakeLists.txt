@@ -1,4 +1,5 @@
-ccmkit_add_test(test_ccm_metric SOURCES test_metric.cpp test_metric_file.cpp LIBS ccmkit::ccm LABELS ccm)
+ccmkit_add_test(test_ccm_metric SOURCES test_metric.cpp test_metric_file.cpp test_metric_file_faults.cpp LIBS ccmkit::ccm LABELS ccm)
+target_compile_definitions(test_ccm_metric PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
 ccmkit_add_test(test_ccm_geodesic SOURCES test_chebyshev.cpp test_geodesic.cpp LIBS ccmkit::ccm LABELS ccm)
 ccmkit_add_test(test_ccm_geodesic_backends SOURCES test_geodesic_backends.cpp LIBS ccmkit::ccm LABELS ccm)
 target_compile_definitions(test_ccm_geodesic_backends PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")

@@ -1,6 +1,6 @@
 ccmkit_add_test(test_offline
-  SOURCES test_nlp.cpp test_certifier.cpp test_synthesis.cpp test_cli.cpp test_geodesic_tool.cpp
-  LIBS ccmkit::offline
+  SOURCES test_nlp.cpp test_certifier.cpp test_synthesis.cpp test_cli.cpp test_geodesic_tool.cpp test_faults.cpp
+  LIBS ccmkit::offline ccmkit_cli
   LABELS offline)
 # Internal headers (the NLP's derivative test hook) and paths the tests need.
 target_include_directories(test_offline PRIVATE ${PROJECT_SOURCE_DIR}/offline/src)

@@ -41,6 +41,7 @@ struct SynthOptions {
   double slack_delta = -1;
   long points = 100000;
   int threads = 2;
+  int ipopt_max_iterations = -1;
   bool quiet = false, ipopt_verbose = false;
 };
 
@@ -79,6 +80,9 @@ int run_synthesize(const SynthOptions& o, const std::string& command, std::ostre
   s.certify.quasi_random_points = o.points;
   s.certify.threads = o.threads;
   s.verbosity = o.quiet ? 0 : (o.ipopt_verbose ? 2 : 1);
+  if (o.ipopt_max_iterations >= 0) s.ipopt_max_iterations = o.ipopt_max_iterations;
+  // Fail fast on an unwritable output (missing or read-only directory) before hours of synthesis.
+  { ccmkit::AtomicOutputFile probe(o.output); }
 
   const SynthesisResult r = synthesize(model, s);
   if (!r.certified) {
@@ -163,7 +167,7 @@ namespace ccmkit::offline::cli {
 int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
   CLI::App app{"ccmkit: control contraction metric synthesis (Ipopt), dense verification and geodesics.\n"
                "Exit codes: 0 ok, 1 internal error, 2 bad input, 3 infeasible (synthesize), "
-               "4 not certified (verify), 5 no convergence (geodesic)."};
+               "4 not certified (verify), 5 no convergence (geodesic), 6 cannot write an output file."};
   app.require_subcommand(1);
 
   SynthOptions so;
@@ -191,6 +195,8 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   syn->add_option("--threads", so.threads, "Threads of the dense check")->check(CLI::Range(1, 64));
   syn->add_flag("-q,--quiet", so.quiet, "No progress output");
   syn->add_flag("--ipopt-verbose", so.ipopt_verbose, "Show Ipopt's iteration log");
+  syn->add_option("--ipopt-max-iterations", so.ipopt_max_iterations, "Ipopt iteration limit per NLP solve (default 400)")
+      ->check(CLI::Range(1, 100000));
 
   std::string vpath, vsystem;
   long vpoints = 100000;
@@ -230,6 +236,9 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
     if (syn->parsed()) return run_synthesize(so, command, out, err);
     if (ver->parsed()) return run_verify(vpath, vsystem, vpoints, vthreads, vquiet, out);
     if (geo->parsed()) return run_geodesic(go, out, err);
+  } catch (const ccmkit::OutputFileError& e) {
+    err << "ccmkit: output error: " << e.what() << "\n";
+    return kExitOutputError;
   } catch (const std::invalid_argument& e) {  // includes ccm::MetricFileError
     err << "ccmkit: bad input: " << e.what() << "\n";
     return kExitBadInput;

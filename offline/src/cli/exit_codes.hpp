@@ -7,4 +7,5 @@ inline constexpr int kExitBadInput = 2;    // bad command line, unknown system, 
 inline constexpr int kExitInfeasible = 3;  // synthesize: no metric certified (requested lambda/range infeasible or budget spent)
 inline constexpr int kExitNotCertified = 4;  // verify: the file is valid but fails the dense check
 inline constexpr int kExitNoConvergence = 5;  // geodesic: the solver did not converge
+inline constexpr int kExitOutputError = 6;  // an output file cannot be written (missing/read-only directory, full disk)
 }  // namespace ccmkit::offline::cli

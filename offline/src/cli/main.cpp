@@ -2,7 +2,8 @@
 //   ccmkit synthesize --system manchester3 --output m.json [options]
 //   ccmkit verify m.json [--points N]
 //   ccmkit geodesic m.json --from x0,... --to x1,... [--json out.json]
-// Exit codes: see exit_codes.hpp (0 ok, 2 bad input, 3 infeasible, 4 verify failed, 5 no convergence, 1 internal).
+// Exit codes: see exit_codes.hpp (0 ok, 2 bad input, 3 infeasible, 4 verify failed, 5 no convergence,
+// 6 output not writable, 1 internal).
 // The commands live in cli.cpp (run_cli), which tests and the fuzzer call in-process.
 
 #include <iostream>

@@ -25,10 +25,17 @@
 
 namespace ccmkit {
 
+/// An output file could not be written (missing or read-only directory, full disk, failed rename);
+/// the message names the target. The target is then as it was before.
+class OutputFileError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
 class AtomicOutputFile {
  public:
-  /// Opens a temporary file beside `target`; std::runtime_error naming the directory when it cannot
-  /// be created there (missing or read-only directory).
+  /// Opens a temporary file beside `target`; OutputFileError naming the target and the directory when
+  /// it cannot be created there (missing or read-only directory).
   explicit AtomicOutputFile(std::filesystem::path target, std::ios::openmode mode = std::ios::out)
       : target_(std::move(target)) {
     if (target_.empty()) throw std::invalid_argument("AtomicOutputFile: empty target path, expected a file name");
@@ -44,7 +51,7 @@ class AtomicOutputFile {
     temp_ = dir / name;
     out_.open(temp_, mode | std::ios::out | std::ios::trunc);
     if (!out_)
-      throw std::runtime_error("cannot write '" + target_.string() + "': cannot create a temporary file in '" +
+      throw OutputFileError("cannot write '" + target_.string() + "': cannot create a temporary file in '" +
                                dir.string() + "' (" + std::strerror(errno) + ")");
   }
   AtomicOutputFile(const AtomicOutputFile&) = delete;
@@ -60,8 +67,8 @@ class AtomicOutputFile {
   std::ostream& stream() { return out_; }
   const std::filesystem::path& target() const { return target_; }
 
-  /// Flushes, closes and renames the temporary file over the target. std::runtime_error naming the
-  /// target when any write failed (e.g. a full disk) or the rename is refused; the target is then
+  /// Flushes, closes and renames the temporary file over the target. An exception naming the
+  /// target (OutputFileError) when any write failed (e.g. a full disk) or the rename is refused; the target is then
   /// left as it was and the temporary file is removed.
   void commit() {
     if (committed_) throw std::logic_error("AtomicOutputFile::commit: '" + target_.string() + "' already committed");
@@ -69,11 +76,11 @@ class AtomicOutputFile {
     const bool ok = static_cast<bool>(out_);
     out_.close();
     if (!ok || out_.fail())
-      throw std::runtime_error("cannot write '" + target_.string() + "': writing the temporary file '" +
+      throw OutputFileError("cannot write '" + target_.string() + "': writing the temporary file '" +
                                temp_.string() + "' failed (disk full or I/O error)");
     std::error_code ec;
     std::filesystem::rename(temp_, target_, ec);
-    if (ec) throw std::runtime_error("cannot write '" + target_.string() + "': rename failed (" + ec.message() + ")");
+    if (ec) throw OutputFileError("cannot write '" + target_.string() + "': rename failed (" + ec.message() + ")");
     committed_ = true;
   }
 
@@ -84,7 +91,7 @@ class AtomicOutputFile {
   bool committed_ = false;
 };
 
-/// Writes `content` to `target` atomically (AtomicOutputFile); throws std::runtime_error naming the path.
+/// Writes `content` to `target` atomically (AtomicOutputFile); throws OutputFileError naming the path.
 inline void write_file_atomically(const std::filesystem::path& target, std::string_view content) {
   AtomicOutputFile f(target, std::ios::out | std::ios::binary);
   f.stream().write(content.data(), static_cast<std::streamsize>(content.size()));
