@@ -10,7 +10,8 @@
 //   - one host-to-device copy (the measured state and two flags, from pinned memory),
 //   - a fixed chain of kernels (kernels.cuh): rollouts, free energies and weights, weighted noise
 //     sums, a small end-of-step kernel (MPPI: 3, Tube-MPPI: 4, RMPPI: 7 launches),
-//   - one device-to-host copy: the StepOutput (applied control, free energies, candidate, ...).
+//   - two device-to-host copies: the StepOutput (applied control, free energies, candidate, ...) and
+//     the next nominal state (checked, see exception safety below),
 // The chain is captured once into a CUDA graph and replayed (GpuSettings::use_graph); all buffers
 // are allocated at construction, none per iteration. The control sequence, nominal state, gains and
 // noise key stay on the device; control_sequence(), last_costs() etc. copy on demand (for tests
@@ -26,6 +27,20 @@
 //     CCMKIT_HD <feedback> feedback() const;  // a RolloutFeedback for the rollouts
 // GpuFixedFeedback<FB> (no update: CCM, fixed gains, none) and GpuIlqgFeedback<Model> (the ilqg
 // module's tracking_gain_recursion along the nominal trajectory, as IlqgTrackingFeedback on the CPU).
+//
+// Exception safety (the strong guarantee of the CPU controllers, controllers.hpp): step() validates
+// the measured state before anything is copied, and the kernels update the sequence, the nominal
+// state and the iteration counter in place, so every step first snapshots the state it may change
+// (device-to-device copies at the head of the same graph: U, x*, the device iteration counter, the
+// cost and weight arrays, RMPPI's candidate costs and contraction estimates) and the host keeps the
+// previous StepOutput. After the step's synchronisation the results are checked (feedback update
+// succeeded, applied control, nominal state and next nominal state finite); on failure the snapshot
+// is copied back, the host output and flags are restored, the host iteration counter is not
+// advanced, and std::runtime_error is thrown. The feedback provider's device gains are not restored:
+// they are recomputed along the nominal trajectory at the start of every step before any use, so
+// they carry nothing from one step to the next. A CUDA error (a failed launch or copy) throws
+// std::runtime_error from check(); the device state is then undefined (the CUDA context itself may be
+// lost), which no rollback can repair.
 
 #include <cuda_runtime.h>
 
@@ -173,6 +188,11 @@ class GpuSamplerCore {
     h_out_[0] = out0;
     set_control_sequence(std::vector<Control>(T, Control::Zero()));
     upload_nominal(State::Zero());
+    protect(U_.data(), sizeof(Control) * U_.size());
+    protect(x_nom_.data(), sizeof(State));
+    protect(iteration_dev_.data(), sizeof(std::uint32_t));
+    protect(costs_.data(), sizeof(S) * costs_.size());
+    protect(weights_.data(), sizeof(S) * weights_.size());
   }
   GpuSamplerCore(const GpuSamplerCore&) = delete;
   GpuSamplerCore& operator=(const GpuSamplerCore&) = delete;
@@ -201,6 +221,7 @@ class GpuSamplerCore {
   }
   /// Uploads U (clamped to the box; T controls) and the shift fill behind it.
   void set_control_sequence(const std::vector<Control>& U) {
+    // Validated whole before the upload: a refused sequence leaves U unchanged.
     if (U.size() != static_cast<std::size_t>(settings_.horizon))
       throw std::invalid_argument("set_control_sequence: got " + std::to_string(U.size()) + " controls, expected horizon = " +
                                   std::to_string(settings_.horizon));
@@ -228,7 +249,18 @@ class GpuSamplerCore {
   }
   int rollout_blocks(int n) const { return (n + gpu_.rollout_block - 1) / gpu_.rollout_block; }
   void upload_nominal(const State& x) {
+    rmppi::detail::require_finite_input(x, "nominal state");
     check(cudaMemcpy(x_nom_.data(), &x, sizeof(State), cudaMemcpyHostToDevice), "upload x_nom");
+  }
+  /// Adds a device region to the per-step snapshot (restored when a step fails).
+  void protect(void* live, std::size_t bytes) {
+    if (bytes == 0) return;
+    Snapshot r;
+    r.live = live;
+    r.bytes = bytes;
+    r.backup.resize(bytes);
+    snapshots_.push_back(std::move(r));
+    invalidate_graph();
   }
   State download_nominal() const {
     State x;
@@ -242,6 +274,7 @@ class GpuSamplerCore {
 
   /// One iteration: input copy, the controller's kernels (enqueue(stream)), output copy; through
   /// the captured graph when enabled. Returns the output (pinned host memory).
+  /// Strong guarantee: see the header comment (snapshot, check, rollback).
   template <class Enqueue>
   const Output& run(const State& x, bool propagate, Enqueue&& enqueue) {
     if (!x.allFinite()) {
@@ -251,11 +284,16 @@ class GpuSamplerCore {
     }
     h_in_[0].x = x;
     h_in_[0].propagate = propagate ? 1 : 0;
+    const Output previous = h_out_[0];
     auto chain = [&]() {
+      for (auto& r : snapshots_)
+        check(cudaMemcpyAsync(r.backup.data(), r.live, r.bytes, cudaMemcpyDeviceToDevice, stream_), "snapshot");
       check(cudaMemcpyAsync(d_in_.data(), h_in_.data(), sizeof(Input), cudaMemcpyHostToDevice, stream_), "copy input");
       enqueue(stream_);
       check(cudaGetLastError(), "kernel launch");
       check(cudaMemcpyAsync(h_out_.data(), d_out_.data(), sizeof(Output), cudaMemcpyDeviceToHost, stream_), "copy output");
+      check(cudaMemcpyAsync(h_next_nominal_.data(), x_nom_.data(), sizeof(State), cudaMemcpyDeviceToHost, stream_),
+            "copy next nominal");
     };
     if (gpu_.use_graph) {
       if (!graph_exec_) {
@@ -272,10 +310,21 @@ class GpuSamplerCore {
       chain();
     }
     check(cudaStreamSynchronize(stream_), "step (kernels)");
-    ++iteration_;
+    std::string failure;
     if (!h_out_[0].feedback_ok)
-      throw std::runtime_error("GPU controller step: the feedback provider's update failed (iLQG: Quu not positive "
-                               "definite along the nominal trajectory); the gains were zeroed");
+      failure = "the feedback provider's update failed (iLQG: Quu not positive definite along the nominal trajectory)";
+    else if (!h_out_[0].u_applied.allFinite())
+      failure = "the applied control is not finite (model or feedback returned NaN/inf)";
+    else if (!h_out_[0].x_nominal.allFinite() || !h_next_nominal_[0].allFinite())
+      failure = "the nominal state is not finite (the model returned NaN/inf on the nominal trajectory)";
+    if (!failure.empty()) {
+      for (auto& r : snapshots_)
+        check(cudaMemcpyAsync(r.live, r.backup.data(), r.bytes, cudaMemcpyDeviceToDevice, stream_), "rollback");
+      check(cudaStreamSynchronize(stream_), "rollback");
+      h_out_[0] = previous;
+      throw std::runtime_error("GPU controller step: " + failure + "; the controller is unchanged");
+    }
+    ++iteration_;
     return h_out_[0];
   }
 
@@ -302,7 +351,15 @@ class GpuSamplerCore {
   DeviceBuffer<Output> d_out_;
   PinnedBuffer<Input> h_in_;
   PinnedBuffer<Output> h_out_;
+  PinnedBuffer<State> h_next_nominal_{1};  // x* after the step, checked before the step is kept
   std::uint64_t iteration_ = 0;
+  /// A device region the step may change and its copy from the head of the step.
+  struct Snapshot {
+    void* live = nullptr;
+    std::size_t bytes = 0;
+    DeviceBuffer<unsigned char> backup;
+  };
+  std::vector<Snapshot> snapshots_;
 
  private:
   std::vector<S> download_array(const DeviceBuffer<S>& b, int array) const {
@@ -366,6 +423,7 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
   using Base = GpuSamplerCore<M, C>;
 
  public:
+  using typename Base::Output;
   using typename Base::Report;
   using typename Base::S;
   using typename Base::SettingsType;
@@ -383,9 +441,24 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
     initialised_ = true;
   }
 
+  /// One Tube-MPPI iteration; strong guarantee (header comment).
   Report step(const State& x) {
-    if (!initialised_) set_nominal_state(x);  // first step: x* = x (a copy outside the iteration)
-    const auto& o = this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
+    rmppi::detail::require_finite_input(x, "measured state");
+    const bool first = !initialised_;
+    State saved = State::Zero();
+    if (first) {  // first step: x* = x (a copy outside the iteration), undone if the step fails
+      saved = this->download_nominal();
+      this->upload_nominal(x);
+    }
+    const Output* out = nullptr;
+    try {
+      out = &this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
+    } catch (...) {
+      if (first) this->upload_nominal(saved);
+      throw;
+    }
+    initialised_ = true;
+    const auto& o = *out;
     Report r = Base::base_report(o);
     const FreeEnergy<S>&f_nom = o.free_energy[0], &f_real = o.free_energy[1];
     r.nominal_reset = o.nominal_reset != 0;
@@ -424,6 +497,7 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
   using Base = GpuSamplerCore<M, C>;
 
  public:
+  using typename Base::Output;
   using typename Base::Report;
   using typename Base::S;
   using typename Base::SettingsType;
@@ -439,6 +513,9 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
     candidate_costs_.resize(n);
     contraction_.resize(static_cast<std::size_t>(settings.samples));
     check(cudaMemset(candidate_costs_.data(), 0, sizeof(S) * n), "cudaMemset(candidate costs)");
+    check(cudaMemset(contraction_.data(), 0, sizeof(S) * contraction_.size()), "cudaMemset(contraction)");
+    this->protect(candidate_costs_.data(), sizeof(S) * n);
+    this->protect(contraction_.data(), sizeof(S) * contraction_.size());
   }
 
   P& provider() { return provider_; }
@@ -462,11 +539,26 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
     return h;
   }
 
+  /// One RMPPI iteration; strong guarantee (header comment).
   Report step(const State& x) {
-    if (!initialised_) set_nominal_state(x);  // first step: x* = x, no propagation
-    const bool propagate = !skip_propagation_;
+    rmppi::detail::require_finite_input(x, "measured state");
+    const bool first = !initialised_;
+    State saved = State::Zero();
+    if (first) {  // first step: x* = x, no propagation; undone if the step fails
+      saved = this->download_nominal();
+      this->upload_nominal(x);
+    }
+    const bool propagate = !first && !skip_propagation_;
+    const Output* out = nullptr;
+    try {
+      out = &this->run(x, propagate, [this](cudaStream_t s) { enqueue(s); });
+    } catch (...) {
+      if (first) this->upload_nominal(saved);
+      throw;
+    }
+    initialised_ = true;
     skip_propagation_ = false;
-    const auto& o = this->run(x, propagate, [this](cudaStream_t s) { enqueue(s); });
+    const auto& o = *out;
     Report r = Base::base_report(o);
     r.candidate = o.candidate;
     r.nominal_reset = o.nominal_reset != 0;
