@@ -23,6 +23,9 @@ option(CCMKIT_BUILD_TESTS "Build the Catch2 unit tests" ON)
 option(CCMKIT_BUILD_BENCHMARKS "Build the Google Benchmark programs" ON)
 option(CCMKIT_BUILD_NOTEBOOKS "Build the comparison programs in notebooks_cpp/" ON)
 option(CCMKIT_SANITIZE "Build host code with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+# libFuzzer harnesses in fuzz/ (clang only). Everything in such a build is instrumented for the
+# fuzzer and ASan + UBSan, so use a build directory of its own (scripts/run_tests.sh builds one).
+option(CCMKIT_BUILD_FUZZERS "Build the libFuzzer harnesses in fuzz/ (requires clang)" OFF)
 
 check_language(CUDA)
 if(CMAKE_CUDA_COMPILER)
@@ -90,6 +93,16 @@ endif()
 include(CcmkitModule)
 include(CcmkitWarnings)
 
+if(CCMKIT_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "CCMKIT_BUILD_FUZZERS needs clang (libFuzzer), got ${CMAKE_CXX_COMPILER_ID}: "
+                        "configure with -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options($<$<COMPILE_LANGUAGE:CXX>:-fsanitize=fuzzer-no-link,address,undefined>
+                      $<$<COMPILE_LANGUAGE:CXX>:-fno-sanitize-recover=all> $<$<COMPILE_LANGUAGE:CXX>:-fno-omit-frame-pointer>)
+  add_link_options(-fsanitize=address,undefined)
+endif()
+
 # ---- Modules -------------------------------------------------------------------------------
 add_subdirectory(systems)
 add_subdirectory(ilqg)
@@ -106,6 +119,10 @@ endif()
 if(CCMKIT_BUILD_TESTS)
   enable_testing()
   add_subdirectory(tests)
+endif()
+if(CCMKIT_BUILD_FUZZERS)
+  enable_testing()
+  add_subdirectory(fuzz)
 endif()
 
 # ---- Install and package config ------------------------------------------------------------

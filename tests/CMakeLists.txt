@@ -37,7 +37,7 @@ function(ccmkit_add_gpu_test name)
   set_tests_properties(${name} PROPERTIES LABELS "gpu" SKIP_RETURN_CODE 77)
 endfunction()
 
-set(_ccmkit_test_dirs systems ilqg ccm rmppi racing notebooks)
+set(_ccmkit_test_dirs systems ilqg ccm rmppi racing notebooks soak)
 if(NOT CCMKIT_GPU_ONLY)
   # offline (Ipopt) and the install test are not part of GPU-only builds (notebooks/ tests only the
   # programs that are built: in GPU-only builds those with a GPU back end).

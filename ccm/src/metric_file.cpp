@@ -282,7 +282,8 @@ MetricFileData parse_metric_string(const std::string& text, const std::optional<
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error, and out_of_range for a number too large for a double (found by fuzz_metric_file).
     fail("(root)", std::string("not valid JSON: ") + e.what());
   }
   return parse_metric_json(j, expected);

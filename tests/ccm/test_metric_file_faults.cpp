@@ -135,3 +135,14 @@ TEST_CASE("metric file with a syntax-breaking byte at every position is refused"
   }
   CHECK_THROWS_AS(ccm::load_metric_file("/nonexistent/metric.json"), ccm::MetricFileError);
 }
+
+TEST_CASE("metric file regressions found by fuzz_metric_file", "[ccm][metric_file][faults]") {
+  // A number too large for a double: nlohmann::json throws out_of_range (not parse_error), which
+  // escaped the reader as a foreign exception type (the CLI reported an internal error, exit 1).
+  std::string text = slurp(metric_path("manchester3.json"));
+  const auto pos = text.find("\"points_checked\": ");
+  REQUIRE(pos != std::string::npos);
+  text.insert(pos + std::string("\"points_checked\": ").size(), "947241587398e67793669");
+  CHECK_THROWS_AS(ccm::parse_metric_string(text), ccm::MetricFileError);
+  CHECK_THROWS_AS(ccm::parse_metric_string("[1e999]"), ccm::MetricFileError);
+}

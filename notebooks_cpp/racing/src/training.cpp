@@ -259,7 +259,17 @@ void from_json_matrix(const nlohmann::json& j, M& m, const char* name) {
     if (!row.is_array() || static_cast<int>(row.size()) != m.cols())
       throw std::runtime_error(std::string("load_network: '") + name + "' row " + std::to_string(r) + " must have " +
                                std::to_string(m.cols()) + " columns");
-    for (int c = 0; c < m.cols(); ++c) m(r, c) = row[static_cast<std::size_t>(c)].get<double>();
+    for (int c = 0; c < m.cols(); ++c) {
+      const auto& v = row[static_cast<std::size_t>(c)];
+      // Type-checked (a string here made get<double>() throw nlohmann::type_error: fuzz_network_file).
+      if (!v.is_number())
+        throw std::runtime_error(std::string("load_network: '") + name + "' [" + std::to_string(r) + "][" +
+                                 std::to_string(c) + "] is not a number");
+      m(r, c) = v.get<double>();
+      if (!std::isfinite(m(r, c)))
+        throw std::runtime_error(std::string("load_network: '") + name + "' [" + std::to_string(r) + "][" +
+                                 std::to_string(c) + "] is not finite");
+    }
   }
 }
 }  // namespace
@@ -287,7 +297,7 @@ Model load_network(const std::string& path) {
   nlohmann::json j;
   try {
     f >> j;
-  } catch (const nlohmann::json::exception& e) {
+  } catch (const nlohmann::json::exception& e) {  // parse_error and out_of_range (huge numbers)
     throw std::runtime_error("load_network: '" + path + "' is not valid JSON: " + e.what());
   }
   if (!j.is_object() || j.value("format", std::string()) != "ccmkit-neural-car-6-32-32-4")
@@ -295,8 +305,10 @@ Model load_network(const std::string& path) {
   Model m;
   for (const char* key : {"dt", "W1", "b1", "W2", "b2", "W3", "b3", "input_mean", "input_scale", "output_mean", "output_scale"})
     if (!j.contains(key)) throw std::runtime_error(std::string("load_network: '") + path + "' misses '" + key + "'");
+  if (!j["dt"].is_number()) throw std::runtime_error("load_network: '" + path + "': dt is not a number");
   m.dt = j["dt"].get<double>();
-  if (!(m.dt > 0)) throw std::runtime_error("load_network: dt must be > 0, got " + std::to_string(m.dt));
+  if (!(m.dt > 0) || !std::isfinite(m.dt))
+    throw std::runtime_error("load_network: dt must be finite and > 0, got " + std::to_string(m.dt));
   from_json_matrix(j["W1"], m.W1, "W1");
   from_json_matrix(j["b1"], m.b1, "b1");
   from_json_matrix(j["W2"], m.W2, "W2");

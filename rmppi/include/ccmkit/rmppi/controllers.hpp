@@ -40,6 +40,7 @@
 #include <memory>
 #include <stdexcept>
 #include <string>
+#include <string_view>
 #include <utility>
 #include <vector>
 
@@ -73,21 +74,22 @@ struct FixedFeedback {
 namespace detail {
 
 /// std::invalid_argument naming `what` and the values unless v is finite (measured states, sequences).
+// (string_view: the success path allocates nothing.)
 template <class V>
-void require_finite_input(const V& v, const std::string& what) {
+void require_finite_input(const V& v, std::string_view what) {
   if (v.allFinite()) return;
   std::string s;
   for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(double(v(i)));
-  throw std::invalid_argument("rmppi controller: " + what + " (" + s + ") is not finite, expected finite values");
+  throw std::invalid_argument("rmppi controller: " + std::string(what) + " (" + s + ") is not finite, expected finite values");
 }
 
 /// std::runtime_error unless a computed result is finite (nothing has been committed when it throws).
 template <class V>
-void require_finite_result(const V& v, const std::string& what) {
+void require_finite_result(const V& v, std::string_view what) {
   if (v.allFinite()) return;
   std::string s;
   for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(double(v(i)));
-  throw std::runtime_error("rmppi controller step: " + what + " (" + s +
+  throw std::runtime_error("rmppi controller step: " + std::string(what) + " (" + s +
                            ") is not finite (model or feedback returned NaN/inf); the controller is unchanged");
 }
 
@@ -211,7 +213,8 @@ class SamplerCore {
     if (U.size() != U_.size())
       throw std::invalid_argument("set_control_sequence: got " + std::to_string(U.size()) + " controls, expected horizon = " +
                                   std::to_string(U_.size()));
-    for (std::size_t t = 0; t < U.size(); ++t) detail::require_finite_input(U[t], "set_control_sequence: control " + std::to_string(t));
+    for (std::size_t t = 0; t < U.size(); ++t)
+      if (!U[t].allFinite()) detail::require_finite_input(U[t], "set_control_sequence: control " + std::to_string(t));
     for (std::size_t t = 0; t < U.size(); ++t) U_[t] = clamp_box(U[t], consts_);
   }
   /// The noise of the last sampling pass, sample-major: eps[n * T + t].
@@ -275,7 +278,8 @@ class SamplerCore {
   }
 
   static void require_finite_sequence(const std::vector<Control>& U, const char* what) {
-    for (std::size_t t = 0; t < U.size(); ++t) detail::require_finite_result(U[t], std::string(what) + " " + std::to_string(t));
+    for (std::size_t t = 0; t < U.size(); ++t)
+      if (!U[t].allFinite()) detail::require_finite_result(U[t], std::string(what) + " " + std::to_string(t));
   }
 
   static void shift(std::vector<Control>& U, const Control& fill) {
@@ -412,7 +416,8 @@ class TubeMppi : public SamplerCore<M, C> {
     xs_scratch_[0] = xn;
     for (std::size_t t = 0; t < s.U.size(); ++t) {
       xs_scratch_[t + 1] = this->model_.step(xs_scratch_[t], s.U[t]);
-      detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
+      if (!xs_scratch_[t + 1].allFinite())  // the message is built only on failure (no allocation per step)
+        detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
     }
     provider_scratch_ = provider_;  // copy-assignment reuses the scratch copy's storage
     provider_scratch_.update(xs_scratch_.data(), s.U.data(), this->T());
@@ -556,7 +561,8 @@ class Rmppi : public SamplerCore<M, C> {
     xs_scratch_[0] = xn;
     for (std::size_t t = 0; t < u_start_.size(); ++t) {
       xs_scratch_[t + 1] = this->model_.step(xs_scratch_[t], clamp_box(u_start_[t], this->consts_));
-      detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
+      if (!xs_scratch_[t + 1].allFinite())  // the message is built only on failure (no allocation per step)
+        detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
     }
     provider_scratch_ = provider_;  // copy-assignment reuses the scratch copy's storage
     provider_scratch_.update(xs_scratch_.data(), u_start_.data(), this->T());

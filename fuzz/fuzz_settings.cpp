@@ -1,0 +1,119 @@
+// libFuzzer harness: settings validation of every CPU controller. Random Settings (every field,
+// including NaN/inf/negative values) go through validate(), the float cast, and the constructors of
+// MPPI, Tube-MPPI (iLQG feedback with random Q, R, Qf) and RMPPI (CCM feedback with a random
+// contraction rate and random geodesic settings); when construction succeeds, one step runs.
+// Contract: invalid settings throw std::invalid_argument (iLQG: a failed gain update may throw
+// std::runtime_error, documented in controllers.hpp); a successful step returns a finite control
+// inside the control box. Sample counts and horizons are bounded so that one execution stays short.
+#include <cmath>
+#include <cstddef>
+#include <cstdint>
+#include <stdexcept>
+
+#include "ccmkit/ccm/ccm_feedback.hpp"
+#include "ccmkit/ccm/published_metrics.hpp"
+#include "ccmkit/rmppi/controllers.hpp"
+#include "ccmkit/rmppi/costs.hpp"
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/systems/double_integrator.hpp"
+#include "fuzz_input.hpp"
+
+namespace {
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+using DI = DoubleIntegrator<double>;
+using Model = ControlAffineModel<DI, ForwardEuler>;
+using S2 = Settings<double, 2>;
+using Ccm = ccm::CcmFeedback<DI, 1>;
+
+template <class R, class Set>
+void check_report(const R& r, const Set& s, const Model& m) {
+  const auto lo = s.control_lower.cwiseMax(m.control_lower()), hi = s.control_upper.cwiseMin(m.control_upper());
+  if (!r.u_applied.allFinite()) __builtin_trap();
+  for (int i = 0; i < 2; ++i)
+    if (r.u_applied(i) < lo(i) || r.u_applied(i) > hi(i)) __builtin_trap();
+}
+}  // namespace
+
+extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
+  fuzz::FuzzInput in(data, size);
+  S2 s;
+  s.samples = static_cast<int>(in.range(-2, 40));
+  s.horizon = static_cast<int>(in.range(-1, 12));
+  s.lambda = in.real(4.0);
+  for (int r = 0; r < 2; ++r)
+    for (int c = 0; c < 2; ++c) s.sigma(r, c) = in.real();
+  if (in.byte() & 1) s.sigma = 0.5 * (s.sigma + s.sigma.transpose()).eval();
+  s.beta = in.real(0.5);
+  s.alpha = in.real(100.0);
+  s.candidates = static_cast<int>(in.range(-1, 11));
+  s.candidate_samples = static_cast<int>(in.range(-1, 8));
+  for (int i = 0; i < 2; ++i) {
+    s.control_lower(i) = in.real(5.0);
+    s.control_upper(i) = in.real(5.0);
+    s.shift_fill(i) = in.real();
+  }
+  s.seed = in.raw<std::uint64_t>();
+  s.threads = static_cast<int>(in.range(-1, 2));
+  s.lemma3.lipschitz_running = in.real();
+  s.lemma3.lipschitz_terminal = in.real();
+  s.lemma3.gamma = in.real();
+  s.lemma3.tracking_constant = in.real(4.0);
+  s.lemma3.mc_error_bound = in.real();
+  s.lemma3.mc_error_sigmas = in.real();
+  s.lemma3.disturbance_bound = in.real();
+  const int which = in.byte() % 3;
+  Vec<double, 4> x0;
+  for (int i = 0; i < 4; ++i) x0(i) = in.real(3.0);
+
+  bool valid = true;
+  try {
+    validate(s);
+  } catch (const std::invalid_argument&) {
+    valid = false;
+  }
+  try {
+    validate(cast_settings<float>(s));
+  } catch (const std::invalid_argument&) {
+  }
+  Model m;
+  m.dt = 0.05;
+  const CircleCost<double> cost;
+  try {
+    if (which == 0) {
+      Mppi<Model, CircleCost<double>> c(m, cost, s);
+      if (!valid) __builtin_trap();  // the constructor validated what validate() refused
+      check_report(c.step(x0), s, m);
+    } else if (which == 1) {
+      IlqgTrackingFeedback<Model> fb;
+      fb.model = m;
+      fb.Q = Vec<double, 4>(in.real(10.0), in.real(10.0), in.real(), in.real()).asDiagonal();
+      fb.R = Vec<double, 2>(in.real(), in.real()).asDiagonal();
+      fb.Qf = fb.Q;
+      TubeMppi<Model, CircleCost<double>, IlqgTrackingFeedback<Model>> c(m, cost, s, fb);
+      if (!valid) __builtin_trap();
+      try {
+        check_report(c.step(x0), s, m);
+        check_report(c.step(x0), s, m);
+      } catch (const std::runtime_error&) {  // failed gain update or a non-finite result: documented
+      }
+    } else {
+      ccm::GeodesicSettings gs;
+      gs.degree = static_cast<int>(in.range(0, 6));
+      gs.nodes = static_cast<int>(in.range(0, 13));
+      gs.max_iterations = static_cast<int>(in.range(-1, 10));
+      ccm::CcmFeedbackSettings cs;
+      cs.lambda = in.real();
+      cs.law = (in.byte() & 1) ? ccm::CcmLaw::MinNorm : ccm::CcmLaw::Integral;
+      cs.saturate = (in.byte() & 1) != 0;
+      const Ccm fb(DI{}, ccm::published_double_integrator_metric(0.8), gs, cs);
+      Rmppi<Model, CircleCost<double>, FixedFeedback<Ccm>> c(m, cost, s, FixedFeedback<Ccm>{fb});
+      if (!valid) __builtin_trap();
+      check_report(c.step(x0), s, m);
+      check_report(c.step(x0 * 0.9), s, m);
+    }
+  } catch (const std::invalid_argument&) {
+  } catch (const std::runtime_error&) {  // a non-finite result (e.g. a state overflowing to inf): documented
+  }
+  return 0;
+}
