@@ -3,10 +3,11 @@
 // NUL byte, then the content of the file that the token "@FILE" stands for. Contract: run_cli
 // returns one of the documented exit codes (0-6) and never throws, exits or crashes.
 //
-// Bounds that keep one execution short (they change values, never the code paths): --points,
+// Bounds that keep one execution short: --points,
 // --samples, --max-iterations, --threads and --ipopt-max-iterations are capped; `synthesize` runs
 // with its --system value replaced by an unknown name, so its argument parsing and validation run
-// but Ipopt never starts (a synthesis takes seconds); outputs go to a scratch directory.
+// but Ipopt never starts (a synthesis takes seconds); `verify` runs only on files the metric reader
+// refuses (its dense check on a valid file takes seconds); outputs go to a scratch directory.
 #include <cstddef>
 #include <cstdint>
 #include <filesystem>
@@ -17,6 +18,7 @@
 
 #include <unistd.h>
 
+#include "ccmkit/ccm/metric_file.hpp"
 #include "cli.hpp"
 
 namespace {
@@ -75,6 +77,16 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   // verify's default is 100000 points and 2 threads: bound it unless the input set them.
   if (!args.empty() && args[0] == "verify") {
     args.insert(args.begin() + 1, {"--points", "32", "--threads", "1"});
+    // On a valid metric file verify's dense check (grid and vertices besides the Halton points)
+    // takes seconds under the sanitizers: only its error paths run here (the reader it uses is
+    // fuzzed by fuzz_metric_file, the check itself is tested in tests/offline).
+    bool valid_file = false;
+    try {
+      (void)ccmkit::ccm::parse_metric_string(file_text);
+      valid_file = true;
+    } catch (const ccmkit::ccm::MetricFileError&) {
+    }
+    if (valid_file) return 0;
   }
   std::ostringstream out, err;
   const int code = ccmkit::offline::cli::run_cli(args, out, err);

@@ -28,7 +28,8 @@ using Ccm = ccm::CcmFeedback<DI, 1>;
 
 template <class R, class Set>
 void check_report(const R& r, const Set& s, const Model& m) {
-  const auto lo = s.control_lower.cwiseMax(m.control_lower()), hi = s.control_upper.cwiseMin(m.control_upper());
+  const Vec<double, 2> lo = s.control_lower.cwiseMax(m.control_lower());
+  const Vec<double, 2> hi = s.control_upper.cwiseMin(m.control_upper());
   if (!r.u_applied.allFinite()) __builtin_trap();
   for (int i = 0; i < 2; ++i)
     if (r.u_applied(i) < lo(i) || r.u_applied(i) > hi(i)) __builtin_trap();
