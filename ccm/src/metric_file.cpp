@@ -9,6 +9,8 @@
 #include <set>
 #include <sstream>
 
+#include "ccmkit/systems/atomic_file.hpp"
+
 namespace ccmkit::ccm {
 namespace {
 
@@ -280,7 +282,8 @@ MetricFileData parse_metric_string(const std::string& text, const std::optional<
   json j;
   try {
     j = json::parse(text);
-  } catch (const json::parse_error& e) {
+  } catch (const json::exception& e) {
+    // parse_error, and out_of_range for a number too large for a double (found by fuzz_metric_file).
     fail("(root)", std::string("not valid JSON: ") + e.what());
   }
   return parse_metric_json(j, expected);
@@ -335,10 +338,9 @@ json to_metric_json(const MetricFileData& d) {
 
 void save_metric_file(const MetricFileData& data, const std::string& path) {
   const json j = to_metric_json(data);
-  std::ofstream out(path);
-  if (!out) throw MetricFileError("(file): cannot open '" + path + "' for writing");
-  out << j.dump(2) << '\n';
-  if (!out) throw MetricFileError("(file): writing '" + path + "' failed");
+  // Temporary file + rename (atomic_file.hpp): a killed `ccmkit synthesize` never leaves a truncated
+  // metric file, and a failed write (OutputFileError) leaves a previous file at `path` untouched.
+  write_file_atomically(path, j.dump(2) + "\n");
 }
 
 }  // namespace ccmkit::ccm
