@@ -1,15 +1,21 @@
 #include "free_energy_bound/free_energy_bound.hpp"
 
 #include <algorithm>
+#include <array>
+#include <cstdint>
 #include <cmath>
+#include <fstream>
 #include <iostream>
+#include <optional>
 #include <random>
+#include <sstream>
 #include <stdexcept>
 #include <vector>
 
 #include "ccmkit/rmppi/rmppi.hpp"
 #include "ccmkit/systems/systems.hpp"
 #include "backend.hpp"
+#include "campaign.hpp"
 #include "free_energy_bound/bound_loop.hpp"
 #include "report.hpp"
 #include "rmppi_setups.hpp"
@@ -82,6 +88,7 @@ void check(const FreeEnergyBoundSettings& s) {
   };
   if (s.steps < 2) bad("steps", s.steps, ">= 2");
   if (s.seeds < 1) bad("seeds", s.seeds, ">= 1");
+  if (s.first_seed < 0) bad("first_seed", double(s.first_seed), ">= 0");
   if (!(s.noise_ratio_manchester >= 0)) bad("noise_ratio_manchester", s.noise_ratio_manchester, ">= 0");
   if (!(s.noise_ratio_double_integrator >= 0)) bad("noise_ratio_double_integrator", s.noise_ratio_double_integrator, ">= 0");
 }
@@ -102,6 +109,71 @@ void write_case(const CaseResult& c, const std::filesystem::path& out, MarkdownR
                {c.name + ": free-energy growth and Lemma 3 bounds (first seed)", "step",
                 "free energy", true}))
     report.image(c.name, c.name + ".png");
+}
+
+// Hash of a file's bytes (the metric a campaign's records were computed with).
+std::string file_hash(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw std::runtime_error("free_energy_bound: cannot read '" + path + "'");
+  std::uint64_t h = 1469598103934665603ull;
+  for (char c; in.get(c);) h = (h ^ static_cast<unsigned char>(c)) * 1099511628211ull;
+  return std::to_string(h);
+}
+
+// The series of one case in a seed's record, each as its length and then its values (exactly, so
+// the outputs computed from a record are those of the run), and the finite flag.
+template <class Case>  // CaseResult or const CaseResult
+auto series_of(Case& c) {
+  std::vector<decltype(&c.growth)> v{&c.growth};
+  for (auto& f : c.forms)
+    for (auto* x : {&f.bound, &f.bound_proof, &f.bound_delta, &f.gamma}) v.push_back(x);
+  for (auto* x : {&c.effective_samples, &c.mc_error_delta, &c.mc_error_jackknife, &c.mc_error_bootstrap}) v.push_back(x);
+  return v;
+}
+void encode_case(const CaseResult& c, std::string& s) {
+  const auto put = [&s](const std::string& f) {
+    if (!s.empty()) s += ' ';
+    s += f;
+  };
+  put(c.finite ? "1" : "0");
+  for (const auto* v : series_of(c)) {
+    put(std::to_string(v->size()));
+    for (double x : *v) put(campaign::exact(x));
+  }
+}
+// The labels are those bound::run_case gives (the record holds numbers only).
+std::vector<CaseResult> decode_cases(const std::string& text, const std::vector<std::string>& system_names, long long seed) {
+  const auto f = campaign::fields_of(text);
+  std::size_t i = 0;
+  const auto need = [&](std::size_t k) {
+    if (i + k > f.size())
+      throw std::runtime_error("free_energy_bound: the record of seed " + std::to_string(seed) + " is too short (" +
+                               std::to_string(f.size()) + " fields)");
+  };
+  std::vector<CaseResult> out;
+  for (const auto& system : system_names)
+    for (bool use_ccm : {true, false}) {
+      CaseResult c;
+      c.name = system + (use_ccm ? "_ccm" : "_ilqg");
+      c.forms.resize(2);
+      c.forms[0].name = use_ccm ? "CCM Euclidean" : "iLQG empirical";
+      c.forms[1].name = use_ccm ? "CCM metric" : "iLQG worst-case";
+      need(1);
+      c.finite = campaign::parse_integer(f[i++]) != 0;
+      for (auto* v : series_of(c)) {
+        need(1);
+        const long long n = campaign::parse_integer(f[i++]);
+        if (n < 0) throw std::runtime_error("free_energy_bound: the record of seed " + std::to_string(seed) + " has a negative length");
+        const auto len = static_cast<std::size_t>(n);
+        need(len);
+        for (std::size_t k = 0; k < len; ++k) v->push_back(campaign::parse_double(f[i++]));
+      }
+      out.push_back(std::move(c));
+    }
+  if (i != f.size())
+    throw std::runtime_error("free_energy_bound: the record of seed " + std::to_string(seed) + " has " + std::to_string(f.size()) +
+                             " fields; expected " + std::to_string(i));
+  return out;
 }
 
 // Pooled statistics of one form over the seeds of one case.
@@ -177,18 +249,10 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
             << z.candidate_samples << ", " << fs.steps << " closed-loop steps per case\n";
   std::filesystem::create_directories(out);
   MarkdownReport report("Free-energy growth of RMPPI against the Lemma 3 bound: CCM vs iLQG");
-  // Every case runs fs.seeds times: seed k (k = 0..seeds-1) uses fs.seed + k for the controller's
-  // noise and for the plant's.
-  const auto run_seeds = [&](auto sys, bool use_ccm) {
-    std::vector<CaseResult> runs;
-    for (int k = 0; k < fs.seeds; ++k) {
-      const unsigned seed = fs.seed + static_cast<unsigned>(k);
-      sys.ccm_settings.seed = sys.ilqg_settings.seed = seed;
-      runs.push_back(run_on(backend, sys, use_ccm, fs.steps, seed));
-    }
-    return runs;
-  };
-  std::vector<std::vector<CaseResult>> cases;
+  // The systems (everything that does not depend on the seed), then the campaign over the seeds.
+  std::optional<Manchester3System> m3_system;
+  std::optional<DoubleIntegratorSystem> di_system;
+  std::array<std::string, 4> gamma_sources;  // per case: m3 CCM, m3 iLQG, DI CCM, DI iLQG
   std::vector<std::string> lipschitz_notes;
 
   // ---------------- Manchester-3: regulation to the origin, dt = 0.05 s (RK4).
@@ -226,7 +290,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     const auto ci = set_ccm_lemma3(sc, metric, model.dt);
     auto si = s;
     si.lemma3.gamma = 0;  // estimated every step from the AIS rollouts (no guarantee)
-    const Manchester3System m3{"manchester3",
+    m3_system.emplace(Manchester3System{"manchester3",
                                model,
                                cost,
                                unsaturated_ccm_feedback<Sys, 8>(metric, geodesic),  // the controllers clamp the total control
@@ -239,15 +303,11 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                                {},
                                fs.noise_ratio_manchester,
                                Lw,
-                               Lw};
-    cases.push_back(run_seeds(m3, true));
-    cases.back().front().gamma_source = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) +
-                                        " (certified metric, lambda " + format_number(double(metric.lambda), 3) +
-                                        "); Euclidean c = sqrt(w_upper/w_lower) = " + format_number(ci.tracking_constant, 3) +
-                                        ", metric c = 1";
-    cases.push_back(run_seeds(m3, false));
-    cases.back().front().gamma_source = "empirical: from the AIS rollouts each step; worst-case: max ||A + B K_t||_2 (no guarantee)";
-    std::cerr << "[free_energy_bound] Manchester-3 done\n";
+                               Lw});
+    gamma_sources[0] = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) + " (certified metric, lambda " +
+                       format_number(double(metric.lambda), 3) + "); Euclidean c = sqrt(w_upper/w_lower) = " +
+                       format_number(ci.tracking_constant, 3) + ", metric c = 1";
+    gamma_sources[1] = "empirical: from the AIS rollouts each step; worst-case: max ||A + B K_t||_2 (no guarantee)";
   }
   // ---------------- Double integrator: the circle task with the robust (Lipschitz) cost, dt = 0.02 s.
   {
@@ -283,7 +343,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     const auto ci = set_ccm_lemma3(sc, metric, model.dt);
     auto si = s;
     si.lemma3.gamma = 0;
-    const DoubleIntegratorSystem di{"double_integrator",
+    di_system.emplace(DoubleIntegratorSystem{"double_integrator",
                                     model,
                                     cost,
                                     unsaturated_ccm_feedback<Sys, 1>(metric, geodesic),
@@ -296,24 +356,61 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                                     circle_initial_sequence(z.horizon, model.dt),
                                     fs.noise_ratio_double_integrator,
                                     Lw,
-                                    cost.terminal_weight * Lw};
-    cases.push_back(run_seeds(di, true));
-    cases.back().front().gamma_source = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) +
-                                        " (committed constant metric, lambda " + format_number(double(metric.lambda), 3) +
-                                        "); Euclidean c = sqrt(w_upper/w_lower) = " + format_number(ci.tracking_constant, 3) +
-                                        ", metric c = 1";
-    cases.push_back(run_seeds(di, false));
-    cases.back().front().gamma_source = "empirical: from the AIS rollouts each step; worst-case: max ||A + B K_t||_2 (no guarantee)";
-    std::cerr << "[free_energy_bound] double integrator done\n";
+                                    cost.terminal_weight * Lw});
+    gamma_sources[2] = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) + " (committed constant metric, lambda " +
+                       format_number(double(metric.lambda), 3) + "); Euclidean c = sqrt(w_upper/w_lower) = " +
+                       format_number(ci.tracking_constant, 3) + ", metric c = 1";
+    gamma_sources[3] = gamma_sources[1];
   }
+
+  // The campaign: seed index i runs the four cases with the seed value fs.seed + i (the controller's
+  // noise and the plant's); its record depends on the index alone.
+  std::ostringstream fp;
+  fp << "free_energy_bound v1 seed " << fs.seed << " steps " << fs.steps << " backend " << backend.name() << " "
+     << (backend.gpu ? backend.device : std::string("host")) << " sizes " << z.samples << " " << z.horizon << " "
+     << z.candidate_samples << " noise " << campaign::exact(fs.noise_ratio_manchester) << " "
+     << campaign::exact(fs.noise_ratio_double_integrator) << " metrics " << file_hash(m3_system->metric_file) << " "
+     << file_hash(di_system->metric_file);
+  campaign::CampaignSettings camp;
+  camp.seeds = {fs.first_seed, fs.first_seed + fs.seeds};
+  camp.threads = 1;  // the controllers use fs.threads
+  camp.control = fs.run;
+  const auto seed_value = [&](long long index) { return fs.seed + static_cast<unsigned>(index); };
+  const auto result = campaign::run_campaign(camp, out / "campaign", "free_energy_bound", fp.str(), [&](long long index) {
+    const unsigned seed = seed_value(index);
+    std::string text;
+    const auto run_both = [&](auto sys) {
+      sys.ccm_settings.seed = sys.ilqg_settings.seed = seed;
+      for (bool use_ccm : {true, false}) encode_case(run_on(backend, sys, use_ccm, fs.steps, seed), text);
+    };
+    run_both(*m3_system);
+    run_both(*di_system);
+    return text;
+  });
+  if (!result.writes_outputs) {
+    ProgramSummary part;
+    part.name = "free_energy_bound";
+    part.report = out / "campaign";
+    part.headlines.push_back("free_energy_bound: " + std::to_string(result.computed) + " seed(s) run, " +
+                             std::to_string(result.reused) + " from records; records in " + (out / "campaign").string());
+    return part;
+  }
+  std::cout << "ccmkit_free_energy_bound: " << result.records.size() << " seed(s) (" << result.computed << " run here, "
+            << result.reused << " from records)\n";
+  std::vector<std::vector<CaseResult>> cases(4);
+  for (const auto& rec : result.records) {
+    auto four = decode_cases(rec.text, {m3_system->name, di_system->name}, rec.seed);
+    for (std::size_t i = 0; i < 4; ++i) cases[i].push_back(std::move(four[i]));
+  }
+  for (std::size_t i = 0; i < 4; ++i) cases[i].front().gamma_source = gamma_sources[i];
 
   report.paragraph("Back end: " + backend_note + "; chosen by " + backend.reason +
                    ". The plant and its noise are simulated in double on the host; every form of the bound is evaluated "
                    "on the host by the same library functions (rmppi/lemma3.hpp, lemma3_metric.hpp) for either back end.");
   report.paragraph("RMPPI (" + std::to_string(z.samples) + " rollouts x " + std::to_string(z.horizon) + " steps, 9 candidates x " +
                    std::to_string(z.candidate_samples) + " samples, " + std::to_string(fs.steps) + " closed-loop steps, " +
-                   std::to_string(fs.seeds) + " seed(s) " + std::to_string(fs.seed) + ".." +
-                   std::to_string(fs.seed + unsigned(fs.seeds) - 1) +
+                   std::to_string(fs.seeds) + " seed(s) " + std::to_string(seed_value(fs.first_seed)) + ".." +
+                   std::to_string(seed_value(fs.first_seed + fs.seeds - 1)) +
                    " per case) with CCM and with iLQG tracking feedback. The plant's control noise has " +
                    format_number(fs.noise_ratio_manchester, 3) + " (Manchester-3) and " +
                    format_number(fs.noise_ratio_double_integrator, 3) +
@@ -392,7 +489,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
   report.paragraph("The lemma as stated has alpha - F_MC(x*_t). Its proof bounds F_MC(x_{t+1}) itself by alpha + 2 E_M^V + "
                    "the growth term and then subtracts the real state's estimate F_MC(x_t); that form is in the column 'as "
                    "proved'. The two differ by F_MC(x_t) - F_MC(x*_t).");
-  report.write(out / "report.md");
+  campaign::write_output(out / "report.md", report.text());
   ProgramSummary sum;
   sum.name = "free_energy_bound";
   sum.report = out / "report.md";

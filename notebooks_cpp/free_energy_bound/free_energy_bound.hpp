@@ -6,6 +6,11 @@
 // (docs/lemma3.md): CCM in the Euclidean norm and in the contraction metric; iLQG with the empirical
 // and with a worst-case rate (both without a guarantee). `seeds` runs per case give intervals.
 //
+// The seeds run as a campaign (docs/campaigns.md): seed index i (first_seed .. first_seed + seeds - 1)
+// runs the four cases with the seed value seed + i, so its results depend on the index alone and
+// the seeds can be split over MPI ranks or the parts of a job array (`run`); one record per
+// finished seed in <out>/campaign, the outputs computed from the records in index order.
+//
 // Back ends (`backend`): auto (default) runs RMPPI on the GPU (rmppi::cuda::GpuRmppi in float,
 // free_energy_bound_gpu.cu) when the build has CUDA and a device is present at run time, else on
 // the CPU (rmppi::Rmppi in double); cpu or gpu force one (gpu throws std::runtime_error when no GPU
@@ -21,6 +26,7 @@
 #include <optional>
 #include <string>
 
+#include "campaign.hpp"
 #include "program_summary.hpp"
 
 namespace ccmkit::notebooks {
@@ -56,10 +62,15 @@ struct FreeEnergyBoundSettings {
   std::string manchester_metric;  // empty: the committed offline/metrics/manchester3.json
   std::string double_integrator_metric;  // empty: the committed offline/metrics/double_integrator.json
   int threads = 2;               // CPU back end: worker threads per controller
-  unsigned seed = 1;             // first seed (controller noise and plant noise)
-  /// Runs per case, seeds seed .. seed + seeds - 1; the summary pools them and gives intervals. The
-  /// default 1 keeps the main job short; the recorded study uses --seeds 20 (README).
+  unsigned seed = 1;             // base seed: seed index i uses seed + i (controller noise and plant noise)
+  /// Runs per case, seed indices first_seed .. first_seed + seeds - 1 (seed values seed + index); the
+  /// summary pools them and gives intervals. The default 1 keeps the main job short; the recorded
+  /// study uses --seeds 20 (README).
   int seeds = 1;
+  long long first_seed = 0;
+  /// How the seeds run (one process, MPI ranks, --shard, --merge, --resume, -q): docs/campaigns.md.
+  /// Threads: seeds run one after the other in a process, each controller with `threads` threads.
+  campaign::RunControl run;
 };
 
 /// The sampler sizes a run uses: the settings where set, else the back end's defaults.
@@ -70,8 +81,10 @@ FreeEnergyBoundSizes free_energy_bound_sizes(const FreeEnergyBoundSettings& sett
 bool free_energy_bound_gpu_available(std::string* why = nullptr);
 
 /// Validates the settings (std::invalid_argument naming the bad value), chooses the back end
-/// (std::runtime_error when "gpu" is asked for and none can be used), runs the four cases and
-/// writes CSV, PNG and report.md (which names the back end, why it was chosen, and the sizes).
+/// (std::runtime_error when "gpu" is asked for and none can be used), runs the four cases for this
+/// process's seeds (records in <out>/campaign) and, in the process that merges (rank 0, a --merge,
+/// a plain run), writes CSV, PNG and report.md (which names the back end, why it was chosen, and
+/// the sizes). A --shard part or another rank returns a summary whose report is <out>/campaign.
 ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& settings, const std::filesystem::path& out_dir);
 
 }  // namespace ccmkit::notebooks

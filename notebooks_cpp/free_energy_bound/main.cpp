@@ -1,14 +1,25 @@
 // ccmkit_free_energy_bound: RMPPI free-energy growth vs the Lemma 3 bound, CCM vs iLQG (see the
 // header). --backend auto (default) runs RMPPI on the GPU when the build has CUDA and a device is
 // present, else on the CPU; the sampler sizes left unset take the chosen back end's default (shown
-// as [CPU x, GPU y] in --help).
+// as [CPU x, GPU y] in --help). The seeds run as a campaign (docs/campaigns.md): --seeds N or
+// --seed-range a:b, over the ranks of mpirun, --shard i/n and --merge, --resume, -q.
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <memory>
 #include <string>
 
+#include "campaign_options.hpp"
 #include "free_energy_bound/free_energy_bound.hpp"
+#include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
+  try {
+    run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_free_energy_bound: " << e.what() << "\n";
+    return 2;
+  }
   ccmkit::notebooks::FreeEnergyBoundSettings s;
   std::string out = "out/free_energy_bound";
   CLI::App app{"RMPPI free-energy growth against the Lemma 3 bound, CCM vs iLQG feedback"};
@@ -28,20 +39,22 @@ int main(int argc, char** argv) {
   app.add_option("--metric", s.manchester_metric, "Manchester-3 metric file (default: the committed one)");
   app.add_option("--di-metric", s.double_integrator_metric, "double-integrator metric file (default: the committed one)");
   app.add_option("--threads", s.threads, "worker threads (CPU back end)")->capture_default_str();
-  app.add_option("--seed", s.seed, "first seed")->capture_default_str();
-  app.add_option("--seeds", s.seeds, "runs per case (seeds seed .. seed + seeds - 1); the recorded study uses 20")
-      ->capture_default_str();
+  app.add_option("--seed", s.seed, "base seed: seed index i runs with the seed value seed + i")->capture_default_str();
+  // --seeds N (indices 0 .. N-1; the recorded study uses 20) or --seed-range a:b, and the campaign flags.
+  ccmkit::notebooks::campaign::CampaignOptions campaign_options(app, s.seeds, s.first_seed);
   CLI11_PARSE(app, argc, argv);
   if (samples_opt->count()) s.samples = samples;
   if (horizon_opt->count()) s.horizon = horizon;
   if (candidate_opt->count()) s.candidate_samples = candidate_samples;
   try {
+    campaign_options.apply(s.seeds, s.first_seed, s.run);
+    s.run.comm = &run->communicator();
     const auto summary = ccmkit::notebooks::run_free_energy_bound(s, out);
     for (const auto& line : summary.headlines) std::cout << line << "\n";
-    std::cout << "report: " << summary.report.string() << "\n";
+    if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_free_energy_bound: " << e.what() << "\n";
-    return 2;
+    run->abort(2);
   }
 }
