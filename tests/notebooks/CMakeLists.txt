@@ -24,7 +24,7 @@ endif()
 set(_ccmkit_campaign_test ${CMAKE_CURRENT_SOURCE_DIR}/campaign_test.sh)
 set(_ccmkit_comparison_tiny --backend cpu --steps 10 --samples 64 --horizon 20 --candidate-samples 8 --m3-steps 8
     --m3-samples 16 --m3-horizon 8 --m3-candidate-samples 4 --threads 1)
-set(_ccmkit_validation_tiny --duration 0.3 --dt 0.05 --threads 1)
+set(_ccmkit_validation_tiny --duration 1 --dt 0.05 --threads 1)
 set(_ccmkit_bound_tiny --backend cpu --steps 20 --samples 32 --horizon 10 --candidate-samples 8 --threads 1)
 if(TARGET ccmkit_controller_comparison)
   add_test(NAME test_campaign_mpi_controller_comparison
@@ -46,7 +46,7 @@ if(TARGET ccmkit_contraction_validation)
   set_tests_properties(test_campaign_mpi_contraction_validation PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
   add_test(NAME test_campaign_resume_contraction_validation
            COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_contraction_validation>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_validation -- ${_ccmkit_validation_tiny} --seeds 40)
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_validation -- ${_ccmkit_validation_tiny} --seeds 400)
   set_tests_properties(test_campaign_resume_contraction_validation PROPERTIES LABELS "unit;notebooks;campaign")
 endif()
 if(TARGET ccmkit_free_energy_bound)
