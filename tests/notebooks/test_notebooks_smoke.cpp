@@ -112,5 +112,37 @@ TEST_CASE("free_energy_bound runs small and writes finite outputs", "[notebooks]
   s.seeds = 1;
   s.steps = 1;
   CHECK_THROWS_WITH(run_free_energy_bound(s, dir), Catch::Matchers::Contains("steps = 1"));
+  s.steps = 4;
+  s.first_seed = -1;
+  CHECK_THROWS_WITH(run_free_energy_bound(s, dir), Catch::Matchers::Contains("first_seed = -1"));
   fs::remove_all(dir);
+}
+
+TEST_CASE("free_energy_bound: seed index i runs with the seed value seed + i", "[notebooks][campaign]") {
+  // A campaign's seed depends on its index alone: seed index 1 of base seed 1 is the run of base
+  // seed 2's index 0 (every CSV and the report, which names the seed values 2..2, the same bytes),
+  // and differs from index 0 of base seed 1.
+  FreeEnergyBoundSettings s;
+  s.backend = "cpu";
+  s.steps = 4;
+  s.samples = 16;
+  s.horizon = 8;
+  s.candidate_samples = 4;
+  s.threads = 1;
+  s.run.quiet = true;
+  const auto run = [&](unsigned seed, long long first, const std::string& name) {
+    s.seed = seed;
+    s.first_seed = first;
+    const auto dir = fresh_dir(name);
+    run_free_energy_bound(s, dir);
+    return dir;
+  };
+  const auto a = run(1, 1, "free_energy_index1"), b = run(2, 0, "free_energy_seed2"), c = run(1, 0, "free_energy_seed1");
+  for (const char* f : {"summary.csv", "manchester3_ccm.csv", "manchester3_ilqg.csv", "double_integrator_ccm.csv",
+                        "double_integrator_ilqg.csv", "report.md"}) {
+    INFO(f);
+    CHECK(ccmkit::notebooks::test::read_text(a / f) == ccmkit::notebooks::test::read_text(b / f));
+  }
+  CHECK(ccmkit::notebooks::test::read_text(a / "manchester3_ccm.csv") != ccmkit::notebooks::test::read_text(c / "manchester3_ccm.csv"));
+  for (const auto& d : {a, b, c}) fs::remove_all(d);
 }
