@@ -7,7 +7,7 @@
 // Meant to be built with ASan + UBSan (CCMKIT_SANITIZE=ON); not a ctest entry (10^4 steps per
 // combination take minutes under the sanitizers). Usage:
 //   ccmkit_soak [--steps N] [--samples N] [--horizon T] [--only SUBSTRING] [--max-rss-growth-kib K]
-//               [--max-p99-ratio R] [--report file.md]
+//               [--max-p99-ratio R] [--report FILE]
 // Exit 0 when every combination passes, 1 otherwise.
 #include <algorithm>
 #include <chrono>
