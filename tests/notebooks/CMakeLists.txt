@@ -26,37 +26,25 @@ set(_ccmkit_comparison_tiny --backend cpu --steps 10 --samples 64 --horizon 20 -
     --m3-samples 16 --m3-horizon 8 --m3-candidate-samples 4 --threads 1)
 set(_ccmkit_validation_tiny --duration 1 --dt 0.05 --threads 1)
 set(_ccmkit_bound_tiny --backend cpu --steps 20 --samples 32 --horizon 10 --candidate-samples 8 --threads 1)
-if(TARGET ccmkit_controller_comparison)
-  add_test(NAME test_campaign_mpi_controller_comparison
-           COMMAND bash ${_ccmkit_campaign_test} mpi $<TARGET_FILE:ccmkit_controller_comparison>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_mpi_comparison ${CCMKIT_ENABLE_MPI} "${MPIEXEC_EXECUTABLE}"
-                   -- ${_ccmkit_comparison_tiny} --seeds 4)
+# ccmkit_add_campaign_tests(<program> <tag> <resume seeds> <tiny program arguments...>): the two
+# campaign tests of ccmkit_<program>, test_campaign_mpi_<program> (4 seeds) and
+# test_campaign_resume_<program> (<resume seeds> seeds: enough that the run is still going when the
+# test kills it after 3 recorded seeds).
+function(ccmkit_add_campaign_tests program tag resume_seeds)
+  if(NOT TARGET ccmkit_${program})
+    return()
+  endif()
+  add_test(NAME test_campaign_mpi_${program}
+           COMMAND bash ${_ccmkit_campaign_test} mpi $<TARGET_FILE:ccmkit_${program}>
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_mpi_${tag} ${CCMKIT_ENABLE_MPI} "${MPIEXEC_EXECUTABLE}"
+                   -- ${ARGN} --seeds 4)
   # Not "unit": the CI's sanitizer job runs -L unit, and OpenMPI's runtime trips LeakSanitizer.
-  set_tests_properties(test_campaign_mpi_controller_comparison PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
-  add_test(NAME test_campaign_resume_controller_comparison
-           COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_controller_comparison>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_comparison -- ${_ccmkit_comparison_tiny} --seeds 10)
-  set_tests_properties(test_campaign_resume_controller_comparison PROPERTIES LABELS "unit;notebooks;campaign")
-endif()
-if(TARGET ccmkit_contraction_validation)
-  add_test(NAME test_campaign_mpi_contraction_validation
-           COMMAND bash ${_ccmkit_campaign_test} mpi $<TARGET_FILE:ccmkit_contraction_validation>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_mpi_validation ${CCMKIT_ENABLE_MPI} "${MPIEXEC_EXECUTABLE}"
-                   -- ${_ccmkit_validation_tiny} --seeds 4)
-  set_tests_properties(test_campaign_mpi_contraction_validation PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
-  add_test(NAME test_campaign_resume_contraction_validation
-           COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_contraction_validation>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_validation -- ${_ccmkit_validation_tiny} --seeds 400)
-  set_tests_properties(test_campaign_resume_contraction_validation PROPERTIES LABELS "unit;notebooks;campaign")
-endif()
-if(TARGET ccmkit_free_energy_bound)
-  add_test(NAME test_campaign_mpi_free_energy_bound
-           COMMAND bash ${_ccmkit_campaign_test} mpi $<TARGET_FILE:ccmkit_free_energy_bound>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_mpi_bound ${CCMKIT_ENABLE_MPI} "${MPIEXEC_EXECUTABLE}"
-                   -- ${_ccmkit_bound_tiny} --seeds 4)
-  set_tests_properties(test_campaign_mpi_free_energy_bound PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
-  add_test(NAME test_campaign_resume_free_energy_bound
-           COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_free_energy_bound>
-                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_bound -- ${_ccmkit_bound_tiny} --seeds 12)
-  set_tests_properties(test_campaign_resume_free_energy_bound PROPERTIES LABELS "unit;notebooks;campaign")
-endif()
+  set_tests_properties(test_campaign_mpi_${program} PROPERTIES LABELS "notebooks;campaign" SKIP_RETURN_CODE 77)
+  add_test(NAME test_campaign_resume_${program}
+           COMMAND bash ${_ccmkit_campaign_test} resume $<TARGET_FILE:ccmkit_${program}>
+                   ${CMAKE_CURRENT_BINARY_DIR}/campaign_resume_${tag} -- ${ARGN} --seeds ${resume_seeds})
+  set_tests_properties(test_campaign_resume_${program} PROPERTIES LABELS "unit;notebooks;campaign")
+endfunction()
+ccmkit_add_campaign_tests(controller_comparison comparison 10 ${_ccmkit_comparison_tiny})
+ccmkit_add_campaign_tests(contraction_validation validation 400 ${_ccmkit_validation_tiny})
+ccmkit_add_campaign_tests(free_energy_bound bound 12 ${_ccmkit_bound_tiny})
