@@ -8,8 +8,20 @@ set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 jobs=$(nproc 2>/dev/null || echo 2)
 
+# CUDA code without a GPU to run it (CI): compiled to PTX only (CMAKE_CUDA_ARCHITECTURES=90-virtual;
+# the driver JIT-compiles it if it is ever run), which checks the same code with -Werror and skips
+# ptxas (about 40% of nvcc's time here). With a GPU visible, or CCMKIT_CUDA_ARCHITECTURES set, the
+# real architectures are built.
+cuda_arch=()
+if [ -n "${CCMKIT_CUDA_ARCHITECTURES:-}" ]; then
+  cuda_arch=(-DCMAKE_CUDA_ARCHITECTURES="$CCMKIT_CUDA_ARCHITECTURES")
+elif ! nvidia-smi -L >/dev/null 2>&1; then
+  cuda_arch=(-DCMAKE_CUDA_ARCHITECTURES=90-virtual)
+  echo "[tests] no GPU visible: CUDA code compiled to PTX only (90-virtual); the GPU tests will skip"
+fi
+
 echo "== [1/3] Release build and full test suite"
-"$here/scripts/setup.sh" "$here/build"
+"$here/scripts/setup.sh" "$here/build" "${cuda_arch[@]}"
 (cd "$here/build" && ctest --output-on-failure -j"$jobs")
 
 echo "== [2/3] AddressSanitizer + UndefinedBehaviorSanitizer build, unit tests"

@@ -14,6 +14,16 @@ target_link_libraries(ccmkit_test_main PUBLIC Catch2::Catch2)
 target_include_directories(ccmkit_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
 target_compile_features(ccmkit_test_main PUBLIC cxx_std_20)
 
+# The Catch2 main of the GPU tests, compiled once by the host compiler (it only asks the CUDA
+# runtime for a device): compiling Catch2's implementation with nvcc into every GPU test cost about
+# a minute per test on 2 cores.
+if(CCMKIT_ENABLE_CUDA)
+  add_library(ccmkit_gpu_test_main STATIC common/gpu_catch_main.cpp)
+  target_link_libraries(ccmkit_gpu_test_main PUBLIC Catch2::Catch2 ${CCMKIT_CUDART})
+  target_include_directories(ccmkit_gpu_test_main PUBLIC ${CMAKE_CURRENT_SOURCE_DIR}/common)
+  target_compile_features(ccmkit_gpu_test_main PUBLIC cxx_std_20)
+endif()
+
 # ccmkit_add_test(<name> SOURCES ... LIBS ... [LABELS ...])
 function(ccmkit_add_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS;LABELS" ${ARGN})
@@ -28,9 +38,8 @@ endfunction()
 # "skipped") with a printed reason when no CUDA device is present, as on CI.
 function(ccmkit_add_gpu_test name)
   cmake_parse_arguments(ARG "" "" "SOURCES;LIBS" ${ARGN})
-  add_executable(${name} ${ARG_SOURCES} ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/common/gpu_catch_main.cu)
-  target_link_libraries(${name} PRIVATE Catch2::Catch2 ${CCMKIT_CUDART} ${ARG_LIBS})
-  target_include_directories(${name} PRIVATE ${CMAKE_CURRENT_FUNCTION_LIST_DIR}/common)
+  add_executable(${name} ${ARG_SOURCES})
+  target_link_libraries(${name} PRIVATE ccmkit_gpu_test_main ${ARG_LIBS})
   target_compile_options(${name} PRIVATE $<$<COMPILE_LANGUAGE:CUDA>:--expt-relaxed-constexpr>)
   ccmkit_target_warnings(${name})
   add_test(NAME ${name} COMMAND ${name})

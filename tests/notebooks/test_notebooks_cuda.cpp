@@ -1,5 +1,5 @@
 // The GPU back ends of controller_comparison and free_energy_bound (a GPU test: skipped with the
-// reason when no CUDA device is present, tests/common/gpu_catch_main.cu): tiny runs with
+// reason when no CUDA device is present, tests/common/gpu_catch_main.cpp): tiny runs with
 // backend = "gpu" write every file the programs promise, every number in their CSV files is finite,
 // and the report and headlines name the GPU. PNGs are checked only where gnuplot runs (a GPU
 // machine may not have it). The agreement of the GPU controllers with the CPU ones is
