@@ -1,8 +1,10 @@
 # The Python package `ccmkit` (pybind11 extension _ccmkit + the pure-Python ccmkit/__init__.py),
 # built into <build>/python/ccmkit so that PYTHONPATH=<build>/python imports it from the build tree.
 pybind11_add_module(ccmkit_python MODULE src/module.cpp src/user_system.cpp)
+# INSTALL_RPATH_USE_LINK_PATH: the installed module keeps the run path of shared libraries outside
+# the build tree (the CUDA runtime of a CUDA build, /usr/local/cuda/lib64), so it imports as is.
 set_target_properties(ccmkit_python PROPERTIES OUTPUT_NAME _ccmkit
-  LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python/ccmkit)
+  LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python/ccmkit INSTALL_RPATH_USE_LINK_PATH ON)
 target_link_libraries(ccmkit_python PRIVATE ccmkit::runtime ccmkit::offline nlohmann_json::nlohmann_json)
 target_compile_features(ccmkit_python PRIVATE cxx_std_20)
 ccmkit_target_warnings(ccmkit_python)

@@ -13,3 +13,15 @@ ccmkit_add_module(runtime
     src/controller_flexible_link.cpp
     src/controller_kinematic_car.cpp
   DEPS ccmkit::systems ccmkit::ilqg ccmkit::ccm ccmkit::rmppi Eigen3::Eigen)
+# The GPU controllers (CUDA builds): one CUDA source per system, dispatched from controller.cpp.
+if(CCMKIT_ENABLE_CUDA)
+  target_sources(ccmkit_runtime PRIVATE
+    src/gpu/controller_gpu.cu
+    src/gpu/controller_gpu_double_integrator.cu
+    src/gpu/controller_gpu_manchester3.cu
+    src/gpu/controller_gpu_pvtol.cu
+    src/gpu/controller_gpu_flexible_link.cu
+    src/gpu/controller_gpu_kinematic_car.cu)
+  target_link_libraries(ccmkit_runtime PRIVATE ccmkit::rmppi_cuda)
+  target_compile_definitions(ccmkit_runtime PRIVATE CCMKIT_RUNTIME_HAS_GPU)
+endif()

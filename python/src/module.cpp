@@ -529,6 +529,7 @@ PYBIND11_MODULE(_ccmkit, m) {
       .def_property_readonly("lambda_", &runtime::CcmFeedback::lambda)
       .def_property_readonly("metric", &runtime::CcmFeedback::metric);
   m.attr("ccm_capacities") = std::vector<int>(runtime::kCcmCapacities.begin(), runtime::kCcmCapacities.end());
+  m.attr("gpu_ccm_capacity") = runtime::kGpuCcmCapacity;
 
   // ---- controllers ----------------------------------------------------------------------------
   py::class_<runtime::ControllerSettings>(m, "ControllerSettings", "MPPI / Tube-MPPI / RMPPI settings")
@@ -547,6 +548,7 @@ PYBIND11_MODULE(_ccmkit, m) {
       .def_readwrite("shift_fill", &runtime::ControllerSettings::shift_fill)
       .def_readwrite("seed", &runtime::ControllerSettings::seed)
       .def_readwrite("threads", &runtime::ControllerSettings::threads)
+      .def_readwrite("gpu_ccm_group_size", &runtime::ControllerSettings::gpu_ccm_group_size)
       .def_readwrite("lipschitz_running", &runtime::ControllerSettings::lipschitz_running)
       .def_readwrite("lipschitz_terminal", &runtime::ControllerSettings::lipschitz_terminal)
       .def_readwrite("gamma", &runtime::ControllerSettings::gamma)
@@ -645,5 +647,13 @@ PYBIND11_MODULE(_ccmkit, m) {
       "MPPI / Tube-MPPI / RMPPI ('mppi', 'tube_mppi', 'rmppi') on a built-in system with feedback 'none', 'ilqg' "
       "or 'ccm' (metric=); cost 1/2 (x - r_t)^T Q (x - r_t) per step, Qf at the end");
   m.def("backend_available", [](const std::string& b) { return runtime::backend_available(runtime::parse_backend(b)); },
-        py::arg("backend"));
+        py::arg("backend"), "Whether this build has the back end ('cpu', 'gpu': a CUDA build)");
+  m.def(
+      "gpu_device_available",
+      [] {
+        std::string why;
+        const bool ok = runtime::gpu_device_available(&why);
+        return py::make_tuple(ok, why);
+      },
+      "(available, reason): whether a GPU controller can be constructed now, and why not");
 }

@@ -27,6 +27,16 @@ ccmkit::runtime::detail::make_controller_typed<ccmkit::KinematicCar<double>>(
     const ccmkit::KinematicCar<double>&, ccmkit::runtime::Algorithm, const ccmkit::runtime::QuadraticCost&,
     const ccmkit::runtime::FeedbackSpec&, const ccmkit::runtime::ControllerSettings&, ccmkit::runtime::ControllerInfo);
 
+#ifdef CCMKIT_RUNTIME_HAS_GPU
+namespace ccmkit::runtime::detail {
+// gpu/controller_gpu.cu (CUDA builds only).
+bool gpu_device_usable(std::string* reason);
+std::unique_ptr<Controller> make_gpu_controller(Algorithm algorithm, const std::string& system, const QuadraticCost& cost,
+                                                const FeedbackSpec& feedback, const ControllerSettings& settings,
+                                                ControllerInfo info);
+}  // namespace ccmkit::runtime::detail
+#endif
+
 namespace ccmkit::runtime {
 
 Algorithm parse_algorithm(const std::string& name) {
@@ -64,15 +74,23 @@ const char* to_string(FeedbackType f) {
   return "unknown";
 }
 
+#ifdef CCMKIT_RUNTIME_HAS_GPU
+bool backend_available(Backend) { return true; }
+bool gpu_device_available(std::string* reason) { return detail::gpu_device_usable(reason); }
+#else
 bool backend_available(Backend b) { return b == Backend::Cpu; }
+bool gpu_device_available(std::string* reason) {
+  if (reason) *reason = "this ccmkit::runtime was built without CUDA (CCMKIT_ENABLE_CUDA=OFF or no nvcc)";
+  return false;
+}
+#endif
 
 std::unique_ptr<Controller> make_controller(Algorithm algorithm, Backend backend, const System& system,
                                             const QuadraticCost& cost, const FeedbackSpec& feedback,
                                             const ControllerSettings& settings) {
   if (!backend_available(backend))
-    throw std::invalid_argument(std::string("make_controller: GPU back end not built (ccmkit::runtime has the CPU "
-                                            "controllers only; the CUDA controllers are used from C++ through "
-                                            "ccmkit/rmppi/cuda/gpu_controllers.cuh)"));
+    throw std::invalid_argument(std::string("make_controller: GPU back end not built (this ccmkit::runtime was "
+                                            "built without CUDA: configure with CCMKIT_ENABLE_CUDA=ON and nvcc)"));
   ControllerInfo info;
   info.algorithm = algorithm;
   info.backend = backend;
@@ -81,6 +99,9 @@ std::unique_ptr<Controller> make_controller(Algorithm algorithm, Backend backend
   info.nx = system.nx();
   info.nu = system.nu();
   info.horizon = settings.horizon;
+#ifdef CCMKIT_RUNTIME_HAS_GPU
+  if (backend == Backend::Gpu) return detail::make_gpu_controller(algorithm, system.name(), cost, feedback, settings, info);
+#endif
   return visit_builtin_system(system.name(), [&](auto sys) {
     return detail::make_controller_typed(sys, algorithm, cost, feedback, settings, info);
   });

@@ -4,6 +4,7 @@
 // run-time Controller interface. Included by one source file per system (controller_<name>.cpp),
 // which explicitly instantiates make_controller_typed<Sys>, so the systems compile in parallel.
 
+#include <cmath>
 #include <optional>
 #include <stdexcept>
 #include <utility>
@@ -24,6 +25,25 @@ std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algo
 
 template <class Sys>
 using EulerModel = DiscretizedSystem<Sys, ForwardEuler>;
+
+/// The run-time report of a compiled controller's step (u_nominal is filled by the caller).
+template <class R>
+StepReport report_of(const R& r) {
+  StepReport o;
+  o.u_applied = r.u_applied;
+  o.x_nominal = r.x_nominal;
+  o.free_energy_real = r.free_energy_real;
+  o.free_energy_nominal = r.free_energy_nominal;
+  o.std_error_real = r.std_error_real;
+  o.std_error_nominal = r.std_error_nominal;
+  o.effective_samples = r.effective_samples;
+  o.candidate = r.candidate;
+  o.nominal_reset = r.nominal_reset;
+  const auto& l = r.lemma3;
+  o.lemma3 = Lemma3Report{l.alpha_minus_free_energy_nominal, l.alpha_minus_free_energy_real, l.mc_error_bound, l.gamma,
+                          l.growth_factor, l.d_f, l.rhs, l.rhs_proof};
+  return o;
+}
 
 /// Wraps a compiled controller; `make` rebuilds it (construction and reset).
 template <class Sys, class Ctrl, class Make>
@@ -50,16 +70,7 @@ class TypedController final : public Controller {
       point_reference();
     }
     ++steps_;
-    StepReport o;
-    o.u_applied = r.u_applied;
-    o.x_nominal = r.x_nominal;
-    o.free_energy_real = r.free_energy_real;
-    o.free_energy_nominal = r.free_energy_nominal;
-    o.std_error_real = r.std_error_real;
-    o.std_error_nominal = r.std_error_nominal;
-    o.effective_samples = r.effective_samples;
-    o.candidate = r.candidate;
-    o.nominal_reset = r.nominal_reset;
+    StepReport o = report_of(r);
     if constexpr (kRmppi) {
       // U_0 after the nominal state propagation (the sequence of the chosen candidate); on a step
       // without propagation (the first, or after set_nominal_state) the sequence held before.
@@ -67,9 +78,6 @@ class TypedController final : public Controller {
     } else if constexpr (kMppi) {
       o.u_nominal = r.u_applied;
     }
-    const auto& l = r.lemma3;
-    o.lemma3 = Lemma3Report{l.alpha_minus_free_energy_nominal, l.alpha_minus_free_energy_real, l.mc_error_bound, l.gamma,
-                            l.growth_factor, l.d_f, l.rhs, l.rhs_proof};
     return o;
   }
   void reset() override {
@@ -144,21 +152,19 @@ std::unique_ptr<Controller> wrap(ControllerInfo info, Make make, std::vector<typ
   return std::make_unique<TypedController<Sys, Ctrl, Make>>(std::move(info), std::move(make), std::move(reference));
 }
 
+/// The model of the run-time controllers: Sys discretised with forward Euler at settings.dt.
 template <class Sys>
-std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algorithm, const QuadraticCost& cost,
-                                                  const FeedbackSpec& feedback, const ControllerSettings& st,
-                                                  ControllerInfo info) {
-  constexpr int NX = Sys::kNX, NU = Sys::kNU;
-  using Model = EulerModel<Sys>;
-  using Cost = rmppi::QuadraticTrackingCost<double, NX>;
-  using S = rmppi::Settings<double, NU>;
-  using State = typename Sys::State;
-
+EulerModel<Sys> euler_model(const Sys& sys, const ControllerSettings& st) {
   if (!(st.dt > 0) || !std::isfinite(st.dt))
     throw std::invalid_argument("controller settings: dt = " + std::to_string(st.dt) + ", expected a finite value > 0");
-  const Model model{sys, st.dt};
+  return EulerModel<Sys>{sys, st.dt};
+}
 
-  S s;
+/// rmppi::Settings from the run-time settings, validated (the same checks on both back ends).
+template <class Sys>
+rmppi::Settings<double, Sys::kNU> sampler_settings(const EulerModel<Sys>& model, const ControllerSettings& st) {
+  constexpr int NU = Sys::kNU;
+  rmppi::Settings<double, NU> s;
   s.samples = st.samples;
   s.horizon = st.horizon;
   s.lambda = st.lambda;
@@ -185,6 +191,10 @@ std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algo
   }
   s.seed = st.seed;
   s.threads = st.threads;
+  const int g = st.gpu_ccm_group_size;
+  if (g != 0 && g != 1 && g != 4 && g != 8 && g != 16)
+    throw std::invalid_argument("controller settings: gpu_ccm_group_size = " + std::to_string(g) +
+                                ", expected 0 (default), 1, 4, 8 or 16");
   s.lemma3.lipschitz_running = st.lipschitz_running;
   s.lemma3.lipschitz_terminal = st.lipschitz_terminal;
   s.lemma3.gamma = st.gamma;
@@ -194,27 +204,75 @@ std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algo
   s.lemma3.disturbance_bound = st.disturbance_bound;
   rmppi::validate(s);
   (void)rmppi::detail::make_constants(model, s);  // the box intersection check, before any work
+  return s;
+}
 
-  Cost c;
+template <class Sys>
+using TrackingCost = rmppi::QuadraticTrackingCost<double, Sys::kNX>;
+
+/// The quadratic tracking cost (its reference pointer left empty) and the checked reference.
+template <class Sys>
+std::pair<TrackingCost<Sys>, std::vector<typename Sys::State>> tracking_cost(const QuadraticCost& cost) {
+  constexpr int NX = Sys::kNX;
+  TrackingCost<Sys> c;
   c.Q = weight_or(cost.Q, Eigen::MatrixXd::Identity(NX, NX), false, "cost: Q");
   c.Qf = weight_or(cost.Qf, Eigen::MatrixXd::Zero(NX, NX), false, "cost: Qf");
   if (cost.x_ref.size() > 0) {
     require_vector(cost.x_ref, NX, "cost: x_ref");
     c.x_ref = cost.x_ref;
   }
-  std::vector<State> reference(cost.reference.size());
+  std::vector<typename Sys::State> reference(cost.reference.size());
   for (std::size_t t = 0; t < reference.size(); ++t) {
     require_vector(cost.reference[t], NX, "cost: reference[" + std::to_string(t) + "]");
     reference[t] = cost.reference[t];
   }
+  return {c, std::move(reference)};
+}
 
-  if (algorithm == Algorithm::Mppi) {
-    if (feedback.type != FeedbackType::None)
-      throw std::invalid_argument(std::string("make_controller: MPPI takes no tracking feedback, got '") +
-                                  to_string(feedback.type) + "' (use tube_mppi or rmppi)");
+/// The iLQG tracking-gain provider (weights checked; identity where empty).
+template <class Sys>
+rmppi::IlqgTrackingFeedback<EulerModel<Sys>> ilqg_provider(const EulerModel<Sys>& model, const FeedbackSpec& feedback) {
+  constexpr int NX = Sys::kNX, NU = Sys::kNU;
+  rmppi::IlqgTrackingFeedback<EulerModel<Sys>> fb;
+  fb.model = model;
+  fb.Q = weight_or(feedback.Q, Eigen::MatrixXd::Identity(NX, NX), false, "iLQG feedback: Q");
+  fb.R = weight_or(feedback.R, Eigen::MatrixXd::Identity(NU, NU), true, "iLQG feedback: R");
+  fb.Qf = weight_or(feedback.Qf, Eigen::MatrixXd::Identity(NX, NX), false, "iLQG feedback: Qf");
+  return fb;
+}
+
+/// Checks a CCM feedback spec against Sys and returns the compiled capacity its metric needs.
+template <class Sys>
+int checked_ccm_capacity(const FeedbackSpec& feedback) {
+  if (!feedback.metric) throw std::invalid_argument("make_controller: CCM feedback needs a metric (feedback.metric is empty)");
+  validate_ccm_options(feedback.ccm);
+  ccm::validate_metric_data(*feedback.metric, ccm::SystemSignature{Sys::name(), Sys::kNX, Sys::kNU});
+  return ccm_capacity_for(terms_needed(*feedback.metric));
+}
+
+/// MPPI takes no tracking feedback.
+inline void require_no_feedback_for_mppi(Algorithm algorithm, const FeedbackSpec& feedback) {
+  if (algorithm == Algorithm::Mppi && feedback.type != FeedbackType::None)
+    throw std::invalid_argument(std::string("make_controller: MPPI takes no tracking feedback, got '") +
+                                to_string(feedback.type) + "' (use tube_mppi or rmppi)");
+}
+
+template <class Sys>
+std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algorithm, const QuadraticCost& cost,
+                                                  const FeedbackSpec& feedback, const ControllerSettings& st,
+                                                  ControllerInfo info) {
+  using Model = EulerModel<Sys>;
+  using Cost = TrackingCost<Sys>;
+  const Model model = euler_model(sys, st);
+  const auto s = sampler_settings<Sys>(model, st);
+  auto problem = tracking_cost<Sys>(cost);
+  const Cost c = problem.first;
+  std::vector<typename Sys::State> reference = std::move(problem.second);
+  require_no_feedback_for_mppi(algorithm, feedback);
+
+  if (algorithm == Algorithm::Mppi)
     return wrap<Sys>(std::move(info), [model, c, s] { return rmppi::Mppi<Model, Cost>(model, c, s); },
                      std::move(reference));
-  }
 
   auto with_provider = [&](auto provider) {
     using P = decltype(provider);
@@ -228,19 +286,10 @@ std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algo
   switch (feedback.type) {
     case FeedbackType::None:
       return with_provider(rmppi::FixedFeedback<rmppi::NoFeedback<Model>>{});
-    case FeedbackType::Ilqg: {
-      rmppi::IlqgTrackingFeedback<Model> fb;
-      fb.model = model;
-      fb.Q = weight_or(feedback.Q, Eigen::MatrixXd::Identity(NX, NX), false, "iLQG feedback: Q");
-      fb.R = weight_or(feedback.R, Eigen::MatrixXd::Identity(NU, NU), true, "iLQG feedback: R");
-      fb.Qf = weight_or(feedback.Qf, Eigen::MatrixXd::Identity(NX, NX), false, "iLQG feedback: Qf");
-      return with_provider(std::move(fb));
-    }
+    case FeedbackType::Ilqg:
+      return with_provider(ilqg_provider<Sys>(model, feedback));
     case FeedbackType::Ccm: {
-      if (!feedback.metric) throw std::invalid_argument("make_controller: CCM feedback needs a metric (feedback.metric is empty)");
-      validate_ccm_options(feedback.ccm);
-      ccm::validate_metric_data(*feedback.metric, ccm::SystemSignature{Sys::name(), NX, NU});
-      const int cap = ccm_capacity_for(terms_needed(*feedback.metric));
+      const int cap = checked_ccm_capacity<Sys>(feedback);
       info.ccm_capacity = cap;
       return with_ccm_capacity(cap, [&](auto k) {
         auto law = make_typed_ccm<Sys, decltype(k)::value>(sys, *feedback.metric, feedback.ccm);

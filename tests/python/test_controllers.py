@@ -78,9 +78,15 @@ def test_reference_is_tracked_and_advanced():
 
 
 def test_controller_errors(manchester_metric, di_metric):
-    with pytest.raises(ValueError, match="GPU back end not built"):
-        ccmkit.make_controller("rmppi", "gpu", "manchester3")
-    assert ccmkit.backend_available("cpu") and not ccmkit.backend_available("gpu")
+    assert ccmkit.backend_available("cpu")
+    gpu_ok, why = ccmkit.gpu_device_available()
+    if not ccmkit.backend_available("gpu"):
+        assert not gpu_ok and "without CUDA" in why
+        with pytest.raises(ValueError, match="GPU back end not built"):
+            ccmkit.make_controller("rmppi", "gpu", "manchester3")
+    elif not gpu_ok:  # a CUDA build without a device (CI): a clear error at construction
+        with pytest.raises(RuntimeError, match="no usable CUDA device"):
+            ccmkit.make_controller("rmppi", "gpu", "manchester3")
     with pytest.raises(ValueError, match="algorithm 'ppo'"):
         ccmkit.make_controller("ppo", "cpu", "manchester3")
     with pytest.raises(ValueError, match="feedback 'lqr'"):

@@ -105,7 +105,23 @@ TEST_CASE("CCM capacity follows the metric; errors name the limit", "[runtime]")
   CHECK_THROWS_WITH(runtime::CcmFeedback(*runtime::make_system("pvtol"), m3), Catch::Contains("expected 'pvtol'"));
   runtime::FeedbackSpec spec;
   spec.type = runtime::FeedbackType::Ccm;
-  CHECK_THROWS_WITH(runtime::make_controller(runtime::Algorithm::Rmppi, runtime::Backend::Gpu,
-                                             *runtime::make_system("manchester3"), {}, spec, {}),
-                    Catch::Contains("GPU back end not built"));
+  std::string why;
+  const bool device = runtime::gpu_device_available(&why);
+  if (!runtime::backend_available(runtime::Backend::Gpu)) {
+    CHECK(!device);
+    CHECK(why.find("without CUDA") != std::string::npos);
+    CHECK_THROWS_WITH(runtime::make_controller(runtime::Algorithm::Rmppi, runtime::Backend::Gpu,
+                                               *runtime::make_system("manchester3"), {}, spec, {}),
+                      Catch::Contains("GPU back end not built"));
+  } else {
+    // The GPU path checks the feedback spec like the CPU path, before touching the device.
+    CHECK_THROWS_WITH(runtime::make_controller(runtime::Algorithm::Rmppi, runtime::Backend::Gpu,
+                                               *runtime::make_system("manchester3"), {}, spec, {}),
+                      Catch::Contains("CCM feedback needs a metric"));
+    if (!device) {
+      CHECK_THROWS_WITH(runtime::make_controller(runtime::Algorithm::Mppi, runtime::Backend::Gpu,
+                                                 *runtime::make_system("manchester3"), {}, {}, {}),
+                        Catch::Contains("no usable CUDA device"));
+    }
+  }
 }

@@ -21,6 +21,10 @@ namespace ccmkit::runtime {
 /// Monomial capacities compiled for every built-in system (ascending). A constant metric has 1
 /// monomial, degree 4 in 2 states 15, degree 6 in 3 states 84.
 inline constexpr std::array<int, 3> kCcmCapacities = {4, 16, 84};
+/// The one capacity of the GPU controllers' CCM feedback (every built-in system's default metric
+/// fits; the law travels to the kernels by value, and one capacity keeps the CUDA build short). A
+/// larger metric is refused on the GPU with a message naming this limit; the CPU takes up to 84.
+inline constexpr int kGpuCcmCapacity = 16;
 
 /// The smallest compiled capacity holding `terms` monomials; throws std::invalid_argument naming
 /// the largest capacity when none does.

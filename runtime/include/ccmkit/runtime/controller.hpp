@@ -2,7 +2,8 @@
 // Run-time controller interface over MPPI, Tube-MPPI and RMPPI (Gandhi et al., "Robust Model
 // Predictive Path Integral Control: Analysis and Performance Guarantees", Algorithms 1-3) with no,
 // iLQG or CCM tracking feedback, on any built-in system: make_controller picks the compiled
-// template (rmppi/controllers.hpp, the fast path) at run time. Sizes are dynamic here; every
+// template at run time (rmppi/controllers.hpp on the CPU, rmppi/cuda/gpu_controllers.cuh on the
+// GPU; double precision on both, the same argument checks, seed and noise). Sizes are dynamic here; every
 // argument is validated and a bad one throws std::invalid_argument naming it.
 //
 // Model and cost: the system discretised with forward Euler at settings.dt (the paper's eq. 1) and
@@ -34,8 +35,13 @@ const char* to_string(Algorithm a);
 const char* to_string(Backend b);
 const char* to_string(FeedbackType f);
 
-/// Whether this build has the back end (the GPU controllers need a CUDA build of ccmkit::runtime).
+/// Whether this build has the back end: the GPU controllers need a CUDA build of ccmkit::runtime
+/// (CCMKIT_ENABLE_CUDA). A GPU controller also needs a CUDA device at construction: without one
+/// make_controller throws std::runtime_error saying why (gpu_device_available tells beforehand).
 bool backend_available(Backend b);
+/// Whether a GPU controller can be constructed now (a CUDA build and a usable device); `reason`
+/// receives why not.
+bool gpu_device_available(std::string* reason = nullptr);
 
 struct QuadraticCost {
   Eigen::MatrixXd Q;    // nx x nx, symmetric PSD; empty: identity
@@ -68,7 +74,8 @@ struct ControllerSettings {
   Eigen::VectorXd control_lower, control_upper;  // empty: the system's box (always intersected with it)
   Eigen::VectorXd shift_fill;  // empty: zero
   std::uint64_t seed = 0;
-  int threads = 1;
+  int threads = 1;             // CPU worker threads [1]
+  int gpu_ccm_group_size = 0;  // GPU, RMPPI with CCM: lanes per sample (1, 4, 8, 16); 0: the back end's default
   // Lemma 3 inputs (rmppi::Lemma3Settings).
   double lipschitz_running = 0, lipschitz_terminal = 0, gamma = 0, tracking_constant = 1;
   double mc_error_bound = -1, mc_error_sigmas = 3, disturbance_bound = 0;
@@ -134,7 +141,8 @@ class Controller {
 
 /// The controller for (algorithm, backend, feedback) on `system`. MPPI takes no feedback (type must
 /// be None). Throws std::invalid_argument for bad sizes / values, a metric for another system, a
-/// back end this build lacks ("GPU back end not built ...").
+/// back end this build lacks ("GPU back end not built ..."); std::runtime_error for a GPU controller
+/// without a usable CUDA device.
 std::unique_ptr<Controller> make_controller(Algorithm algorithm, Backend backend, const System& system,
                                             const QuadraticCost& cost, const FeedbackSpec& feedback,
                                             const ControllerSettings& settings);
