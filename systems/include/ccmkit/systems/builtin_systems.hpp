@@ -2,7 +2,8 @@
 // The one registry of built-in systems. Every run-time lookup by name (the offline synthesiser's
 // models, the dense verification of metric files, the run-time controllers, the CLI's help text and
 // the Python bindings) goes through visit_builtin_system, so adding a model to systems/ and to
-// BuiltinSystems below makes it known everywhere.
+// BuiltinSystems below (with its SystemDescription) makes it known everywhere; its default
+// synthesis settings, if any, are an overload of offline's synthesis_preset.
 //
 // visit_builtin_system(name, f) calls f(Sys{}) with a default-constructed model of that name
 // (double scalar) and returns what f returns; an unknown name throws std::invalid_argument listing
@@ -11,7 +12,6 @@
 
 #include <stdexcept>
 #include <string>
-#include <string_view>
 #include <vector>
 
 #include "ccmkit/systems/double_integrator.hpp"
@@ -28,16 +28,37 @@ struct SystemList {};
 using BuiltinSystems = SystemList<DoubleIntegrator<double>, Manchester3<double>, Pvtol<double>, FlexibleLink<double>,
                                   KinematicCar<double>>;
 
-/// One line per built-in system (what `ccmkit --help` and ccmkit.systems() show).
+/// One line per built-in system (what `ccmkit --help` and ccmkit.systems() show), next to the list
+/// above: a new entry of BuiltinSystems needs one more specialisation here (a missing one does not
+/// compile).
+template <class Sys>
+struct SystemDescription;
+template <>
+struct SystemDescription<DoubleIntegrator<double>> {
+  static constexpr const char* text = "planar double integrator, x = (px, py, vx, vy), u = acceleration";
+};
+template <>
+struct SystemDescription<Manchester3<double>> {
+  static constexpr const char* text =
+      "Manchester and Slotine's 3-state polynomial system (the paper's nonlinear example), u enters x3";
+};
+template <>
+struct SystemDescription<Pvtol<double>> {
+  static constexpr const char* text =
+      "planar VTOL (planar quadrotor), x = (px, pz, phi, vx, vz, phidot), u = two rotor thrusts [N]";
+};
+template <>
+struct SystemDescription<FlexibleLink<double>> {
+  static constexpr const char* text = "single-link flexible-joint robot, x = (q1, q1dot, q2, q2dot), u = torque";
+};
+template <>
+struct SystemDescription<KinematicCar<double>> {
+  static constexpr const char* text = "kinematic car, x = (px, py, theta, v), u = (turn rate, acceleration)";
+};
+
 template <class Sys>
 constexpr const char* system_description() {
-  constexpr std::string_view n = Sys::name();
-  if constexpr (n == "double_integrator") return "planar double integrator, x = (px, py, vx, vy), u = acceleration";
-  else if constexpr (n == "manchester3") return "Manchester and Slotine's 3-state polynomial system (the paper's nonlinear example), u enters x3";
-  else if constexpr (n == "pvtol") return "planar VTOL (planar quadrotor), x = (px, pz, phi, vx, vz, phidot), u = two rotor thrusts [N]";
-  else if constexpr (n == "flexible_link") return "single-link flexible-joint robot, x = (q1, q1dot, q2, q2dot), u = torque";
-  else if constexpr (n == "kinematic_car") return "kinematic car, x = (px, py, theta, v), u = (turn rate, acceleration)";
-  else return "";
+  return SystemDescription<Sys>::text;
 }
 
 namespace builtin_detail {
