@@ -1,6 +1,9 @@
 # The Python package `ccmkit` (pybind11 extension _ccmkit + the pure-Python ccmkit/__init__.py),
 # built into <build>/python/ccmkit so that PYTHONPATH=<build>/python imports it from the build tree.
-pybind11_add_module(ccmkit_python MODULE src/module.cpp src/user_system.cpp)
+# NO_EXTRAS: no link-time optimisation (gcc ran its 12 LTRANS jobs serially at every link; the
+# module is a thin layer over the non-LTO static libraries, so there is little to gain) and no
+# stripping.
+pybind11_add_module(ccmkit_python MODULE NO_EXTRAS src/module.cpp src/user_system.cpp)
 # INSTALL_RPATH_USE_LINK_PATH: the installed module keeps the run path of shared libraries outside
 # the build tree (the CUDA runtime of a CUDA build, /usr/local/cuda/lib64), so it imports as is.
 set_target_properties(ccmkit_python PROPERTIES OUTPUT_NAME _ccmkit
