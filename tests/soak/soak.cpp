@@ -6,8 +6,10 @@
 //   - a bounded ratio of the 99th-percentile to the median step time.
 // Meant to be built with ASan + UBSan (CCMKIT_SANITIZE=ON); not a ctest entry (10^4 steps per
 // combination take minutes under the sanitizers). Usage:
-//   ccmkit_soak [--steps N] [--samples N] [--horizon T] [--only SUBSTRING] [--max-rss-growth-kib K]
-//               [--max-p99-ratio R] [--report FILE]
+//   ccmkit_soak [--steps N] [--warmup-steps W] [--samples N] [--horizon T] [--only SUBSTRING]
+//               [--max-rss-growth-kib K] [--max-p99-ratio R] [--report FILE]
+// The RSS growth is measured from step W (default: the first fifth of the steps, at most 1000) on;
+// the allocator's own warm-up (its arenas and free lists reaching their working size) falls before.
 // Exit 0 when every combination passes, 1 otherwise.
 #include <algorithm>
 #include <chrono>
@@ -84,7 +86,8 @@ struct Outcome {
 };
 
 template <class Controller>
-Outcome soak(const std::string& name, Controller& c, const Model& plant, const CircleCost<double>& cost, int steps) {
+Outcome soak(const std::string& name, Controller& c, const Model& plant, const CircleCost<double>& cost, int steps,
+            int warmup) {
   Outcome o;
   o.name = name;
   std::mt19937_64 rng(2026);
@@ -94,7 +97,6 @@ Outcome soak(const std::string& name, Controller& c, const Model& plant, const C
   x << 2.0, 0.0, 0.0, 2.0;
   std::vector<double> ms;
   ms.reserve(static_cast<std::size_t>(steps));
-  const int warmup = std::min(1000, steps / 5);
   const auto t0 = std::chrono::steady_clock::now();
   for (int k = 0; k < steps; ++k) {
     const auto a = std::chrono::steady_clock::now();
@@ -137,7 +139,7 @@ Outcome soak(const std::string& name, Controller& c, const Model& plant, const C
 }  // namespace
 
 int main(int argc, char** argv) {
-  int steps = 10000, samples = 64, horizon = 20;
+  int steps = 10000, samples = 64, horizon = 20, warmup = -1;
   std::string only;
   long max_growth_kib = 1024;
   double max_ratio = 5.0;
@@ -152,6 +154,7 @@ int main(int argc, char** argv) {
       return argv[++i];
     };
     if (a == "--steps") steps = std::atoi(next().c_str());
+    else if (a == "--warmup-steps") warmup = std::atoi(next().c_str());
     else if (a == "--samples") samples = std::atoi(next().c_str());
     else if (a == "--horizon") horizon = std::atoi(next().c_str());
     else if (a == "--only") only = next();
@@ -165,6 +168,11 @@ int main(int argc, char** argv) {
   }
   if (steps < 10) {
     std::cerr << "ccmkit_soak: --steps must be >= 10\n";
+    return 2;
+  }
+  if (warmup < 0) warmup = std::min(1000, steps / 5);
+  if (warmup < 1 || warmup >= steps) {
+    std::cerr << "ccmkit_soak: --warmup-steps must be in [1, steps), got " << warmup << "\n";
     return 2;
   }
   Model m;
@@ -184,13 +192,13 @@ int main(int argc, char** argv) {
 
   std::vector<Outcome> out;
   std::vector<std::function<Outcome()>> runs = {
-      [&] { Mppi<Model, CircleCost<double>> c(m, cost, s); return soak("MPPI", c, m, cost, steps); },
-      [&] { TubeMppi<Model, CircleCost<double>, None> c(m, cost, s); return soak("Tube-MPPI / none", c, m, cost, steps); },
-      [&] { TubeMppi<Model, CircleCost<double>, Ilqg> c(m, cost, s, ilqg()); return soak("Tube-MPPI / iLQG", c, m, cost, steps); },
-      [&] { TubeMppi<Model, CircleCost<double>, CcmP> c(m, cost, s, CcmP{ccm_fb}); return soak("Tube-MPPI / CCM", c, m, cost, steps); },
-      [&] { Rmppi<Model, CircleCost<double>, None> c(m, cost, s); return soak("RMPPI / none", c, m, cost, steps); },
-      [&] { Rmppi<Model, CircleCost<double>, Ilqg> c(m, cost, s, ilqg()); return soak("RMPPI / iLQG", c, m, cost, steps); },
-      [&] { Rmppi<Model, CircleCost<double>, CcmP> c(m, cost, s, CcmP{ccm_fb}); return soak("RMPPI / CCM", c, m, cost, steps); },
+      [&] { Mppi<Model, CircleCost<double>> c(m, cost, s); return soak("MPPI", c, m, cost, steps, warmup); },
+      [&] { TubeMppi<Model, CircleCost<double>, None> c(m, cost, s); return soak("Tube-MPPI / none", c, m, cost, steps, warmup); },
+      [&] { TubeMppi<Model, CircleCost<double>, Ilqg> c(m, cost, s, ilqg()); return soak("Tube-MPPI / iLQG", c, m, cost, steps, warmup); },
+      [&] { TubeMppi<Model, CircleCost<double>, CcmP> c(m, cost, s, CcmP{ccm_fb}); return soak("Tube-MPPI / CCM", c, m, cost, steps, warmup); },
+      [&] { Rmppi<Model, CircleCost<double>, None> c(m, cost, s); return soak("RMPPI / none", c, m, cost, steps, warmup); },
+      [&] { Rmppi<Model, CircleCost<double>, Ilqg> c(m, cost, s, ilqg()); return soak("RMPPI / iLQG", c, m, cost, steps, warmup); },
+      [&] { Rmppi<Model, CircleCost<double>, CcmP> c(m, cost, s, CcmP{ccm_fb}); return soak("RMPPI / CCM", c, m, cost, steps, warmup); },
   };
   bool ok = true;
   std::ostringstream md;
@@ -214,7 +222,7 @@ int main(int argc, char** argv) {
     std::cout << line << std::flush;
     if (!o.first_error.empty()) std::cout << "  first error: " << o.first_error << "\n";
   }
-  md << "\nSettings: " << samples << " samples, horizon " << horizon << ", " << steps << " steps per combination. Bounds: RSS growth after warm-up <= " << max_growth_kib << " KiB, p99 / median <= " << max_ratio << ".\n";
+  md << "\nSettings: " << samples << " samples, horizon " << horizon << ", " << steps << " steps per combination, RSS measured from step " << warmup << ". Bounds: RSS growth after warm-up <= " << max_growth_kib << " KiB, p99 / median <= " << max_ratio << ".\n";
   if (!report.empty()) write_file_atomically(report, md.str());
   std::cout << (ok ? "ccmkit_soak: all combinations passed\n" : "ccmkit_soak: FAILED\n");
   return ok ? 0 : 1;
