@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <cstdio>
+#include <fstream>
 #include <random>
 
 #include "ccmkit/racing/training.hpp"
@@ -85,6 +86,16 @@ TEST_CASE("training on logged plant data reduces held-out one-step error", "[rac
   CHECK((back.step(tr.x, tr.u) - net.step(tr.x, tr.u)).norm() < 1e-12);
   std::remove(path.c_str());
   CHECK_THROWS_WITH(load_network("does_not_exist.json"), Catch::Contains("does_not_exist.json"));
+  // Regression (fuzz_network_file): a "format" of another type is a format error, not a JSON type_error.
+  for (const char* text : {"{\"format\":1.02}", "{\"format\":[1]}", "{\"format\":null}", "[]"}) {
+    {
+      std::ofstream f(path);
+      f << text;
+    }
+    CHECK_THROWS_AS(load_network(path), std::runtime_error);
+    CHECK_THROWS_WITH(load_network(path), Catch::Contains("lacks format"));
+  }
+  std::remove(path.c_str());
 
   TrainingSettings bad;
   bad.batch_size = 0;

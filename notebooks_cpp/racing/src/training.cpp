@@ -300,7 +300,11 @@ Model load_network(const std::string& path) {
   } catch (const nlohmann::json::exception& e) {  // parse_error and out_of_range (huge numbers)
     throw std::runtime_error("load_network: '" + path + "' is not valid JSON: " + e.what());
   }
-  if (!j.is_object() || j.value("format", std::string()) != "ccmkit-neural-car-6-32-32-4")
+  // json::value() throws type_error when the key holds another type (found by fuzz_network_file:
+  // {"format": 1.02}): check the type first.
+  const bool format_ok = j.is_object() && j.contains("format") && j["format"].is_string() &&
+                         j["format"].get<std::string>() == "ccmkit-neural-car-6-32-32-4";
+  if (!format_ok)
     throw std::runtime_error("load_network: '" + path + "' lacks format \"ccmkit-neural-car-6-32-32-4\"");
   Model m;
   for (const char* key : {"dt", "W1", "b1", "W2", "b2", "W3", "b3", "input_mean", "input_scale", "output_mean", "output_scale"})
