@@ -242,3 +242,39 @@ TEST_CASE("geodesic settings are validated; NaN input does not throw from the so
   REQUIRE_NOTHROW(solver.solve(quad, Eigen::Vector3d(Eigen::Vector3d::Zero()), bad, nullptr, r));
   REQUIRE_FALSE(r.converged);
 }
+
+TEST_CASE("a nearly singular W at a node is reported unusable, not as an infinite energy", "[ccm][geodesic]") {
+  // Regression (fuzz_geodesic): W(x) = x1^4 x2^4 C with C positive definite is positive definite
+  // wherever x1 x2 != 0, but at the start point x2 = -4.3e-81 its value is denormal, M = W^{-1}
+  // overflows and E was returned as +inf with metric_positive_definite = true.
+  ccm::PolynomialDualMetric<double, 3, 1> m;
+  m.basis.n_terms = 1;
+  m.basis.n_dep = 2;
+  m.basis.dep[0] = 1;
+  m.basis.dep[1] = 2;
+  m.basis.exponent[0][0] = 4;
+  m.basis.exponent[0][1] = 4;
+  m.basis.exponent[0][2] = 0;
+  Eigen::Matrix3d C;
+  C << 17.7, -3.2, 5.9, -3.2, 5.0, 0.54, 5.9, 0.54, 14.0;
+  m.coefficient[0] = C;
+  ccm::GeodesicSettings st;
+  st.degree = 5;
+  st.nodes = 11;
+  st.max_iterations = 30;
+  st.tolerance = 1e-10;
+  st.constant_metric_fast_path = false;
+  const ccm::GeodesicSolver<double, 3, 6, 12> solver(st);
+  const Eigen::Vector3d a(1.571044921875, -7.364501953125, -4.2738073110178844e-81);
+  const Eigen::Vector3d b(15.135498046875, 0.5009765625, -18.990234375);
+  ccm::GeodesicResult<double, 3, 6> r;
+  solver.solve(m, a, b, nullptr, r);
+  CHECK_FALSE(r.metric_positive_definite);
+  CHECK_FALSE(r.converged);
+  // Away from the denormal the same metric is usable and E is finite and positive.
+  const Eigen::Vector3d a2(1.571044921875, -7.364501953125, -0.5);
+  solver.solve(m, a2, b, nullptr, r);
+  REQUIRE(r.metric_positive_definite);
+  CHECK(std::isfinite(r.energy));
+  CHECK(r.energy > 0.0);
+}

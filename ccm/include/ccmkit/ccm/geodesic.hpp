@@ -64,7 +64,9 @@ struct GeodesicResult {
   S decrement = S(0);     // last Newton decrement g^T H^{-1} g (relative: divide by energy)
   int iterations = 0;     // Newton iterations (built-in), function evaluations (others)
   bool converged = false;
-  bool metric_positive_definite = true;  // false: W was not PD somewhere on the curve (result unusable)
+  // false: W was not positive definite somewhere on the curve, or so close to singular that
+  // E = int gamma_s^T W^{-1} gamma_s ds overflowed (result unusable either way).
+  bool metric_positive_definite = true;
 
   CCMKIT_HD GeodesicResult() {
     for (int j = 0; j < kMaxInterior; ++j) interior[j].setZero();
@@ -436,7 +438,9 @@ class GeodesicSolver {
       *speed_lo = group.min(lo);
       *speed_hi = group.max(hi);
     }
-    return energy == energy;  // false for NaN inputs
+    // false for NaN inputs and for an E that overflowed: a W that is positive definite but nearly
+    // singular at a node (e.g. W = x^4 C at |x| ~ 1e-81 is denormal) gives M = W^{-1} = inf there.
+    return energy - energy == S(0);
   }
 
   int degree_ = 3;
