@@ -134,8 +134,9 @@ if(NOT CCMKIT_GPU_ONLY)
   set(PYBIND11_FINDPYTHON ON)
   find_package(pybind11 CONFIG QUIET)
 endif()
-# Not under the sanitizers: an ASan-instrumented extension cannot be loaded by a plain interpreter.
-if(TARGET pybind11::module AND Python3_Development.Module_FOUND AND NOT CCMKIT_SANITIZE)
+# Not under the sanitizers (CCMKIT_SANITIZE, or a fuzzer build, which instruments everything): an
+# ASan-instrumented extension cannot be loaded by a plain interpreter.
+if(TARGET pybind11::module AND Python3_Development.Module_FOUND AND NOT CCMKIT_SANITIZE AND NOT CCMKIT_BUILD_FUZZERS)
   set(_ccmkit_python_default ON)
 else()
   set(_ccmkit_python_default OFF)

@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Sets up, builds and runs the whole test suite:
 #   1. the Release build (with CUDA code compiled when nvcc is present; GPU tests skip without a GPU),
-#   2. the unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer (host code),
+#   2. the unit tests again under AddressSanitizer + UndefinedBehaviorSanitizer (host code; only the
+#      unit-test targets are built),
 #   3. the libFuzzer harnesses (fuzz/, clang; only the fuzz targets and their libraries are built),
 #      each run for a few seconds on its committed seed corpus (skipped when clang is missing).
 set -euo pipefail
@@ -24,11 +25,17 @@ echo "== [1/3] Release build and full test suite"
 "$here/scripts/setup.sh" "$here/build" "${cuda_arch[@]}"
 (cd "$here/build" && ctest --output-on-failure -j"$jobs")
 
-echo "== [2/3] AddressSanitizer + UndefinedBehaviorSanitizer build, unit tests"
+echo "== [2/3] AddressSanitizer + UndefinedBehaviorSanitizer build (GCC), unit tests"
 # -O1 -g1 (line tables only): sanitizer reports keep file:line, and the build stays fast on 2 cores.
+# Only the unit-test targets are built (no programs, benchmarks, examples or Python module).
+# (Why not one clang build for this stage and the next: libFuzzer's instrumentation, trace-cmp in
+# particular, makes the unit tests 4-5x slower, 365 s against 84 s, which costs what sharing the
+# library compile saves; docs/benchmarks.md "Build time of the test command".)
 "$here/scripts/setup.sh" "$here/build-asan" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DCMAKE_CXX_FLAGS_RELWITHDEBINFO="-O1 -g1" \
-  -DCCMKIT_SANITIZE=ON \
-  -DCCMKIT_ENABLE_CUDA=OFF -DCCMKIT_BUILD_BENCHMARKS=OFF -DCCMKIT_BUILD_NOTEBOOKS=OFF
+  -DCCMKIT_SANITIZE=ON -DCCMKIT_ENABLE_CUDA=OFF -DCCMKIT_BUILD_BENCHMARKS=OFF -DCCMKIT_BUILD_NOTEBOOKS=OFF \
+  -DCCMKIT_BUILD_PYTHON=OFF --configure-only
+mapfile -t asan_targets < <(cd "$here/build-asan" && ctest -N -L unit 2>/dev/null | sed -n 's/^ *Test *#[0-9]*: //p')
+cmake --build "$here/build-asan" -j"$jobs" --target "${asan_targets[@]}"
 export ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1
 (cd "$here/build-asan" && ctest --output-on-failure -j"$jobs" -L unit)
 

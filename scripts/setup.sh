@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
 # Installs the Debian packages ccmkit needs (only those missing), then configures and builds.
-# Usage: [CCMKIT_BUILD_TARGETS="t1 t2"] scripts/setup.sh <build-dir> [extra cmake arguments...]
+# Usage: [CCMKIT_BUILD_TARGETS="t1 t2"] scripts/setup.sh <build-dir> [extra cmake arguments...] [--configure-only]
 set -euo pipefail
 here=$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)
 build=${1:-"$here/build"}
@@ -30,9 +30,17 @@ if [ -x /usr/local/cuda/bin/nvcc ] && ! command -v nvcc >/dev/null; then
   cuda_args=(-DCMAKE_CUDA_COMPILER=/usr/local/cuda/bin/nvcc)
 fi
 jobs=$(nproc 2>/dev/null || echo 2)
+configure_only=0
+if [ $# -gt 0 ] && [ "${!#}" = --configure-only ]; then
+  configure_only=1
+  set -- "${@:1:$(($# - 1))}"
+fi
 cmake -S "$here" -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_WERROR=ON "${cuda_args[@]}" "$@"
-# CCMKIT_BUILD_TARGETS (space-separated) builds only those targets and what they need.
-if [ -n "${CCMKIT_BUILD_TARGETS:-}" ]; then
+# --configure-only (as the last argument): install and configure, build nothing (the caller picks
+# the targets). CCMKIT_BUILD_TARGETS (space-separated) builds only those targets and what they need.
+if [ "$configure_only" = 1 ]; then
+  :
+elif [ -n "${CCMKIT_BUILD_TARGETS:-}" ]; then
   read -ra targets <<< "$CCMKIT_BUILD_TARGETS"
   cmake --build "$build" -j"$jobs" --target "${targets[@]}"
 else

@@ -102,9 +102,16 @@ struct CircleTask {
   void start(Controller& ctrl, int horizon, const State& /*x0*/, RunResult& /*r*/) const {
     set_control_sequence_from(ctrl, circle_initial_sequence(horizon, model.dt));
   }
-  Control standard_normal(std::normal_distribution<double>& g, std::mt19937_64& rng) const { return Control(g(rng), g(rng)); }
+  // Two draws in a fixed order, the second component first. (Control(g(rng), g(rng)) leaves the
+  // order to the compiler: GCC evaluated the second argument first, clang the first, so a campaign
+  // gave different runs with the two compilers. GCC's order keeps the recorded results.)
+  Control standard_normal(std::normal_distribution<double>& g, std::mt19937_64& rng) const {
+    const double second = g(rng);
+    const double first = g(rng);
+    return Control(first, second);
+  }
   void kick(State& x, double std, std::normal_distribution<double>& g, std::mt19937_64& rng) const {
-    x.tail<2>() += std * Control(g(rng), g(rng));  // velocity
+    x.tail<2>() += std * standard_normal(g, rng);  // velocity
   }
   bool observe(const State& x, RunResult& r) const {
     if (cost.crashed(x)) {

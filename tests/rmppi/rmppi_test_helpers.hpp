@@ -43,6 +43,16 @@ struct ConstantGains {
   GainView feedback() const { return GainView{gains.data(), static_cast<int>(gains.size())}; }
 };
 
+/// Two standard normal draws as a 2-vector, drawn in a fixed order: the second component first.
+/// (Control2(g(rng), g(rng)) leaves the order to the compiler: GCC evaluated the second argument
+/// first, clang the first, so closed loops depended on the compiler. This is GCC's order, so that
+/// results recorded with GCC stay as they were.)
+inline Control2 normal2(std::normal_distribution<double>& g, std::mt19937_64& rng) {
+  const double second = g(rng);
+  const double first = g(rng);
+  return Control2(first, second);
+}
+
 inline DIModel di_model(double dt = 0.02) {
   DIModel m;
   m.dt = dt;

@@ -52,11 +52,11 @@ int closed_loop(Controller& ctrl, const DIModel& model, const Settings<double, 2
     REQUIRE((r.u_applied.array() <= s.control_upper.array()).all());
     REQUIRE(r.candidate >= -1);
     REQUIRE(r.candidate < s.candidates);
-    const Control2 eps_true = L_true * Control2(g(rng), g(rng));
+    const Control2 eps_true = L_true * normal2(g, rng);
     x = model.step(x, clamp_control(model.system, Control2(r.u_applied + eps_true)));
     if (k % 100 == 50) {  // kick: velocity and position
-      x.tail<2>() += 1.0 * Control2(g(rng), g(rng));
-      x.head<2>() += 0.1 * Control2(g(rng), g(rng));
+      x.tail<2>() += 1.0 * normal2(g, rng);
+      x.head<2>() += 0.1 * normal2(g, rng);
     }
     REQUIRE(x.allFinite());
     if (cost.crashed(x)) ++crashed;

@@ -312,7 +312,7 @@ TEST_CASE("Tube-MPPI resets the nominal state when and only when F(x) - F(x*) < 
   State4 x = state(2.0, 0.0, 0.0, 2.0);
   int resets = 0, keeps = 0;
   for (int k = 0; k < 300; ++k) {
-    if (k % 15 == 7) x.tail<2>() += 1.5 * Control2(g(rng), g(rng));  // velocity kick
+    if (k % 15 == 7) x.tail<2>() += 1.5 * normal2(g, rng);  // velocity kick
     const auto r = tube.step(x);
     REQUIRE(r.nominal_reset == (r.free_energy_real - r.free_energy_nominal < s.alpha));
     if (k == 0) CHECK(r.nominal_reset);  // x* = x at start: difference 0 < alpha

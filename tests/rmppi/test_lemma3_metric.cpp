@@ -92,10 +92,11 @@ Outcome check_metric_form(const Model& model, const Cost& cost, const Fb& fb, co
 struct LinearTestModel {
   using Scalar = double;
   static constexpr int kNX = 2, kNU = 2;
-  using State = Vec<double, 2>;
-  using Control = Vec<double, 2>;
+  using State = Vec<double, kNX>;
+  using Control = Vec<double, kNU>;
   struct J {
-    Mat<double, 2, 2> A, B;
+    Mat<double, kNX, kNX> A;
+    Mat<double, kNX, kNU> B;
   };
   double dt = 0.1;
   J jacobians(const State&, const Control&) const { return {Mat<double, 2, 2>::Identity(), dt * Mat<double, 2, 2>::Identity()}; }

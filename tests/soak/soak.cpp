@@ -2,18 +2,25 @@
 // circle task of the comparison program at its harder disturbance setting (control noise whose
 // variance is 200 x Sigma, velocity kicks of std 1 m/s every 50 steps, the robust cost), and checks
 //   - no exception and no non-finite control, state or report in any step,
-//   - no growth of the resident set size after warm-up (sampled every 500 steps from /proc),
+//   - no growth in memory after warm-up: the live heap (bytes allocated and not freed, from the
+//     allocator itself) must not grow by more than a few KiB, and the resident set size (sampled
+//     every 500 steps from /proc) is reported with a coarser bound (see below),
 //   - a bounded ratio of the 99th-percentile to the median step time.
 // Meant to be built with ASan + UBSan (CCMKIT_SANITIZE=ON); not a ctest entry (10^4 steps per
 // combination take minutes under the sanitizers). Usage:
 //   ccmkit_soak [--steps N] [--warmup-steps W] [--samples N] [--horizon T] [--only SUBSTRING]
-//               [--max-rss-growth-kib K] [--max-p99-ratio R] [--report FILE]
-// The RSS growth is measured from step W (default: the first fifth of the steps, at most 1000) on;
-// the allocator's own warm-up (its arenas and free lists reaching their working size) falls before.
+//               [--max-heap-growth-kib H] [--max-rss-growth-kib K] [--max-p99-ratio R] [--report FILE]
+// Growth is measured from step W (default: the first fifth of the steps, at most 1000) on.
+// Why two measures: the live heap is exact (a leak or a container that keeps growing shows up byte
+// for byte), whereas the RSS also moves with the allocator's caching of freed memory (ASan's
+// allocator in particular keeps growing its per-size-class regions for a while: +1.7 MiB over 9000
+// MPPI steps under ASan with a flat live heap, 0.23 MiB without ASan). Defaults: heap growth <= 16
+// KiB, RSS growth <= 4 MiB (a gross check that nothing outside the heap grows, e.g. thread stacks).
 // Exit 0 when every combination passes, 1 otherwise.
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstddef>
 #include <cstdio>
 #include <cstdlib>
 #include <fstream>
@@ -24,7 +31,22 @@
 #include <string>
 #include <vector>
 
+#include <malloc.h>
 #include <unistd.h>
+
+// ASan replaces malloc, so glibc's statistics go blind under it; ask ASan's allocator instead.
+#if defined(__SANITIZE_ADDRESS__)
+#define CCMKIT_SOAK_ASAN 1
+#elif defined(__has_feature)
+#if __has_feature(address_sanitizer)
+#define CCMKIT_SOAK_ASAN 1
+#endif
+#endif
+#ifdef CCMKIT_SOAK_ASAN
+// Exported by the ASan runtime of GCC and clang (declared in clang's allocator interface header of
+// the sanitizers, which GCC does not install): bytes currently allocated and not freed.
+extern "C" std::size_t __sanitizer_get_current_allocated_bytes();
+#endif
 
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/published_metrics.hpp"
@@ -55,6 +77,16 @@ long rss_kib() {
   return pages_resident * (::sysconf(_SC_PAGESIZE) / 1024);
 }
 
+// Bytes allocated on the heap and not yet freed (all threads, all arenas, mmapped blocks included).
+long live_heap_bytes() {
+#ifdef CCMKIT_SOAK_ASAN
+  return static_cast<long>(__sanitizer_get_current_allocated_bytes());
+#else
+  const struct mallinfo2 mi = ::mallinfo2();
+  return static_cast<long>(mi.uordblks + mi.hblkhd);
+#endif
+}
+
 Settings<double, 2> soak_settings(int samples, int horizon) {
   Settings<double, 2> s;
   s.samples = samples;
@@ -81,6 +113,7 @@ struct Outcome {
   std::string name;
   int steps = 0, errors = 0, non_finite = 0, crashed_steps = 0;
   long rss_after_warmup = 0, rss_end = 0, rss_max = 0;
+  long heap_after_warmup = 0, heap_end = 0, heap_max = 0;  // bytes
   double median_ms = 0, p99_ms = 0, max_ms = 0, seconds = 0;
   std::string first_error;
 };
@@ -121,9 +154,16 @@ Outcome soak(const std::string& name, Controller& c, const Model& plant, const C
       if (o.first_error.empty()) o.first_error = e.what();
     }
     ++o.steps;
-    if (k + 1 == warmup) o.rss_after_warmup = rss_kib();
-    if ((k + 1) % 500 == 0) o.rss_max = std::max(o.rss_max, rss_kib());
+    if (k + 1 == warmup) {
+      o.rss_after_warmup = rss_kib();
+      o.heap_after_warmup = o.heap_max = live_heap_bytes();
+    }
+    if ((k + 1) % 500 == 0) {
+      o.rss_max = std::max(o.rss_max, rss_kib());
+      if (k + 1 > warmup) o.heap_max = std::max(o.heap_max, live_heap_bytes());
+    }
   }
+  o.heap_end = live_heap_bytes();
   o.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   o.rss_end = rss_kib();
   std::vector<double> sorted = ms;
@@ -141,7 +181,7 @@ Outcome soak(const std::string& name, Controller& c, const Model& plant, const C
 int main(int argc, char** argv) {
   int steps = 10000, samples = 64, horizon = 20, warmup = -1;
   std::string only;
-  long max_growth_kib = 1024;
+  long max_growth_kib = 4096, max_heap_growth_kib = 16;
   double max_ratio = 5.0;
   std::string report;
   for (int i = 1; i < argc; ++i) {
@@ -159,6 +199,7 @@ int main(int argc, char** argv) {
     else if (a == "--horizon") horizon = std::atoi(next().c_str());
     else if (a == "--only") only = next();
     else if (a == "--max-rss-growth-kib") max_growth_kib = std::atol(next().c_str());
+    else if (a == "--max-heap-growth-kib") max_heap_growth_kib = std::atol(next().c_str());
     else if (a == "--max-p99-ratio") max_ratio = std::atof(next().c_str());
     else if (a == "--report") report = next();
     else {
@@ -202,9 +243,10 @@ int main(int argc, char** argv) {
   };
   bool ok = true;
   std::ostringstream md;
-  md << "| controller / feedback | steps | errors | non-finite | crashed steps | RSS after warm-up (KiB) | RSS end (KiB) | "
-        "growth (KiB) | median step (ms) | p99 (ms) | p99 / median | max (ms) | wall (s) | pass |\n"
-     << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  md << "| controller / feedback | steps | errors | non-finite | crashed steps | live heap after warm-up (KiB) | "
+        "heap growth (bytes) | RSS after warm-up (KiB) | RSS growth (KiB) | median step (ms) | p99 (ms) | p99 / median "
+        "| max (ms) | wall (s) | pass |\n"
+     << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   const char* names[] = {"MPPI", "Tube-MPPI / none", "Tube-MPPI / iLQG", "Tube-MPPI / CCM",
                          "RMPPI / none", "RMPPI / iLQG", "RMPPI / CCM"};
   for (std::size_t i = 0; i < runs.size(); ++i) {
@@ -212,17 +254,29 @@ int main(int argc, char** argv) {
     const Outcome o = runs[i]();
     const long growth = std::max(o.rss_end, o.rss_max) - o.rss_after_warmup;
     const double ratio = o.median_ms > 0 ? o.p99_ms / o.median_ms : 0;
-    const bool pass = o.errors == 0 && o.non_finite == 0 && growth <= max_growth_kib && ratio <= max_ratio;
+    const long heap_growth = std::max(o.heap_end, o.heap_max) - o.heap_after_warmup;
+    const bool pass = o.errors == 0 && o.non_finite == 0 && heap_growth <= 1024 * max_heap_growth_kib &&
+                      growth <= max_growth_kib && ratio <= max_ratio;
     ok = ok && pass;
     char line[512];
-    std::snprintf(line, sizeof line, "| %s | %d | %d | %d | %d | %ld | %ld | %ld | %.3f | %.3f | %.2f | %.2f | %.1f | %s |\n",
-                  o.name.c_str(), o.steps, o.errors, o.non_finite, o.crashed_steps, o.rss_after_warmup, o.rss_end, growth,
-                  o.median_ms, o.p99_ms, ratio, o.max_ms, o.seconds, pass ? "yes" : "NO");
+    std::snprintf(line, sizeof line,
+                  "| %s | %d | %d | %d | %d | %ld | %ld | %ld | %ld | %.3f | %.3f | %.2f | %.2f | %.1f | %s |\n",
+                  o.name.c_str(), o.steps, o.errors, o.non_finite, o.crashed_steps, o.heap_after_warmup / 1024,
+                  heap_growth, o.rss_after_warmup, growth, o.median_ms, o.p99_ms, ratio, o.max_ms, o.seconds,
+                  pass ? "yes" : "NO");
     md << line;
     std::cout << line << std::flush;
     if (!o.first_error.empty()) std::cout << "  first error: " << o.first_error << "\n";
   }
-  md << "\nSettings: " << samples << " samples, horizon " << horizon << ", " << steps << " steps per combination, RSS measured from step " << warmup << ". Bounds: RSS growth after warm-up <= " << max_growth_kib << " KiB, p99 / median <= " << max_ratio << ".\n";
+  md << "\nSettings: " << samples << " samples, horizon " << horizon << ", " << steps
+     << " steps per combination, growth measured from step " << warmup << " (live heap from "
+#ifdef CCMKIT_SOAK_ASAN
+     << "ASan's allocator"
+#else
+     << "glibc's mallinfo2"
+#endif
+     << "). Bounds: live-heap growth <= " << max_heap_growth_kib << " KiB, RSS growth <= " << max_growth_kib
+     << " KiB, p99 / median <= " << max_ratio << ".\n";
   if (!report.empty()) write_file_atomically(report, md.str());
   std::cout << (ok ? "ccmkit_soak: all combinations passed\n" : "ccmkit_soak: FAILED\n");
   return ok ? 0 : 1;
