@@ -22,7 +22,7 @@ namespace {
 using namespace ccmkit;
 using namespace ccmkit::rmppi;
 using DI = DoubleIntegrator<double>;
-using Model = ControlAffineModel<DI, ForwardEuler>;
+using Model = DiscretizedSystem<DI, ForwardEuler>;
 using S2 = Settings<double, 2>;
 using Ccm = ccm::CcmFeedback<DI, 1>;
 

@@ -33,10 +33,10 @@ DoubleIntegrator<T> cast_system(const DoubleIntegrator<double>& d) {
   return s;
 }
 
-/// A ControlAffineModel (DiscretizedSystem) of Manchester3 or DoubleIntegrator in scalar T.
+/// A DiscretizedSystem of Manchester3 or DoubleIntegrator in scalar T.
 template <class T, template <class> class Sys, class Integ>
-rmppi::ControlAffineModel<Sys<T>, Integ> cast_model(const rmppi::ControlAffineModel<Sys<double>, Integ>& d) {
-  rmppi::ControlAffineModel<Sys<T>, Integ> m;
+DiscretizedSystem<Sys<T>, Integ> cast_model(const DiscretizedSystem<Sys<double>, Integ>& d) {
+  DiscretizedSystem<Sys<T>, Integ> m;
   m.system = cast_system<T>(d.system);
   m.dt = T(d.dt);
   return m;

@@ -82,7 +82,7 @@ struct RunResult {
 
 struct CircleTask {
   using Sys = DoubleIntegrator<double>;
-  using Model = rmppi::ControlAffineModel<Sys, ForwardEuler>;
+  using Model = DiscretizedSystem<Sys, ForwardEuler>;
   using Cost = rmppi::CircleCost<double>;
   static constexpr int kMetricTerms = 1;
   using Ccm = ccm::CcmFeedback<Sys, kMetricTerms>;
@@ -119,7 +119,7 @@ struct CircleTask {
 
 struct RegulationTask {
   using Sys = Manchester3<double>;
-  using Model = rmppi::ControlAffineModel<Sys, RungeKutta4>;
+  using Model = DiscretizedSystem<Sys, RungeKutta4>;
   using Cost = rmppi::QuadraticTrackingCost<double, 3>;
   static constexpr int kMetricTerms = 8;
   using Ccm = ccm::CcmFeedback<Sys, kMetricTerms>;

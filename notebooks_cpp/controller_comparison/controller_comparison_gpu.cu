@@ -28,13 +28,13 @@ struct GpuTypes;
 template <>
 struct GpuTypes<CircleTask> {
   using Sys = DoubleIntegrator<float>;
-  using Model = rmppi::ControlAffineModel<Sys, ForwardEuler>;
+  using Model = DiscretizedSystem<Sys, ForwardEuler>;
   using Cost = rmppi::CircleCost<float>;
 };
 template <>
 struct GpuTypes<RegulationTask> {
   using Sys = Manchester3<float>;
-  using Model = rmppi::ControlAffineModel<Sys, RungeKutta4>;
+  using Model = DiscretizedSystem<Sys, RungeKutta4>;
   using Cost = rmppi::QuadraticTrackingCost<float, 3>;
 };
 

@@ -63,9 +63,9 @@ template <class Controller>
 void last_sample_costs(const Controller& ctrl, std::vector<double>& real, std::vector<double>& nominal) {
   real.clear();
   nominal.clear();
-  if constexpr (requires { ctrl.last_costs(0); }) {  // rmppi::cuda::GpuRmppi: (0) S^real, (2) nominal open loop
-    for (auto v : ctrl.last_costs(0)) real.push_back(double(v));
-    for (auto v : ctrl.last_costs(2)) nominal.push_back(double(v));
+  if constexpr (requires { ctrl.last_open_loop_costs(); }) {  // rmppi::cuda::GpuRmppi (copies from the device)
+    for (auto v : ctrl.last_real_costs()) real.push_back(double(v));
+    for (auto v : ctrl.last_open_loop_costs()) nominal.push_back(double(v));
   } else {  // rmppi::Rmppi
     for (const auto& a : ctrl.last_augmented_costs()) {
       real.push_back(double(a.real));
@@ -210,7 +210,7 @@ template <class SysT, class IntegT, class CostT, int MetricTerms>
 struct BoundSystem {
   using Sys = SysT;
   using Integ = IntegT;
-  using Model = rmppi::ControlAffineModel<Sys, Integ>;
+  using Model = DiscretizedSystem<Sys, Integ>;
   using Cost = CostT;
   static constexpr int kMetricTerms = MetricTerms;
   using Ccm = ccm::CcmFeedback<Sys, MetricTerms>;

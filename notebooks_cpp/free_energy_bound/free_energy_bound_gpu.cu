@@ -22,7 +22,7 @@ namespace rc = rmppi::cuda;
 template <class System>
 CaseResult run_case_gpu_impl(const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
   using SysF = decltype(cast_system<float>(sys.model.system));
-  using Model = rmppi::ControlAffineModel<SysF, typename System::Integ>;
+  using Model = DiscretizedSystem<SysF, typename System::Integ>;
   using Cost = decltype(cast_cost<float>(sys.cost));
   const Model model = cast_model<float>(sys.model);
   const Cost cost = cast_cost<float>(sys.cost);

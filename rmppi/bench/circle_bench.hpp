@@ -12,7 +12,7 @@
 namespace ccmkit::rmppi::bench {
 
 using DI = DoubleIntegrator<double>;
-using Model = ControlAffineModel<DI, ForwardEuler>;
+using Model = DiscretizedSystem<DI, ForwardEuler>;
 using State = Vec<double, 4>;
 
 inline Model circle_model() {

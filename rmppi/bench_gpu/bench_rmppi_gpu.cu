@@ -32,9 +32,9 @@ using namespace ccmkit::rmppi;
 namespace {
 
 template <class S>
-using DIModel = ControlAffineModel<DoubleIntegrator<S>, ForwardEuler>;
+using DIModel = DiscretizedSystem<DoubleIntegrator<S>, ForwardEuler>;
 template <class S>
-using M3Model = ControlAffineModel<Manchester3<S>, ForwardEuler>;
+using M3Model = DiscretizedSystem<Manchester3<S>, ForwardEuler>;
 
 struct Timing {
   std::string name;

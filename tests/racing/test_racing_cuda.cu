@@ -279,7 +279,7 @@ void compare_mppi(const M& model, const std::string& what) {
     gpu.set_control_sequence(cpu.control_sequence());
     const auto rc_ = cpu.step(x);
     const auto rg = gpu.step(x);
-    costs = std::max(costs, rel_err(gpu.last_costs(0), cpu.last_costs()));
+    costs = std::max(costs, rel_err(gpu.last_costs(), cpu.last_costs()));
     fe = std::max(fe, std::abs(double(rg.free_energy_real) - double(rc_.free_energy_real)) /
                           std::max(1.0, std::abs(double(rc_.free_energy_real))));
     seq = std::max(seq, rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3));

@@ -15,7 +15,7 @@
 namespace ccmkit::rmppi::test {
 
 using DI = DoubleIntegrator<double>;
-using DIModel = ControlAffineModel<DI, ForwardEuler>;
+using DIModel = DiscretizedSystem<DI, ForwardEuler>;
 using State4 = Vec<double, 4>;
 using Control2 = Vec<double, 2>;
 using Gain = Mat<double, 2, 4>;

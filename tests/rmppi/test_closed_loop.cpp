@@ -136,7 +136,7 @@ struct DiffDrive {
   Control control_upper() const { return Control::Constant(2); }
 };
 static_assert(RolloutModel<DiffDrive>);
-static_assert(RolloutModel<ControlAffineModel<Manchester3<double>, RungeKutta4>>);
+static_assert(RolloutModel<DiscretizedSystem<Manchester3<double>, RungeKutta4>>);
 }  // namespace
 
 TEST_CASE("General step() models and RK4-discretised systems run in all three controllers", "[rmppi][models]") {
@@ -170,7 +170,7 @@ TEST_CASE("General step() models and RK4-discretised systems run in all three co
   CHECK(drive(tube) < 0.3);
 
   // Manchester-Slotine system with RK4 and iLQG gains: RMPPI regulates it towards 0.
-  using M3 = ControlAffineModel<Manchester3<double>, RungeKutta4>;
+  using M3 = DiscretizedSystem<Manchester3<double>, RungeKutta4>;
   M3 m3;
   m3.dt = 0.05;
   Settings<double, 1> s1;

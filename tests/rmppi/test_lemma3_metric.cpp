@@ -92,10 +92,11 @@ Outcome check_metric_form(const Model& model, const Cost& cost, const Fb& fb, co
 struct LinearTestModel {
   using Scalar = double;
   static constexpr int kNX = 2, kNU = 2;
-  using State = Vec<double, 2>;
-  using Control = Vec<double, 2>;
+  using State = Vec<double, kNX>;
+  using Control = Vec<double, kNU>;
   struct J {
-    Mat<double, 2, 2> A, B;
+    Mat<double, kNX, kNX> A;
+    Mat<double, kNX, kNU> B;
   };
   double dt = 0.1;
   J jacobians(const State&, const Control&) const { return {Mat<double, 2, 2>::Identity(), dt * Mat<double, 2, 2>::Identity()}; }
@@ -168,7 +169,7 @@ TEST_CASE("Lemma 3 metric form under exact contraction: double integrator, certi
 
 TEST_CASE("Lemma 3 metric form under the CCM law: Manchester-3 with the committed metric", "[rmppi][lemma3][metric]") {
   using Sys = Manchester3<double>;
-  using Model = ControlAffineModel<Sys, RungeKutta4>;
+  using Model = DiscretizedSystem<Sys, RungeKutta4>;
   const auto metric = ccm::to_polynomial_metric<double, 3, 8>(
       ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json", ccm::signature_of<Sys>()));
   ccm::CcmFeedbackSettings fs;

@@ -30,9 +30,9 @@ using ccmkit::test::scalar_rel;
 namespace {
 
 template <class S>
-using DIModel = ControlAffineModel<DoubleIntegrator<S>, ForwardEuler>;
+using DIModel = DiscretizedSystem<DoubleIntegrator<S>, ForwardEuler>;
 template <class S>
-using M3Model = ControlAffineModel<Manchester3<S>, ForwardEuler>;
+using M3Model = DiscretizedSystem<Manchester3<S>, ForwardEuler>;
 
 /// Worst errors over a run, reported with the test.
 struct Worst {
@@ -191,8 +191,9 @@ auto compare_rmppi = [](auto& cpu, auto& gpu, Worst& w) {
     nom.push_back(a.nominal);
     open.push_back(a.nominal_open_loop);
   }
-  w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), real), rel_err(gpu.last_costs(1), nom), rel_err(gpu.last_costs(2), open)});
-  w.weights = std::max(w.weights, rel_err(gpu.last_weights(1), cpu.last_weights()));  // nominal (mixed) weights
+  w.costs = std::max({w.costs, rel_err(gpu.last_real_costs(), real), rel_err(gpu.last_nominal_costs(), nom),
+                         rel_err(gpu.last_open_loop_costs(), open)});
+  w.weights = std::max(w.weights, rel_err(gpu.last_weights(), cpu.last_weights()));  // nominal (mixed) weights
   const auto& p = cpu.last_propagation();
   if (!p.free_energies.empty()) {
     const auto fg = gpu.last_candidate_free_energies();
@@ -212,8 +213,8 @@ auto rmppi_checks(Cpu& cpu, Gpu& gpu) {
 /// Tube-MPPI: the same reset decision, both cost arrays, the weights of the system that updated U.
 auto compare_tube = [](auto& cpu, auto& gpu, const auto& rc, const auto& rg, Worst& w) {
   REQUIRE(rc.nominal_reset == rg.nominal_reset);
-  w.costs = std::max({w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()), rel_err(gpu.last_costs(1), cpu.last_real_costs())});
-  w.weights = std::max(w.weights, rel_err(gpu.last_weights(rc.nominal_reset ? 1 : 0), cpu.last_weights()));
+  w.costs = std::max({w.costs, rel_err(gpu.last_costs(), cpu.last_costs()), rel_err(gpu.last_real_costs(), cpu.last_real_costs())});
+  w.weights = std::max(w.weights, rel_err(rc.nominal_reset ? gpu.last_real_weights() : gpu.last_nominal_weights(), cpu.last_weights()));
 };
 
 }  // namespace
@@ -234,8 +235,8 @@ TEMPLATE_TEST_CASE("GPU MPPI reproduces the CPU MPPI (double integrator)", "[rmp
       cpu, gpu, x0, 4,
       [&](const auto& rc, const auto& rg, Worst& w) {
         compare_nominal_free_energy(rc, rg, w);
-        w.costs = std::max(w.costs, rel_err(gpu.last_costs(0), cpu.last_costs()));
-        w.weights = std::max(w.weights, rel_err(gpu.last_weights(0), cpu.last_weights()));
+        w.costs = std::max(w.costs, rel_err(gpu.last_costs(), cpu.last_costs()));
+        w.weights = std::max(w.weights, rel_err(gpu.last_weights(), cpu.last_weights()));
       },
       smooth_kick<4>());
   w.print(sizeof(S) == 4 ? "MPPI float" : "MPPI double");

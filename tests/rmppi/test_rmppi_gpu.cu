@@ -15,7 +15,7 @@ using namespace ccmkit;
 using namespace ccmkit::rmppi;
 
 namespace {
-using Model = ControlAffineModel<DoubleIntegrator<double>, ForwardEuler>;
+using Model = DiscretizedSystem<DoubleIntegrator<double>, ForwardEuler>;
 using State = Vec<double, 4>;
 using Control = Vec<double, 2>;
 using Fb = ilqg::GainScheduleFeedback<Model>;

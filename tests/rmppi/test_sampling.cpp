@@ -378,3 +378,45 @@ TEST_CASE("Lemma 3 core: F(x_0) <= F(x*_0) + (L_phi gamma^T + L_q sum gamma^t) |
     }
   }
 }
+
+TEST_CASE("Step phases shared by both back ends: shift, nominal trajectory, Tube-MPPI reset rule", "[rmppi][phases]") {
+  std::mt19937_64 rng(20);
+  std::normal_distribution<double> G(0.0, 1.0);
+  const DIModel m = di_model();
+  Settings<double, 2> s;
+  s.control_lower = Vec<double, 2>::Constant(-1.5);
+  s.control_upper = Vec<double, 2>::Constant(2.0);
+  const auto c = rmppi::detail::make_constants(m, s);
+  for (int trial = 0; trial < 50; ++trial) {
+    const int T = 1 + static_cast<int>(rng() % 20);
+    std::vector<Vec<double, 2>> U(static_cast<std::size_t>(T));
+    for (auto& u : U) u = Vec<double, 2>(3.0 * G(rng), 3.0 * G(rng));
+    const Vec<double, 2> fill(G(rng), G(rng));
+    // Shift: in place, ascending, equals a rotation by one with the fill appended.
+    std::vector<Vec<double, 2>> rotated = U;
+    std::rotate(rotated.begin(), rotated.begin() + 1, rotated.end());
+    rotated.back() = fill;
+    std::vector<Vec<double, 2>> shifted = U;
+    for (int t = 0; t < T; ++t) shifted[static_cast<std::size_t>(t)] = shifted_control(shifted.data(), t, T, fill);
+    for (int t = 0; t < T; ++t) CHECK(shifted[static_cast<std::size_t>(t)] == rotated[static_cast<std::size_t>(t)]);
+    // Nominal trajectory: x_{t+1} = x_t + dt (f(x_t) + B u_t) with u_t clamped to the box (the
+    // double integrator's Euler step written out: p += dt v, v += dt u).
+    const Vec<double, 4> x0(G(rng), G(rng), G(rng), G(rng));
+    std::vector<Vec<double, 4>> xs(static_cast<std::size_t>(T) + 1);
+    nominal_trajectory(m, c, x0, U.data(), T, xs.data());
+    Vec<double, 4> x = x0;
+    CHECK(xs[0] == x0);
+    for (int t = 0; t < T; ++t) {
+      const Vec<double, 2> u = U[static_cast<std::size_t>(t)].cwiseMax(Vec<double, 2>::Constant(-1.5)).cwiseMin(Vec<double, 2>::Constant(2.0));
+      Vec<double, 4> xn;
+      xn << x(0) + m.dt * x(2), x(1) + m.dt * x(3), x(2) + m.dt * u(0), x(3) + m.dt * u(1);
+      x = xn;
+      CHECK((xs[static_cast<std::size_t>(t) + 1] - x).norm() <= 1e-12 * (1.0 + x.norm()));
+    }
+  }
+  // Tube-MPPI's rule: reset exactly when F_real - F_nominal < alpha (strict).
+  CHECK(tube_nominal_reset(10.0, 5.0, 5.5));
+  CHECK_FALSE(tube_nominal_reset(10.0, 5.0, 5.0));
+  CHECK_FALSE(tube_nominal_reset(10.0, 5.0, 4.0));
+  CHECK(tube_nominal_reset(-3.0, 5.0, 0.0));
+}

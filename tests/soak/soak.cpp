@@ -40,7 +40,7 @@ using namespace ccmkit::rmppi;
 namespace {
 
 using DI = DoubleIntegrator<double>;
-using Model = ControlAffineModel<DI, ForwardEuler>;
+using Model = DiscretizedSystem<DI, ForwardEuler>;
 using State = Vec<double, 4>;
 using Control = Vec<double, 2>;
 using Ilqg = IlqgTrackingFeedback<Model>;

@@ -45,31 +45,15 @@
 #include <vector>
 
 #include "ccmkit/rmppi/costs.hpp"
+#include "ccmkit/rmppi/feedback.hpp"
+#include "ccmkit/rmppi/lemma3.hpp"
 #include "ccmkit/rmppi/model.hpp"
 #include "ccmkit/rmppi/sampling.hpp"
 #include "ccmkit/rmppi/settings.hpp"
+#include "ccmkit/rmppi/step_report.hpp"
 #include "ccmkit/rmppi/thread_pool.hpp"
 
 namespace ccmkit::rmppi {
-
-/// Supplies the tracking feedback used by Tube-MPPI and RMPPI. update() receives the nominal
-/// trajectory (T+1 states from x*_0 under U without noise, and the T controls of U) before every
-/// sampling pass; feedback() returns the trivially copyable feedback the rollouts evaluate.
-template <class P, class M>
-concept FeedbackProvider = RolloutModel<M> &&
-    requires(P& p, const P& cp, const typename M::State* xs, const typename M::Control* us, int T) {
-      p.update(xs, us, T);
-      requires RolloutFeedback<std::decay_t<decltype(cp.feedback())>, M>;
-    };
-
-/// A feedback that does not depend on the nominal trajectory (none, a fixed gain, CCM).
-template <class FB>
-struct FixedFeedback {
-  FB fb{};
-  template <class X, class U>
-  void update(const X* /*xs*/, const U* /*us*/, int /*T*/) {}
-  const FB& feedback() const { return fb; }
-};
 
 namespace detail {
 
@@ -91,6 +75,14 @@ void require_finite_result(const V& v, std::string_view what) {
   for (Eigen::Index i = 0; i < v.size(); ++i) s += (i ? ", " : "") + std::to_string(double(v(i)));
   throw std::runtime_error("rmppi controller step: " + std::string(what) + " (" + s +
                            ") is not finite (model or feedback returned NaN/inf); the controller is unchanged");
+}
+
+/// std::runtime_error naming the first non-finite state of a nominal trajectory (the message is
+/// built only on failure: no allocation per step).
+template <class State>
+void require_finite_trajectory(const std::vector<State>& xs) {
+  for (std::size_t t = 1; t < xs.size(); ++t)
+    if (!xs[t].allFinite()) require_finite_result(xs[t], "nominal trajectory state " + std::to_string(t));
 }
 
 template <RolloutModel M>
@@ -124,40 +116,6 @@ void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S l
 }
 
 }  // namespace detail
-
-/// Lemma 3's right-hand sides (settings.hpp, Lemma3Terms) for real state x, nominal x_nom, applied u,
-/// F_MC(x_nom) and F_MC(x), the estimated Monte-Carlo error and the gamma in use: the one
-/// implementation the CPU and GPU controllers report.
-template <RolloutModel M>
-Lemma3Terms<typename M::Scalar> lemma3_terms(const M& model, const Settings<typename M::Scalar, M::kNU>& settings,
-                                             const typename M::State& x, const typename M::State& x_nom,
-                                             const typename M::Control& u, typename M::Scalar f_nominal,
-                                             typename M::Scalar f_real, typename M::Scalar mc_error,
-                                             typename M::Scalar gamma) {
-  using S = typename M::Scalar;
-  const auto& l = settings.lemma3;
-  const int T = settings.horizon;
-  Lemma3Terms<S> r;
-  r.alpha_minus_free_energy_nominal = settings.alpha - f_nominal;
-  r.alpha_minus_free_energy_real = settings.alpha - f_real;
-  r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
-  r.gamma = gamma;
-  const S gT = std::pow(gamma, S(T));
-  const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T) : (S(1) - gT) / (S(1) - gamma);
-  r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
-  r.d_f = (model.step(x, u) - x).norm() + (x_nom - x).norm();
-  const S common = S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
-  r.rhs = r.alpha_minus_free_energy_nominal + common;
-  r.rhs_proof = r.alpha_minus_free_energy_real + common;
-  return r;
-}
-
-/// gamma for Lemma 3: settings.lemma3.gamma when set (> 0), else `fallback` (1 for MPPI and
-/// Tube-MPPI, RMPPI's running contraction estimate).
-template <class S, int NU>
-S lemma3_gamma(const Settings<S, NU>& settings, S fallback) {
-  return settings.lemma3.gamma > S(0) ? settings.lemma3.gamma : fallback;
-}
 
 /// Completes a step report whose u_applied and x_nominal are set: F_MC and standard errors of the
 /// real and nominal systems, the effective sample count of the weights that updated U, and Lemma 3
@@ -283,8 +241,8 @@ class SamplerCore {
   }
 
   static void shift(std::vector<Control>& U, const Control& fill) {
-    std::rotate(U.begin(), U.begin() + 1, U.end());
-    U.back() = fill;
+    const int T_ = static_cast<int>(U.size());
+    for (int t = 0; t < T_; ++t) U[static_cast<std::size_t>(t)] = shifted_control(U.data(), t, T_, fill);
   }
   Control fill() const { return clamp_box(settings_.shift_fill, consts_); }
 
@@ -403,7 +361,7 @@ class TubeMppi : public SamplerCore<M, C> {
     const FreeEnergy<S> f_nom = free_energy(s.costs.data(), this->N(), lambda);
     const FreeEnergy<S> f_real = free_energy(s.costs_real.data(), this->N(), lambda);
     Report r;
-    r.nominal_reset = f_real.value - f_nom.value < this->settings_.alpha;
+    r.nominal_reset = tube_nominal_reset(f_real.value, f_nom.value, this->settings_.alpha);
     const State xn = r.nominal_reset ? x : x_start;
     if (r.nominal_reset) {
       detail::normalised_weights(s.costs_real, f_real, lambda, s.weights);
@@ -413,12 +371,8 @@ class TubeMppi : public SamplerCore<M, C> {
     this->weighted_update(this->U_, s.weights, s.eps, s.U);
     Base::require_finite_sequence(s.U, "updated control");
     xs_scratch_.resize(s.U.size() + 1);
-    xs_scratch_[0] = xn;
-    for (std::size_t t = 0; t < s.U.size(); ++t) {
-      xs_scratch_[t + 1] = this->model_.step(xs_scratch_[t], s.U[t]);
-      if (!xs_scratch_[t + 1].allFinite())  // the message is built only on failure (no allocation per step)
-        detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
-    }
+    nominal_trajectory(this->model_, this->consts_, xn, s.U.data(), this->T(), xs_scratch_.data());
+    detail::require_finite_trajectory(xs_scratch_);
     provider_scratch_ = provider_;  // copy-assignment reuses the scratch copy's storage
     provider_scratch_.update(xs_scratch_.data(), s.U.data(), this->T());
     const auto fb = provider_scratch_.feedback();
@@ -558,12 +512,8 @@ class Rmppi : public SamplerCore<M, C> {
 
     // Feedback along the nominal trajectory (into the scratch copy of the provider).
     xs_scratch_.resize(u_start_.size() + 1);
-    xs_scratch_[0] = xn;
-    for (std::size_t t = 0; t < u_start_.size(); ++t) {
-      xs_scratch_[t + 1] = this->model_.step(xs_scratch_[t], clamp_box(u_start_[t], this->consts_));
-      if (!xs_scratch_[t + 1].allFinite())  // the message is built only on failure (no allocation per step)
-        detail::require_finite_result(xs_scratch_[t + 1], "nominal trajectory state " + std::to_string(t + 1));
-    }
+    nominal_trajectory(this->model_, this->consts_, xn, u_start_.data(), this->T(), xs_scratch_.data());
+    detail::require_finite_trajectory(xs_scratch_);
     provider_scratch_ = provider_;  // copy-assignment reuses the scratch copy's storage
     provider_scratch_.update(xs_scratch_.data(), u_start_.data(), this->T());
     const auto fb = provider_scratch_.feedback();

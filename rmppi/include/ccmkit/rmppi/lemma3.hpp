@@ -1,6 +1,8 @@
 #pragma once
-// Helpers for the inputs of Lemma 3 (the free-energy growth bound, settings.hpp: Lemma3Settings),
-// and the pieces of its right-hand side in any distance (docs/lemma3.md derives each):
+// Lemma 3 (the free-energy growth bound): its right-hand side for one step (lemma3_terms, the one
+// implementation the CPU and GPU controllers report; inputs in settings.hpp: Lemma3Settings,
+// result in step_report.hpp: Lemma3Terms), helpers for its inputs, and the pieces of its
+// right-hand side in any distance (docs/lemma3.md derives each):
 //  - lemma3_growth_factor / lemma3_bound: the bound from its constants and the two distances of
 //    D_F, the same formula for the Euclidean form (distances ||.||) and the metric form (geodesic
 //    distances d_M, lemma3_metric.hpp);
@@ -17,10 +19,48 @@
 #include <string>
 #include <vector>
 
+#include "ccmkit/rmppi/model.hpp"
 #include "ccmkit/rmppi/sampling.hpp"
+#include "ccmkit/rmppi/settings.hpp"
+#include "ccmkit/rmppi/step_report.hpp"
 #include "ccmkit/systems/config.hpp"
 
 namespace ccmkit::rmppi {
+
+/// Lemma 3's right-hand sides (step_report.hpp, Lemma3Terms) for real state x, nominal x_nom, applied u,
+/// F_MC(x_nom) and F_MC(x), the estimated Monte-Carlo error and the gamma in use: the one
+/// implementation the CPU and GPU controllers report.
+template <RolloutModel M>
+Lemma3Terms<typename M::Scalar> lemma3_terms(const M& model, const Settings<typename M::Scalar, M::kNU>& settings,
+                                             const typename M::State& x, const typename M::State& x_nom,
+                                             const typename M::Control& u, typename M::Scalar f_nominal,
+                                             typename M::Scalar f_real, typename M::Scalar mc_error,
+                                             typename M::Scalar gamma) {
+  using S = typename M::Scalar;
+  const auto& l = settings.lemma3;
+  const int T = settings.horizon;
+  Lemma3Terms<S> r;
+  r.alpha_minus_free_energy_nominal = settings.alpha - f_nominal;
+  r.alpha_minus_free_energy_real = settings.alpha - f_real;
+  r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
+  r.gamma = gamma;
+  const S gT = std::pow(gamma, S(T));
+  const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T) : (S(1) - gT) / (S(1) - gamma);
+  r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
+  r.d_f = (model.step(x, u) - x).norm() + (x_nom - x).norm();
+  const S common = S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
+  r.rhs = r.alpha_minus_free_energy_nominal + common;
+  r.rhs_proof = r.alpha_minus_free_energy_real + common;
+  return r;
+}
+
+/// gamma for Lemma 3: settings.lemma3.gamma when set (> 0), else `fallback` (1 for MPPI and
+/// Tube-MPPI, RMPPI's running contraction estimate).
+template <class S, int NU>
+S lemma3_gamma(const Settings<S, NU>& settings, S fallback) {
+  return settings.lemma3.gamma > S(0) ? settings.lemma3.gamma : fallback;
+}
+
 
 /// Empirical Lipschitz constant of a scalar function f on the box [lo, hi]: the largest
 /// |f(a) - f(b)| / ||a - b|| over `pairs` random pairs, half of them at distance ~ `local_scale`

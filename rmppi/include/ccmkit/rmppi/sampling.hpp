@@ -25,6 +25,7 @@
 #include <cmath>
 
 #include "ccmkit/rmppi/costs.hpp"
+#include "ccmkit/rmppi/feedback.hpp"
 #include "ccmkit/rmppi/model.hpp"
 #include "ccmkit/rmppi/philox.hpp"
 
@@ -63,9 +64,36 @@ CCMKIT_HD inline S mixed_cost(S s_nominal, S s_hat, S alpha) {
   return S(0.5) * s_nominal + S(0.5) * (m > s_nominal ? m : s_nominal);
 }
 
+/// Tube-MPPI's reset rule (the one implementation of the CPU step and the GPU kernels): the nominal
+/// state is reset to the real one, and U takes the real system's update, when the real free energy
+/// is within alpha of the nominal's, F_MC(x) - F_MC(x*) < alpha.
+template <class S>
+CCMKIT_HD inline bool tube_nominal_reset(S free_energy_real, S free_energy_nominal, S alpha) {
+  return free_energy_real - free_energy_nominal < alpha;
+}
+
 template <class S, int NU>
 CCMKIT_HD inline Vec<S, NU> clamp_box(const Vec<S, NU>& u, const SamplerConstants<S, NU>& c) {
   return u.cwiseMax(c.lower).cwiseMin(c.upper);
+}
+
+/// The shift at the end of a step (Algorithm 3: U_{t} <- U_{t+1}, the last entry <- fill): entry t
+/// of the shifted sequence. The CPU shifts in place (ascending t), the GPU kernels write it from
+/// another buffer or in place; both call this.
+template <class Control>
+CCMKIT_HD inline Control shifted_control(const Control* U, int t, int T, const Control& fill) {
+  return t + 1 < T ? U[t + 1] : fill;
+}
+
+/// The nominal trajectory under U without noise or feedback: xs[0] = x0 and
+/// xs[t + 1] = step(xs[t], clamp(U[t])) for t < T (T + 1 states; the iLQG gains are computed along
+/// it). One implementation for the CPU controllers and the GPU end-of-step kernels.
+template <RolloutModel M>
+CCMKIT_HD inline void nominal_trajectory(const M& model, const SamplerConstants<typename M::Scalar, M::kNU>& c,
+                                         const typename M::State& x0, const typename M::Control* U, int T,
+                                         typename M::State* xs) {
+  xs[0] = x0;
+  for (int t = 0; t < T; ++t) xs[t + 1] = model.step(xs[t], clamp_box(U[t], c));
 }
 
 /// Algorithm 3's candidate i of R (R odd, h = (R - 1)/2) on the polyline from the previous nominal

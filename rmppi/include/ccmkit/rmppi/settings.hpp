@@ -1,5 +1,6 @@
 #pragma once
-// Plain settings structs of the MPPI family, their validation and the per-step report.
+// Plain settings structs of the MPPI family and their validation (the per-step report is in
+// step_report.hpp).
 
 #include <cmath>
 #include <cstdint>
@@ -139,38 +140,5 @@ void validate(const Settings<S, NU>& s) {
   if (!(l.mc_error_sigmas > S(0))) fail("lemma3.mc_error_sigmas", fmt(l.mc_error_sigmas), "> 0");
   if (!(l.disturbance_bound >= S(0))) fail("lemma3.disturbance_bound", fmt(l.disturbance_bound), ">= 0");
 }
-
-/// Terms of Lemma 3's right-hand side for one step, a bound on F_MC(x_1) - F_MC(x_0):
-/// rhs = (alpha - F_MC(x*_0)) + 2 E_M^V + c (L_phi gamma^T + L_q sum_{t<T} gamma^t) (D_F + D),
-/// D_F = ||step(x_0, u) - x_0|| + ||x*_0 - x_0|| with u the applied control.
-/// The paper's statement has alpha - F_MC(x*_0) (rhs); its proof ends with F_MC(x_1) < alpha + 2 E_M^V
-/// + growth (D_F + D) and subtracts the REAL state's estimate F_MC(x_0), which gives rhs_proof. The
-/// two differ by F_MC(x_0) - F_MC(x*_0); the statement's form is not implied by the proof when
-/// F_MC(x*_0) > F_MC(x_0). Both are reported so that either can be tested.
-template <class S>
-struct Lemma3Terms {
-  S alpha_minus_free_energy_nominal = S(0);  ///< alpha - F_MC(x*_0) (the statement)
-  S alpha_minus_free_energy_real = S(0);     ///< alpha - F_MC(x_0) (the proof)
-  S mc_error_bound = S(0);  ///< E_M^V used
-  S gamma = S(1);           ///< gamma used
-  S growth_factor = S(0);   ///< c (L_phi gamma^T + L_q sum_{t<T} gamma^t)
-  S d_f = S(0);             ///< D_F(x_0, x*_0, u)
-  S rhs = S(0);        ///< the statement's right-hand side
-  S rhs_proof = S(0);  ///< the proof's right-hand side (alpha - F_MC(x_0) in place of alpha - F_MC(x*_0))
-};
-
-/// What every controller step reports.
-template <class S, int NX, int NU>
-struct StepReport {
-  Vec<S, NU> u_applied = Vec<S, NU>::Zero();
-  Vec<S, NX> x_nominal = Vec<S, NX>::Zero();  ///< nominal state the sampler used (MPPI: the real)
-  S free_energy_real = S(0);                  ///< F_MC at the real state
-  S free_energy_nominal = S(0);               ///< F_MC at the nominal state
-  S std_error_real = S(0), std_error_nominal = S(0);  ///< delta-method standard errors of F_MC
-  S effective_samples = S(0);                 ///< ESS of the weights that updated U
-  int candidate = -1;                         ///< RMPPI: chosen candidate (-1: not applicable)
-  bool nominal_reset = false;                 ///< Tube-MPPI: x* reset to x; RMPPI: candidate R-1 (= x)
-  Lemma3Terms<S> lemma3{};
-};
 
 }  // namespace ccmkit::rmppi

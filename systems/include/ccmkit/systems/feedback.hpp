@@ -8,6 +8,9 @@
 // whose call operator is __host__ __device__, so RMPPI evaluates the very same code inside its CPU
 // and GPU rollouts. Feedback never saturates the total control itself unless it says so; the
 // caller clamps u to the actuator box.
+// How the MPPI family evaluates such laws inside rollouts, and the providers that update them along
+// the nominal trajectory on the CPU and the GPU, are in rmppi/feedback.hpp (the one header of the
+// feedback concepts; the zero law is rmppi::NoFeedback).
 
 #include <concepts>
 
@@ -21,15 +24,5 @@ concept TrackingFeedback = ControlAffineSystem<Sys> &&
              const typename Sys::Control& u_nom) {
       { fb(t, x, x_nom, u_nom) } -> std::convertible_to<typename Sys::Control>;
     };
-
-/// No feedback (plain MPPI / open-loop rollouts).
-template <ControlAffineSystem Sys>
-struct ZeroFeedback {
-  CCMKIT_HD typename Sys::Control operator()(int /*t*/, const typename Sys::State& /*x*/,
-                                             const typename Sys::State& /*x_nom*/,
-                                             const typename Sys::Control& /*u_nom*/) const {
-    return Sys::Control::Zero();
-  }
-};
 
 }  // namespace ccmkit

@@ -20,13 +20,10 @@
 // Pointers inside models, costs and feedback (cost maps, references) must point to device memory.
 // After changing the cost (set_cost) the graph is re-captured at the next step.
 //
-// GPU feedback providers (Tube-MPPI and RMPPI): a host object with
-//   void allocate(int T);      // device memory for a horizon T
-//   View view() const;         // trivially copyable, passed to kernels, with
-//     __device__ bool update(const State* xs, const Control* us, int T) const;  // one thread
-//     CCMKIT_HD <feedback> feedback() const;  // a RolloutFeedback for the rollouts
-// GpuFixedFeedback<FB> (no update: CCM, fixed gains, none) and GpuIlqgFeedback<Model> (the ilqg
-// module's tracking_gain_recursion along the nominal trajectory, as IlqgTrackingFeedback on the CPU).
+// GPU feedback providers (Tube-MPPI and RMPPI) satisfy GpuFeedbackProvider (rmppi/feedback.hpp,
+// where every feedback concept of both back ends is defined): GpuFixedFeedback<FB> (no update: CCM,
+// fixed gains, none) and GpuIlqgFeedback<Model> (the ilqg module's tracking_gain_recursion along
+// the nominal trajectory, as IlqgTrackingFeedback on the CPU).
 //
 // Exception safety (the strong guarantee of the CPU controllers, controllers.hpp): step() validates
 // the measured state before anything is copied, and the kernels update the sequence, the nominal
@@ -55,6 +52,7 @@
 #include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/rmppi/cuda/device_memory.cuh"
 #include "ccmkit/rmppi/cuda/kernels.cuh"
+#include "ccmkit/rmppi/feedback.hpp"
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
 
 namespace ccmkit::rmppi::cuda {
@@ -234,10 +232,6 @@ class GpuSamplerCore {
     h.back() = clamp_box(settings_.shift_fill, consts_);
     check(cudaMemcpy(U_.data(), h.data(), sizeof(Control) * h.size(), cudaMemcpyHostToDevice), "upload U");
   }
-  /// Downloads cost array `array` of the last step (N values; see each controller for the layout).
-  std::vector<S> last_costs(int array = 0) const { return download_array(costs_, array); }
-  /// Downloads the normalised weights of cost array `array` (where the step computed them).
-  std::vector<S> last_weights(int array = 0) const { return download_array(weights_, array); }
 
  protected:
   int T() const { return settings_.horizon; }
@@ -361,6 +355,12 @@ class GpuSamplerCore {
   };
   std::vector<Snapshot> snapshots_;
 
+  /// Downloads the total costs of pass `slot` (PassSlot) of the last step: N values. The controllers
+  /// expose them under names (last_costs(), last_real_costs(), ...), copied on demand.
+  std::vector<S> download_costs(int slot) const { return download_array(costs_, slot); }
+  /// Downloads the normalised weights of pass `slot` (where the step computed them).
+  std::vector<S> download_weights(int slot) const { return download_array(weights_, slot); }
+
  private:
   std::vector<S> download_array(const DeviceBuffer<S>& b, int array) const {
     const std::size_t n = static_cast<std::size_t>(N());
@@ -373,7 +373,7 @@ class GpuSamplerCore {
   }
 };
 
-/// MPPI on the GPU. last_costs(0): total costs; last_weights(0): their weights.
+/// MPPI on the GPU.
 template <RolloutModel M, class C>
   requires RolloutCost<C, M>
 class GpuMppi : public GpuSamplerCore<M, C> {
@@ -388,11 +388,16 @@ class GpuMppi : public GpuSamplerCore<M, C> {
   GpuMppi(const M& model, const C& cost, const SettingsType& settings, const GpuSettings& gpu = {})
       : Base(model, cost, settings, gpu, 1) {}
 
+  /// Total costs of the last pass (as Mppi::last_costs, copied from the device).
+  std::vector<S> last_costs() const { return this->download_costs(PassSlot::kMppi); }
+  /// Their normalised weights (as Mppi::last_weights).
+  std::vector<S> last_weights() const { return this->download_weights(PassSlot::kMppi); }
+
   /// One iteration at x, apply U[0], shift (as Mppi::step).
   Report step(const State& x) {
     const auto& o = this->run(x, false, [this](cudaStream_t s) { enqueue(s); });
     Report r = Base::base_report(o);
-    const FreeEnergy<S>& f = o.free_energy[0];
+    const FreeEnergy<S>& f = o.free_energy[PassSlot::kMppi];
     complete_report(this->model_, this->settings_, x, f, f, f.effective_samples, f.value,
                     lemma3_gamma(this->settings_, S(1)), r);
     return r;
@@ -416,9 +421,9 @@ class GpuMppi : public GpuSamplerCore<M, C> {
   }
 };
 
-/// Tube-MPPI on the GPU. last_costs(0): nominal, last_costs(1): real (same noise).
+/// Tube-MPPI on the GPU.
 template <RolloutModel M, class C, class P>
-  requires RolloutCost<C, M>
+  requires RolloutCost<C, M> && GpuFeedbackProvider<P, M>
 class GpuTubeMppi : public GpuSamplerCore<M, C> {
   using Base = GpuSamplerCore<M, C>;
 
@@ -435,6 +440,14 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
   }
 
   P& provider() { return provider_; }
+  /// Total costs of the last pass from the nominal state (as TubeMppi::last_costs).
+  std::vector<S> last_costs() const { return this->download_costs(PassSlot::kTubeNominal); }
+  /// Total costs of the last pass from the real state, same noise (as TubeMppi::last_real_costs).
+  std::vector<S> last_real_costs() const { return this->download_costs(PassSlot::kTubeReal); }
+  /// Normalised weights of the nominal pass and of the real pass; U took the real ones when the
+  /// step reported nominal_reset (TubeMppi::last_weights holds whichever updated U).
+  std::vector<S> last_nominal_weights() const { return this->download_weights(PassSlot::kTubeNominal); }
+  std::vector<S> last_real_weights() const { return this->download_weights(PassSlot::kTubeReal); }
   State nominal_state() const { return this->download_nominal(); }
   void set_nominal_state(const State& x) {
     this->upload_nominal(x);
@@ -460,7 +473,7 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
     initialised_ = true;
     const auto& o = *out;
     Report r = Base::base_report(o);
-    const FreeEnergy<S>&f_nom = o.free_energy[0], &f_real = o.free_energy[1];
+    const FreeEnergy<S>&f_nom = o.free_energy[PassSlot::kTubeNominal], &f_real = o.free_energy[PassSlot::kTubeReal];
     r.nominal_reset = o.nominal_reset != 0;
     const FreeEnergy<S>& f_used = r.nominal_reset ? f_real : f_nom;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_used.effective_samples, f_used.value,
@@ -489,10 +502,9 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
   bool initialised_ = false;
 };
 
-/// Robust MPPI on the GPU (Algorithms 1-3). last_costs(0): S^real, (1): S^nom (mixed),
-/// (2): nominal open loop; last_weights(0) and (1) their weights; last_candidate_costs(): R x Nc.
+/// Robust MPPI on the GPU (Algorithms 1-3). last_candidate_costs(): R x Nc.
 template <RolloutModel M, class C, class P>
-  requires RolloutCost<C, M>
+  requires RolloutCost<C, M> && GpuFeedbackProvider<P, M>
 class GpuRmppi : public GpuSamplerCore<M, C> {
   using Base = GpuSamplerCore<M, C>;
 
@@ -519,6 +531,17 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
   }
 
   P& provider() { return provider_; }
+  /// S^real of the last step: the augmented rollouts' real-system costs (Algorithm 2).
+  std::vector<S> last_real_costs() const { return this->download_costs(PassSlot::kRmppiReal); }
+  /// S^nom of the last step: Lemma 1's mixed cost, whose weights update U.
+  std::vector<S> last_nominal_costs() const { return this->download_costs(PassSlot::kRmppiNominal); }
+  /// The nominal system's open-loop costs with the likelihood-ratio term (same noise): F_MC(x*) as in
+  /// Algorithm 3.
+  std::vector<S> last_open_loop_costs() const { return this->download_costs(PassSlot::kRmppiOpenLoop); }
+  /// Weights of S^real (they give the applied control's noise term) and of S^nom (they update U; as
+  /// Rmppi::last_weights).
+  std::vector<S> last_real_weights() const { return this->download_weights(PassSlot::kRmppiReal); }
+  std::vector<S> last_weights() const { return this->download_weights(PassSlot::kRmppiNominal); }
   State nominal_state() const { return this->download_nominal(); }
   /// Sets x* (and skips the next nominal state propagation, as on the first call).
   void set_nominal_state(const State& x) {
@@ -562,7 +585,8 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
     Report r = Base::base_report(o);
     r.candidate = o.candidate;
     r.nominal_reset = o.nominal_reset != 0;
-    const FreeEnergy<S>&f_real = o.free_energy[0], &f_mixed = o.free_energy[1], &f_nom = o.free_energy[2];
+    const FreeEnergy<S>&f_real = o.free_energy[PassSlot::kRmppiReal], &f_mixed = o.free_energy[PassSlot::kRmppiNominal],
+                       &f_nom = o.free_energy[PassSlot::kRmppiOpenLoop];
     if (o.contraction >= S(0) && std::isfinite(double(o.contraction))) gamma_estimate_ = o.contraction;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_mixed.effective_samples, f_nom.value,
                     lemma3_gamma(this->settings_, gamma_estimate_), r);
@@ -587,8 +611,8 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
                                                                  this->fe_.data(), this->weights_.data(), 3u);
     // U_new from the nominal (mixed) weights; sum_n w^real_n eps^n_0 for the applied control.
     weighted_update_kernel<<<T, this->gpu_.reduction_block, 0, s>>>(
-        c0, this->iteration_dev_.data(), this->U_.data(), this->weights_.data() + N,
-        static_cast<const FreeEnergy<S>*>(nullptr), this->weights_.data(), T, N, this->U_new_.data(), this->first_.data());
+        c0, this->iteration_dev_.data(), this->U_.data(), this->weights_.data() + PassSlot::kRmppiNominal * N,
+        static_cast<const FreeEnergy<S>*>(nullptr), this->weights_.data() + PassSlot::kRmppiReal * N, T, N, this->U_new_.data(), this->first_.data());
     rmppi_finalize_kernel<M><<<1, this->gpu_.reduction_block, 0, s>>>(
         view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(), this->U_.data(),
         this->U_new_.data(), this->first_.data(), T, N, contraction_.data(), this->fe_.data(), this->d_out_.data());

@@ -30,12 +30,23 @@ struct StepInput {
   int propagate = 0;                  ///< RMPPI: run the nominal state propagation this step
 };
 
+/// The sampling passes of a step, by name: the slot of each in StepOutput::free_energy and in the
+/// controllers' cost and weight arrays (slot k holds samples [k N, (k + 1) N)).
+struct PassSlot {
+  static constexpr int kMppi = 0;          ///< MPPI: its one pass
+  static constexpr int kTubeNominal = 0;   ///< Tube-MPPI: from the nominal state
+  static constexpr int kTubeReal = 1;      ///< Tube-MPPI: from the real state (same noise)
+  static constexpr int kRmppiReal = 0;     ///< RMPPI: S^real (augmented rollout, real system)
+  static constexpr int kRmppiNominal = 1;  ///< RMPPI: S^nom, Lemma 1's mixed cost (updates U)
+  static constexpr int kRmppiOpenLoop = 2; ///< RMPPI: the nominal system open loop
+};
+
 /// What the device writes at the end of each step: the one device-to-host copy of an iteration.
 template <class S, int NX, int NU>
 struct StepOutput {
   Vec<S, NU> u_applied = Vec<S, NU>::Zero();
   Vec<S, NX> x_nominal = Vec<S, NX>::Zero();
-  /// MPPI: [0]; Tube-MPPI: [0] nominal, [1] real; RMPPI: [0] real, [1] nominal (mixed), [2] nominal (open loop).
+  /// One entry per sampling pass, indexed by PassSlot.
   FreeEnergy<S> free_energy[3];
   S contraction = S(-1);  ///< RMPPI: max over rollouts of the augmented-rollout contraction estimate
   int candidate = -1;
@@ -189,8 +200,8 @@ __global__ void free_energy_kernel(const S* costs, int stride, int n, S lambda, 
 }
 
 /// Block t: U_out[t] = clamp(U[t] + sum_n w_n eps(n, t)) with the noise regenerated from its key.
-/// Tube-MPPI (tube_fe not null): w is the real system's weights (w + N) when F_real - F_nom < alpha,
-/// else the nominal's (tube_fe[0] nominal, tube_fe[1] real). RMPPI (w_first not null): block 0 also
+/// Tube-MPPI (tube_fe not null): w is the real system's weights when tube_nominal_reset holds,
+/// else the nominal's (tube_fe and w indexed by PassSlot). RMPPI (w_first not null): block 0 also
 /// writes sum_n w_first_n eps(n, 0) to *first_out.
 template <class S, int NU>
 __global__ void weighted_update_kernel(SamplerConstants<S, NU> c, const std::uint32_t* iteration, const Vec<S, NU>* U,
@@ -200,7 +211,10 @@ __global__ void weighted_update_kernel(SamplerConstants<S, NU> c, const std::uin
   const int t = blockIdx.x;
   if (t >= T) return;
   c.key.iteration = *iteration;
-  if (tube_fe != nullptr && tube_fe[1].value - tube_fe[0].value < c.alpha) w += N;
+  if (tube_fe != nullptr)
+    w += N * (tube_nominal_reset(tube_fe[PassSlot::kTubeReal].value, tube_fe[PassSlot::kTubeNominal].value, c.alpha)
+                  ? PassSlot::kTubeReal
+                  : PassSlot::kTubeNominal);
   const bool first = w_first != nullptr && t == 0;
   Vec<S, NU> d = Vec<S, NU>::Zero(), d1 = Vec<S, NU>::Zero();
   for (int n = threadIdx.x; n < N; n += blockDim.x) {
@@ -223,11 +237,11 @@ template <class S, int NX, int NU>
 __global__ void mppi_finalize_kernel(SamplerConstants<S, NU> c, std::uint32_t* iteration,
                                      const StepInput<S, NX>* in, Vec<S, NU>* U, const Vec<S, NU>* U_new, int T,
                                      const FreeEnergy<S>* fe, StepOutput<S, NX, NU>* out) {
-  for (int t = threadIdx.x; t < T; t += blockDim.x) U[t] = t + 1 < T ? U_new[t + 1] : U[T];
+  for (int t = threadIdx.x; t < T; t += blockDim.x) U[t] = shifted_control(U_new, t, T, U[T]);
   if (threadIdx.x == 0) {
     out->u_applied = clamp_box(U_new[0], c);
     out->x_nominal = in->x;
-    out->free_energy[0] = fe[0];
+    out->free_energy[PassSlot::kMppi] = fe[PassSlot::kMppi];
     *iteration += 1u;
   }
 }
@@ -242,20 +256,18 @@ __global__ void tube_finalize_kernel(M model, Provider provider, SamplerConstant
                                      StepOutput<typename M::Scalar, M::kNX, M::kNU>* out) {
   using Control = typename M::Control;
   if (threadIdx.x != 0 || blockIdx.x != 0) return;
-  const bool reset = fe[1].value - fe[0].value < c.alpha;
+  const bool reset = tube_nominal_reset(fe[PassSlot::kTubeReal].value, fe[PassSlot::kTubeNominal].value, c.alpha);
   if (reset) *x_nom = in->x;
-  xs_nom[0] = *x_nom;
-  for (int t = 0; t < T; ++t) xs_nom[t + 1] = model.step(xs_nom[t], U_new[t]);
+  nominal_trajectory(model, c, *x_nom, U_new, T, xs_nom);
   out->feedback_ok = provider.update(xs_nom, U_new, T) ? 1 : 0;
   const Control u0 = U_new[0];
   out->u_applied = clamp_box(Control(u0 + provider.feedback()(0, in->x, *x_nom, u0)), c);
   out->x_nominal = *x_nom;
   out->nominal_reset = reset ? 1 : 0;
-  out->free_energy[0] = fe[0];
-  out->free_energy[1] = fe[1];
+  out->free_energy[PassSlot::kTubeNominal] = fe[PassSlot::kTubeNominal];
+  out->free_energy[PassSlot::kTubeReal] = fe[PassSlot::kTubeReal];
   *x_nom = model.step(*x_nom, clamp_box(u0, c));
-  for (int t = 0; t + 1 < T; ++t) U[t] = U_new[t + 1];
-  U[T - 1] = U[T];
+  for (int t = 0; t < T; ++t) U[t] = shifted_control(U_new, t, T, U[T]);
   *iteration += 1u;
 }
 
@@ -277,13 +289,12 @@ __global__ void rmppi_prepare_kernel(M model, Provider provider, SamplerConstant
     chosen = choose_nominal_candidate(F, R, c.alpha, *x_nom, x_prop, in->x);
     const State xn = nominal_candidate(*x_nom, x_prop, in->x, chosen, R);
     if (chosen > 0)
-      for (int t = 0; t < T; ++t) U[t] = U[t + 1];  // U[T] is the fill
+      for (int t = 0; t < T; ++t) U[t] = shifted_control(U, t, T, U[T]);  // in place; U[T] is the fill
     *x_nom = xn;
   }
   out->candidate = chosen;
   out->nominal_reset = chosen == R - 1 ? 1 : 0;
-  xs_nom[0] = *x_nom;
-  for (int t = 0; t < T; ++t) xs_nom[t + 1] = model.step(xs_nom[t], clamp_box(U[t], c));
+  nominal_trajectory(model, c, *x_nom, U, T, xs_nom);
   out->feedback_ok = provider.update(xs_nom, U, T) ? 1 : 0;
 }
 
@@ -306,7 +317,9 @@ __global__ void rmppi_finalize_kernel(Provider provider, SamplerConstants<typena
     const Control u0 = U[0];
     out->u_applied = clamp_box(Control(u0 + provider.feedback()(0, in->x, *x_nom, u0) + *first), c);
     out->x_nominal = *x_nom;
-    for (int i = 0; i < 3; ++i) out->free_energy[i] = fe[i];
+    out->free_energy[PassSlot::kRmppiReal] = fe[PassSlot::kRmppiReal];
+    out->free_energy[PassSlot::kRmppiNominal] = fe[PassSlot::kRmppiNominal];
+    out->free_energy[PassSlot::kRmppiOpenLoop] = fe[PassSlot::kRmppiOpenLoop];
     out->contraction = g;
   }
   __syncthreads();  // U[0] read before it is overwritten
