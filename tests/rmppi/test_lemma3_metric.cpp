@@ -169,7 +169,7 @@ TEST_CASE("Lemma 3 metric form under exact contraction: double integrator, certi
 
 TEST_CASE("Lemma 3 metric form under the CCM law: Manchester-3 with the committed metric", "[rmppi][lemma3][metric]") {
   using Sys = Manchester3<double>;
-  using Model = ControlAffineModel<Sys, RungeKutta4>;
+  using Model = DiscretizedSystem<Sys, RungeKutta4>;
   const auto metric = ccm::to_polynomial_metric<double, 3, 8>(
       ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json", ccm::signature_of<Sys>()));
   ccm::CcmFeedbackSettings fs;
