@@ -3,6 +3,8 @@
 #    warning (docs/doxygen/Doxyfile.in sets WARN_AS_ERROR); the HTML lands in <build>/docs/doxygen.
 #  - doc_references: no comment or document cites a file that is not in the repository
 #    (scripts/check_doc_references.py).
+#  - module_layers (+ its self-test): the library modules include one another only downwards, as
+#    drawn in docs/architecture.md (scripts/check_layers.py).
 find_package(Doxygen QUIET)
 if(DOXYGEN_FOUND)
   configure_file(doxygen/Doxyfile.in ${CMAKE_CURRENT_BINARY_DIR}/Doxyfile @ONLY)
@@ -20,4 +22,9 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME doc_references COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/check_doc_references.py
            ${PROJECT_SOURCE_DIR})
   set_tests_properties(doc_references PROPERTIES LABELS "docs" SKIP_RETURN_CODE 77)
+  add_test(NAME module_layers COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/check_layers.py
+           ${PROJECT_SOURCE_DIR})
+  add_test(NAME module_layers_self_test COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/check_layers.py
+           --self-test)
+  set_tests_properties(module_layers module_layers_self_test PROPERTIES LABELS "docs")
 endif()
