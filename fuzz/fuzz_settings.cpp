@@ -4,7 +4,9 @@
 // contraction rate and random geodesic settings); when construction succeeds, one step runs.
 // Contract: invalid settings throw std::invalid_argument (iLQG: a failed gain update may throw
 // std::runtime_error, documented in controllers.hpp); a successful step returns a finite control
-// inside the control box. Sample counts and horizons are bounded so that one execution stays short.
+// inside the control box. Sample counts, horizons and geodesic sizes are bounded (the smallest
+// ranges that still cross every validation limit) so that one execution stays short: libFuzzer
+// needs 10^6 of them.
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
@@ -39,16 +41,16 @@ void check_report(const R& r, const Set& s, const Model& m) {
 extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size) {
   fuzz::FuzzInput in(data, size);
   S2 s;
-  s.samples = static_cast<int>(in.range(-2, 40));
-  s.horizon = static_cast<int>(in.range(-1, 12));
+  s.samples = static_cast<int>(in.range(-2, 16));
+  s.horizon = static_cast<int>(in.range(-1, 8));
   s.lambda = in.real(4.0);
   for (int r = 0; r < 2; ++r)
     for (int c = 0; c < 2; ++c) s.sigma(r, c) = in.real();
   if (in.byte() & 1) s.sigma = 0.5 * (s.sigma + s.sigma.transpose()).eval();
   s.beta = in.real(0.5);
   s.alpha = in.real(100.0);
-  s.candidates = static_cast<int>(in.range(-1, 11));
-  s.candidate_samples = static_cast<int>(in.range(-1, 8));
+  s.candidates = static_cast<int>(in.range(-1, 5));
+  s.candidate_samples = static_cast<int>(in.range(-1, 4));
   for (int i = 0; i < 2; ++i) {
     s.control_lower(i) = in.real(5.0);
     s.control_upper(i) = in.real(5.0);
@@ -101,7 +103,7 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     } else {
       ccm::GeodesicSettings gs;
       gs.degree = static_cast<int>(in.range(0, 6));
-      gs.nodes = static_cast<int>(in.range(0, 13));
+      gs.nodes = static_cast<int>(in.range(0, 13));  // crosses MaxNodes = 12
       gs.max_iterations = static_cast<int>(in.range(-1, 10));
       ccm::CcmFeedbackSettings cs;
       cs.lambda = in.real();
