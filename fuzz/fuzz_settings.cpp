@@ -1,7 +1,9 @@
 // libFuzzer harness: settings validation of every CPU controller. Random Settings (every field,
-// including NaN/inf/negative values) go through validate(), the float cast, and the constructors of
-// MPPI, Tube-MPPI (iLQG feedback with random Q, R, Qf) and RMPPI (CCM feedback with a random
-// contraction rate and random geodesic settings); when construction succeeds, one step runs.
+// including NaN/inf/negative values) go through validate() of the algorithm's settings, the float
+// cast, the Lemma 3 diagnostics, and the constructors of MPPI, Tube-MPPI (iLQG feedback with random
+// Q, R, Qf) and RMPPI (CCM feedback with a random contraction rate and random geodesic settings);
+// when construction succeeds, one step runs, the settings are changed (set_settings, random sizes)
+// and a second step runs.
 // Contract: invalid settings throw std::invalid_argument (iLQG: a failed gain update may throw
 // std::runtime_error, documented in controllers.hpp); a successful step returns a finite control
 // inside the control box. Sample counts, horizons and geodesic sizes are bounded (the smallest
@@ -17,6 +19,7 @@
 #include "ccmkit/rmppi/controllers.hpp"
 #include "ccmkit/rmppi/costs.hpp"
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
+#include "ccmkit/rmppi/lemma3.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "fuzz_input.hpp"
 
@@ -69,16 +72,59 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
   Vec<double, 4> x0;
   for (int i = 0; i < 4; ++i) x0(i) = in.real(3.0);
 
+  const int horizon2 = static_cast<int>(in.range(-1, 8)), samples2 = static_cast<int>(in.range(-2, 16));
   bool valid = true;
   try {
-    validate(s);
+    if (which == 0) validate(s.mppi());
+    if (which == 1) validate(s.tube_mppi());
+    if (which == 2) validate(s.rmppi());
   } catch (const std::invalid_argument&) {
     valid = false;
   }
+  bool lemma3_valid = true;
   try {
-    validate(cast_settings<float>(s));
+    validate(s.lemma3);
+  } catch (const std::invalid_argument&) {
+    lemma3_valid = false;
+  }
+  // The diagnostics refuse exactly what validate refuses.
+  try {
+    const Lemma3Diagnostics<double> d(s.lemma3);
+    if (!lemma3_valid) __builtin_trap();
+  } catch (const std::invalid_argument&) {
+    if (lemma3_valid) __builtin_trap();
+  }
+  try {
+    validate(scalar_cast<float>(s));
   } catch (const std::invalid_argument&) {
   }
+  // After a successful step: Lemma 3's terms of the report (when the inputs are valid; MPPI is
+  // compared with the bundle's alpha), then new sizes through set_settings and another step.
+  auto evaluate = [&](const auto& report) {
+    if (!lemma3_valid) return;
+    Lemma3Settings<double> l = s.lemma3;
+    if (std::isnan(l.alpha) && std::isnan(report.alpha)) l.alpha = s.alpha;
+    try {
+      (void)lemma3_terms(l, report);
+    } catch (const std::invalid_argument&) {  // a non-finite alpha of the bundle
+    }
+  };
+  auto resize_and_step = [&](auto& c, const Vec<double, 4>& x) {
+    auto s2 = c.settings();
+    s2.horizon = horizon2;
+    s2.samples = samples2;
+    bool ok = true;
+    try {
+      c.set_settings(s2);
+    } catch (const std::invalid_argument&) {
+      ok = false;
+      if (c.settings().horizon == s2.horizon && s2.horizon != s.horizon) __builtin_trap();  // refused, yet applied
+    }
+    if (ok && static_cast<int>(c.control_sequence().size()) != horizon2) __builtin_trap();
+    const auto r = c.step(x);
+    check_report(r, s, m);
+    evaluate(r);
+  };
   Model m;
   m.dt = 0.05;
   const CircleCost<double> cost;
@@ -86,7 +132,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     if (which == 0) {
       Mppi<Model, CircleCost<double>> c(m, cost, s);
       if (!valid) __builtin_trap();  // the constructor validated what validate() refused
-      check_report(c.step(x0), s, m);
+      const auto r = c.step(x0);
+      check_report(r, s, m);
+      evaluate(r);
+      resize_and_step(c, x0);
     } else if (which == 1) {
       IlqgTrackingFeedback<Model> fb;
       fb.model = m;
@@ -96,8 +145,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       TubeMppi<Model, CircleCost<double>, IlqgTrackingFeedback<Model>> c(m, cost, s, fb);
       if (!valid) __builtin_trap();
       try {
-        check_report(c.step(x0), s, m);
-        check_report(c.step(x0), s, m);
+        const auto r = c.step(x0);
+        check_report(r, s, m);
+        evaluate(r);
+        resize_and_step(c, x0);
       } catch (const std::runtime_error&) {  // failed gain update or a non-finite result: documented
       }
     } else {
@@ -112,8 +163,10 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
       const Ccm fb(DI{}, ccm::published_double_integrator_metric(0.8), gs, cs);
       Rmppi<Model, CircleCost<double>, FixedFeedback<Ccm>> c(m, cost, s, FixedFeedback<Ccm>{fb});
       if (!valid) __builtin_trap();
-      check_report(c.step(x0), s, m);
-      check_report(c.step(x0 * 0.9), s, m);
+      const auto r = c.step(x0);
+      check_report(r, s, m);
+      evaluate(r);
+      resize_and_step(c, Vec<double, 4>(x0 * 0.9));
     }
   } catch (const std::invalid_argument&) {
   } catch (const std::runtime_error&) {  // a non-finite result (e.g. a state overflowing to inf): documented

@@ -5,17 +5,17 @@
 //    device along the nominal every step, as IlqgTrackingFeedback does on the CPU);
 //  - RMPPI-CCM: GpuFixedFeedback around the min-norm CCM law of the same metric file and geodesic
 //    settings in float (the geodesic solved in every rollout step on the device).
-// Model, cost and settings are float copies of the task's double ones (scalar_casts.hpp); the plant
+// Model, cost and settings are float copies of the task's double ones (scalar_cast, systems/scalar_cast.hpp); the plant
 // and every measurement stay in double on the host.
 #include <cstddef>
 #include <cstdint>
 #include <vector>
 
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
+#include "ccmkit/systems/scalar_cast.hpp"
 #include "controller_comparison/comparison_loop.hpp"
 #include "gpu_probe.cuh"
 #include "metrics.hpp"
-#include "scalar_casts.hpp"
 
 namespace ccmkit::notebooks::comparison {
 namespace {
@@ -55,23 +55,23 @@ class GpuRunner {
 
   RunResult operator()(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s, const Disturbance& d,
                        std::uint64_t seed) const {
-    const Model model = cast_model<float>(task.model);
-    const Cost cost = cast_cost<float>(task.cost);
+    const Model model = scalar_cast<float>(task.model);
+    const Cost cost = scalar_cast<float>(task.cost);
     if (kind == Kind::kMppi) {
-      rc::GpuMppi<Model, Cost> c(model, cost, cast_settings<float>(s));
+      rc::GpuMppi<Model, Cost> c(model, cost, scalar_cast<float>(s));
       return closed_loop(task, c, s, d, seed);
     }
     if (kind == Kind::kTube) {
-      rc::GpuTubeMppi<Model, Cost, Ilqg> c(model, cost, cast_settings<float>(s), Ilqg::like(task.ilqg(), model));
+      rc::GpuTubeMppi<Model, Cost, Ilqg> c(model, cost, scalar_cast<float>(s), Ilqg::like(task.ilqg(), model));
       return closed_loop(task, c, s, d, seed);
     }
     if (kind == Kind::kRmppiIlqg) {
-      rc::GpuRmppi<Model, Cost, Ilqg> c(model, cost, cast_settings<float>(s), Ilqg::like(task.ilqg(), model));
+      rc::GpuRmppi<Model, Cost, Ilqg> c(model, cost, scalar_cast<float>(s), Ilqg::like(task.ilqg(), model));
       return closed_loop(task, c, s, d, seed);
     }
     auto sc = s;
     set_ccm_lemma3(sc, task.ccm.metric(), task.model.dt);  // certified gamma (from the double metric, as on the CPU)
-    rc::GpuRmppi<Model, Cost, rc::GpuFixedFeedback<Ccm>> c(model, cost, cast_settings<float>(sc),
+    rc::GpuRmppi<Model, Cost, rc::GpuFixedFeedback<Ccm>> c(model, cost, scalar_cast<float>(sc),
                                                            rc::GpuFixedFeedback<Ccm>{ccm_});
     return closed_loop(task, c, sc, d, seed);
   }

@@ -140,7 +140,9 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     if (!std::isfinite(F) || !std::isfinite(F_nom) || !u.allFinite() || !x_nom.allFinite()) r.finite = false;
     // Monte-Carlo errors.
     last_sample_costs(ctrl, real, nominal);
-    const double e_delta = double(rep.lemma3.mc_error_bound);
+    // Lemma 3's terms of this report (the diagnostics in the controller's scalar).
+    const auto terms = rmppi::lemma3_terms(l3.template cast<decltype(rep.free_energy_real)>(), rep);
+    const double e_delta = double(terms.mc_error_bound);
     const auto [e_jack, e_boot] = resampling_mc_errors(real, nominal, settings.lambda, l3.mc_error_sigmas, seed * 100003u + unsigned(k));
     const double e_res = std::max(e_jack, e_boot);
     // The forms' distances and growth factors.
@@ -158,7 +160,7 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     } else {
       std::vector<Control> U;
       for (const auto& v : ctrl.control_sequence()) U.push_back(v.template cast<double>());
-      cur.gamma[0] = double(rep.lemma3.gamma);
+      cur.gamma[0] = double(terms.gamma);
       cur.gamma[1] = ilqg_worst_case_rate(model, sys.ilqg, x_nom, U, x, seed * 100003u + unsigned(k));
       for (int f = 0; f < 2; ++f) {
         growth[f] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, cur.gamma[f], T, 1.0);

@@ -4,15 +4,15 @@
 // and geodesic settings in float, a geodesic per rollout step on the device), iLQG through
 // GpuIlqgFeedback (the CPU provider's weights; gains recomputed on the device along the nominal
 // every step). Model, cost and settings are float copies of the system's double ones
-// (scalar_casts.hpp); the plant stays in double on the host.
+// (scalar_cast, systems/scalar_cast.hpp); the plant stays in double on the host.
 #include <cstddef>
 #include <cstdint>
 
 #include "ccmkit/rmppi/cuda/gpu_controllers.cuh"
+#include "ccmkit/systems/scalar_cast.hpp"
 #include "free_energy_bound/bound_loop.hpp"
 #include "gpu_probe.cuh"
 #include "metrics.hpp"
-#include "scalar_casts.hpp"
 
 namespace ccmkit::notebooks::bound {
 namespace {
@@ -21,21 +21,21 @@ namespace rc = rmppi::cuda;
 
 template <class System>
 CaseResult run_case_gpu_impl(const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
-  using SysF = decltype(cast_system<float>(sys.model.system));
+  using SysF = decltype(scalar_cast<float>(sys.model.system));
   using Model = DiscretizedSystem<SysF, typename System::Integ>;
-  using Cost = decltype(cast_cost<float>(sys.cost));
-  const Model model = cast_model<float>(sys.model);
-  const Cost cost = cast_cost<float>(sys.cost);
+  using Cost = decltype(scalar_cast<float>(sys.cost));
+  const Model model = scalar_cast<float>(sys.model);
+  const Cost cost = scalar_cast<float>(sys.cost);
   if (use_ccm) {
     using Ccm = ccm::CcmFeedback<SysF, System::kMetricTerms>;
     const Ccm fb = unsaturated_ccm_feedback<SysF, System::kMetricTerms>(
         load_metric<SysF, System::kMetricTerms>(sys.metric_file), sys.geodesic);
-    rc::GpuRmppi<Model, Cost, rc::GpuFixedFeedback<Ccm>> ctrl(model, cost, cast_settings<float>(sys.ccm_settings),
+    rc::GpuRmppi<Model, Cost, rc::GpuFixedFeedback<Ccm>> ctrl(model, cost, scalar_cast<float>(sys.ccm_settings),
                                                               rc::GpuFixedFeedback<Ccm>{fb});
     return run_feedback_case(sys, ctrl, true, steps, seed);
   }
   using Ilqg = rc::GpuIlqgFeedback<Model>;
-  rc::GpuRmppi<Model, Cost, Ilqg> ctrl(model, cost, cast_settings<float>(sys.ilqg_settings), Ilqg::like(sys.ilqg, model));
+  rc::GpuRmppi<Model, Cost, Ilqg> ctrl(model, cost, scalar_cast<float>(sys.ilqg_settings), Ilqg::like(sys.ilqg, model));
   return run_feedback_case(sys, ctrl, false, steps, seed);
 }
 

@@ -26,9 +26,10 @@ std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algo
 template <class Sys>
 using EulerModel = DiscretizedSystem<Sys, ForwardEuler>;
 
-/// The run-time report of a compiled controller's step (u_nominal is filled by the caller).
+/// The run-time report of a compiled controller's step (u_nominal is filled by the caller), with
+/// Lemma 3's terms from the Lemma 3 diagnostics' inputs l3 (rmppi/lemma3.hpp).
 template <class R>
-StepReport report_of(const R& r) {
+StepReport report_of(const R& r, const rmppi::Lemma3Settings<double>& l3) {
   StepReport o;
   o.u_applied = r.u_applied;
   o.x_nominal = r.x_nominal;
@@ -39,7 +40,7 @@ StepReport report_of(const R& r) {
   o.effective_samples = r.effective_samples;
   o.candidate = r.candidate;
   o.nominal_reset = r.nominal_reset;
-  const auto& l = r.lemma3;
+  const auto l = rmppi::lemma3_terms(l3.template cast<decltype(r.free_energy_real)>(), r);
   o.lemma3 = Lemma3Report{l.alpha_minus_free_energy_nominal, l.alpha_minus_free_energy_real, l.mc_error_bound, l.gamma,
                           l.growth_factor, l.d_f, l.rhs, l.rhs_proof};
   return o;
@@ -53,8 +54,8 @@ class TypedController final : public Controller {
   using Control = typename Sys::Control;
   static constexpr bool kHasNominal = requires(Ctrl& c, const State& x) { c.set_nominal_state(x); };
 
-  TypedController(ControllerInfo info, Make make, std::vector<State> reference)
-      : Controller(std::move(info)), make_(std::move(make)), reference_(std::move(reference)) {
+  TypedController(ControllerInfo info, Make make, std::vector<State> reference, rmppi::Lemma3Settings<double> lemma3)
+      : Controller(std::move(info)), make_(std::move(make)), reference_(std::move(reference)), lemma3_(lemma3) {
     reset();
   }
 
@@ -70,7 +71,7 @@ class TypedController final : public Controller {
       point_reference();
     }
     ++steps_;
-    StepReport o = report_of(r);
+    StepReport o = report_of(r, lemma3_);
     if constexpr (kRmppi) {
       // U_0 after the nominal state propagation (the sequence of the chosen candidate); on a step
       // without propagation (the first, or after set_nominal_state) the sequence held before.
@@ -142,14 +143,16 @@ class TypedController final : public Controller {
   Make make_;
   std::optional<Ctrl> ctrl_;
   std::vector<State> reference_;
+  rmppi::Lemma3Settings<double> lemma3_;
   std::size_t offset_ = 0;
   long steps_ = 0;
 };
 
 template <class Sys, class Make>
-std::unique_ptr<Controller> wrap(ControllerInfo info, Make make, std::vector<typename Sys::State> reference) {
+std::unique_ptr<Controller> wrap(ControllerInfo info, Make make, std::vector<typename Sys::State> reference,
+                                 const rmppi::Lemma3Settings<double>& lemma3) {
   using Ctrl = decltype(make());
-  return std::make_unique<TypedController<Sys, Ctrl, Make>>(std::move(info), std::move(make), std::move(reference));
+  return std::make_unique<TypedController<Sys, Ctrl, Make>>(std::move(info), std::move(make), std::move(reference), lemma3);
 }
 
 /// The model of the run-time controllers: Sys discretised with forward Euler at settings.dt.
@@ -205,6 +208,15 @@ rmppi::Settings<double, Sys::kNU> sampler_settings(const EulerModel<Sys>& model,
   rmppi::validate(s);
   (void)rmppi::detail::make_constants(model, s);  // the box intersection check, before any work
   return s;
+}
+
+/// The Lemma 3 diagnostics' inputs of a run-time controller: the settings' lemma3 block; MPPI,
+/// which has no threshold of its own, is compared with the settings' alpha.
+template <int NU>
+rmppi::Lemma3Settings<double> lemma3_settings(const rmppi::Settings<double, NU>& s, Algorithm algorithm) {
+  rmppi::Lemma3Settings<double> l = s.lemma3;
+  if (algorithm == Algorithm::Mppi) l.alpha = s.alpha;
+  return l;
 }
 
 template <class Sys>
@@ -269,18 +281,19 @@ std::unique_ptr<Controller> make_controller_typed(const Sys& sys, Algorithm algo
   const Cost c = problem.first;
   std::vector<typename Sys::State> reference = std::move(problem.second);
   require_no_feedback_for_mppi(algorithm, feedback);
+  const rmppi::Lemma3Settings<double> l3 = lemma3_settings(s, algorithm);
 
   if (algorithm == Algorithm::Mppi)
     return wrap<Sys>(std::move(info), [model, c, s] { return rmppi::Mppi<Model, Cost>(model, c, s); },
-                     std::move(reference));
+                     std::move(reference), l3);
 
   auto with_provider = [&](auto provider) {
     using P = decltype(provider);
     if (algorithm == Algorithm::TubeMppi)
       return wrap<Sys>(std::move(info), [model, c, s, provider] { return rmppi::TubeMppi<Model, Cost, P>(model, c, s, provider); },
-                       std::move(reference));
+                       std::move(reference), l3);
     return wrap<Sys>(std::move(info), [model, c, s, provider] { return rmppi::Rmppi<Model, Cost, P>(model, c, s, provider); },
-                     std::move(reference));
+                     std::move(reference), l3);
   };
 
   switch (feedback.type) {

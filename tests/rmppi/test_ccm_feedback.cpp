@@ -43,12 +43,13 @@ TEST_CASE("RMPPI with CCM feedback on the circle task", "[rmppi][ccm]") {
   double max_gap = 0;
   for (const auto& a : rmppi.last_augmented_costs()) max_gap = std::max(max_gap, std::abs(a.hat - a.real_state));
   CHECK(max_gap > 0);  // S^ - S(x) = lambda (1 - beta) sum 1/2 k^T Sigma^-1 k > 0
-  CHECK(r0.lemma3.gamma == Approx(ci.gamma));
+  const Lemma3Diagnostics<double> diagnostics(s.lemma3);
+  CHECK(diagnostics.evaluate(r0).gamma == Approx(ci.gamma));
   State4 xs = x;
   for (int k = 0; k < 60; ++k) {
     const auto r = rmppi.step(xs);
     REQUIRE(r.u_applied.allFinite());
-    REQUIRE(std::isfinite(r.lemma3.rhs));
+    REQUIRE(std::isfinite(diagnostics.evaluate(r).rhs));
     REQUIRE((r.u_applied.cwiseAbs().array() <= 5.0).all());
     xs = model.step(xs, r.u_applied);
     if (k == 30) xs(2) += 1.0;

@@ -30,10 +30,8 @@ template <class Report>
 bool report_finite(const Report& r) {
   return r.u_applied.allFinite() && r.x_nominal.allFinite() && std::isfinite(r.free_energy_real) &&
          std::isfinite(r.free_energy_nominal) && std::isfinite(r.std_error_real) && std::isfinite(r.std_error_nominal) &&
-         std::isfinite(r.effective_samples) && std::isfinite(r.lemma3.rhs) && std::isfinite(r.lemma3.gamma) &&
-         std::isfinite(r.lemma3.growth_factor) && std::isfinite(r.lemma3.d_f) && std::isfinite(r.lemma3.mc_error_bound) &&
-         std::isfinite(r.lemma3.alpha_minus_free_energy_nominal) && std::isfinite(r.lemma3.alpha_minus_free_energy_real) &&
-         std::isfinite(r.lemma3.rhs_proof);
+         std::isfinite(r.effective_samples) && std::isfinite(r.free_energy_bound) &&
+         std::isfinite(r.contraction_estimate) && std::isfinite(r.step_distance) && std::isfinite(r.tracking_distance);
 }
 
 // Runs `steps` closed-loop steps; returns the number of crashed steps.

@@ -145,13 +145,18 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
   const double growth = 3.0 * gT + 2.0 * (1 - gT) / (1 - gamma_ref);
   const double DF = (model.step(x0, rep.u_applied) - x0).norm() + (xn0 - x0).norm();
   const double E = 3 * std::max(rep.std_error_real, rep.std_error_nominal);
-  CHECK(rep.lemma3.growth_factor == Approx(growth).epsilon(1e-12));
-  CHECK(rep.lemma3.d_f == Approx(DF).epsilon(1e-12));
-  CHECK(rep.lemma3.rhs == Approx(s.alpha - rep.free_energy_nominal + 2 * E + growth * DF).epsilon(1e-12));
+  CHECK(rep.contraction_estimate == Approx(gamma_ref).epsilon(1e-12));
+  CHECK(rep.alpha == s.alpha);
+  CHECK(rep.horizon == T);
+  const Lemma3Diagnostics<double> diagnostics(s.lemma3);
+  const Lemma3Terms<double> l3 = diagnostics.evaluate(rep);
+  CHECK(l3.growth_factor == Approx(growth).epsilon(1e-12));
+  CHECK(l3.d_f == Approx(DF).epsilon(1e-12));
+  CHECK(l3.rhs == Approx(s.alpha - rep.free_energy_nominal + 2 * E + growth * DF).epsilon(1e-12));
   // the proof's form subtracts the real state's estimate instead of the nominal's
-  CHECK(rep.lemma3.alpha_minus_free_energy_real == Approx(s.alpha - rep.free_energy_real).epsilon(1e-12));
-  CHECK(rep.lemma3.rhs_proof == Approx(s.alpha - rep.free_energy_real + 2 * E + growth * DF).epsilon(1e-12));
-  CHECK(rep.lemma3.rhs - rep.lemma3.rhs_proof == Approx(rep.free_energy_real - rep.free_energy_nominal).epsilon(1e-9));
+  CHECK(l3.alpha_minus_free_energy_real == Approx(s.alpha - rep.free_energy_real).epsilon(1e-12));
+  CHECK(l3.rhs_proof == Approx(s.alpha - rep.free_energy_real + 2 * E + growth * DF).epsilon(1e-12));
+  CHECK(l3.rhs - l3.rhs_proof == Approx(rep.free_energy_real - rep.free_energy_nominal).epsilon(1e-9));
 }
 
 TEST_CASE("RMPPI reduces to MPPI: beta = 0, x = x*, no disturbance, candidates feasible (same noise)", "[rmppi][degenerate]") {
@@ -350,7 +355,7 @@ TEST_CASE("Runs are reproducible and independent of the thread count", "[rmppi][
       if (k == 5) x(2) += 2.0;
       const auto rep = r.step(x);
       trace.insert(trace.end(), {rep.u_applied(0), rep.u_applied(1), rep.free_energy_real, rep.free_energy_nominal,
-                                 double(rep.candidate), rep.lemma3.rhs});
+                                 double(rep.candidate), rep.contraction_estimate, rep.step_distance});
       x = model.step(x, rep.u_applied);
     }
     return trace;

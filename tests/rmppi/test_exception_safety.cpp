@@ -173,7 +173,8 @@ template <class R>
 bool same_report(const R& a, const R& b) {
   return (a.u_applied.array() == b.u_applied.array()).all() && (a.x_nominal.array() == b.x_nominal.array()).all() &&
          a.free_energy_real == b.free_energy_real && a.free_energy_nominal == b.free_energy_nominal &&
-         a.candidate == b.candidate && a.nominal_reset == b.nominal_reset && a.lemma3.rhs == b.lemma3.rhs;
+         a.candidate == b.candidate && a.nominal_reset == b.nominal_reset &&
+         a.contraction_estimate == b.contraction_estimate && a.step_distance == b.step_distance;
 }
 
 /// Runs `warm` steps on both controllers, then `fail(a)` must throw E with a message and leave `a`
@@ -435,4 +436,118 @@ TEST_CASE("fault injection: CCM feedback with a one-iteration geodesic budget gi
     CHECK((rep.u_applied.cwiseAbs().array() <= 5.0).all());
     x = m.step(x, rep.u_applied);
   }
+}
+
+TEST_CASE("settings changed between steps: refused ones change nothing, accepted ones take effect", "[rmppi][settings]") {
+  using Catch::Matchers::Contains;
+  const auto s = small_settings();
+  const CircleCost<double> cost;
+  const DIModel m = di_model();
+  using P = FixedFeedback<NoFeedback<DIModel>>;
+  auto bad_lambda = [](auto& c, State4) {
+    auto t = c.settings();
+    t.lambda = -1;
+    c.set_settings(t);
+  };
+  auto bad_box = [](auto& c, State4) {  // valid on its own, but outside the model's control box
+    auto t = c.settings();
+    t.control_lower = Control2::Constant(50);
+    t.control_upper = Control2::Constant(60);
+    c.set_settings(t);
+  };
+  {
+    Mppi<DIModel, CircleCost<double>> a(m, cost, s), b(m, cost, s);
+    check_strong_guarantee<std::invalid_argument>(a, b, m, bad_lambda);
+    check_strong_guarantee<std::invalid_argument>(a, b, m, bad_box);
+  }
+  {
+    TubeMppi<DIModel, CircleCost<double>, IlqgP> a(m, cost, s, ilqg_provider()), b(m, cost, s, ilqg_provider());
+    check_strong_guarantee<std::invalid_argument>(a, b, m, bad_lambda);
+    check_strong_guarantee<std::invalid_argument>(a, b, m, [](auto& c, State4) {
+      auto t = c.settings();
+      t.alpha = 0;
+      c.set_settings(t);
+    });
+  }
+  {
+    Rmppi<DIModel, CircleCost<double>, IlqgP> a(m, cost, s, ilqg_provider()), b(m, cost, s, ilqg_provider());
+    check_strong_guarantee<std::invalid_argument>(a, b, m, bad_box);
+    check_strong_guarantee<std::invalid_argument>(a, b, m, [](auto& c, State4) {
+      auto t = c.settings();
+      t.candidates = 4;
+      c.set_settings(t);
+    });
+  }
+  // Accepted at iteration 0: the controller then runs exactly as one constructed with the new
+  // settings (every field differs from the old ones, sizes and seed included).
+  Settings<double, 2> s2 = s;
+  s2.samples = 40;
+  s2.horizon = 14;
+  s2.lambda = 0.6;
+  s2.sigma << 1.4, 0.2, 0.2, 0.8;
+  s2.beta = 0.25;
+  s2.alpha = 30;
+  s2.candidates = 5;
+  s2.candidate_samples = 12;
+  s2.control_lower = Control2::Constant(-3);
+  s2.control_upper = Control2::Constant(3.5);
+  s2.shift_fill = Control2(0.5, -0.25);
+  s2.seed = 99;
+  s2.threads = 2;
+  auto same_run = [&](auto& a, auto& b) {
+    State4 x = state(2.0, 0.0, 0.0, 2.0);
+    for (int k = 0; k < 5; ++k) {
+      const auto ra = a.step(x);
+      const auto rb = b.step(x);
+      REQUIRE(same_report(ra, rb));
+      x = m.step(x, ra.u_applied);
+      x(2) += 0.05;
+    }
+    CHECK(Observed<std::decay_t<decltype(a)>>(a).diff(Observed<std::decay_t<decltype(b)>>(b)) == "");
+  };
+  {
+    Mppi<DIModel, CircleCost<double>> a(m, cost, s2), b(m, cost, s);
+    b.set_settings(s2);
+    CHECK(b.settings().seed == 99);
+    same_run(a, b);
+  }
+  {
+    TubeMppi<DIModel, CircleCost<double>, IlqgP> a(m, cost, s2, ilqg_provider()), b(m, cost, s, ilqg_provider());
+    b.set_settings(s2);
+    CHECK(b.settings().alpha == 30);
+    same_run(a, b);
+  }
+  {
+    Rmppi<DIModel, CircleCost<double>, P> a(m, cost, s2), b(m, cost, s);
+    b.set_settings(s2);
+    CHECK(b.settings().candidates == 5);
+    same_run(a, b);
+  }
+  // Mid-run: a longer horizon keeps U and appends the fill; a shorter one cuts U; the next steps
+  // use the new sizes.
+  Rmppi<DIModel, CircleCost<double>, IlqgP> r(m, cost, s, ilqg_provider());
+  State4 x = state(2.0, 0.0, 0.0, 2.0);
+  for (int k = 0; k < 3; ++k) x = m.step(x, r.step(x).u_applied);
+  const std::vector<Control2> U = r.control_sequence();
+  auto longer = r.settings();
+  longer.horizon = s.horizon + 6;
+  longer.samples = 32;
+  longer.shift_fill = Control2(0.25, 0.5);
+  r.set_settings(longer);
+  REQUIRE(r.control_sequence().size() == static_cast<std::size_t>(longer.horizon));
+  for (int t = 0; t < longer.horizon; ++t)
+    CHECK((r.control_sequence()[static_cast<std::size_t>(t)].array() ==
+           (t < s.horizon ? U[static_cast<std::size_t>(t)] : longer.shift_fill).array())
+              .all());
+  CHECK(r.last_weights().empty());  // the previous step's buffers described the old sizes
+  CHECK(r.last_noise().size() == static_cast<std::size_t>(longer.horizon * longer.samples));
+  const auto rep = r.step(x);
+  CHECK(rep.horizon == longer.horizon);
+  CHECK(r.last_weights().size() == 32);
+  CHECK(rep.u_applied.allFinite());
+  auto shorter = r.settings();
+  shorter.horizon = 5;
+  r.set_settings(shorter);
+  CHECK(r.control_sequence().size() == 5);
+  CHECK(r.step(x).u_applied.allFinite());
 }

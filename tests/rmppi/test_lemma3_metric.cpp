@@ -359,7 +359,17 @@ TEST_CASE("Lemma 3 helpers: singular value, worst-case rate, analytic L^W, lemma
   const DIModel model = di_model(0.02);
   const State4 x(2, 0.1, 0.3, 1.9), xn(2.05, 0, 0, 2);
   const Control2 u(0.5, -0.25);
-  const auto t = lemma3_terms(model, s, x, xn, u, 12.0, 15.0, 0.75, s.lemma3.gamma);
+  StepReport<double, 4, 2> rep;  // the measured inputs a controller would report
+  rep.u_applied = u;
+  rep.x_nominal = xn;
+  rep.alpha = s.alpha;
+  rep.horizon = s.horizon;
+  rep.free_energy_bound = 12.0;
+  rep.free_energy_real = 15.0;
+  rep.step_distance = (model.step(x, u) - x).norm();
+  rep.tracking_distance = (xn - x).norm();
+  s.lemma3.mc_error_bound = 0.75;
+  const auto t = Lemma3Diagnostics<double>(s.lemma3).evaluate(rep);
   const double growth = lemma3_growth_factor(s.lemma3.lipschitz_terminal, s.lemma3.lipschitz_running, s.lemma3.gamma,
                                              s.horizon, s.lemma3.tracking_constant);
   const auto b = lemma3_bound(s.alpha, 12.0, 15.0, 0.75, growth, (model.step(x, u) - x).norm(), (xn - x).norm());

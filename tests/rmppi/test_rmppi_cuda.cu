@@ -229,7 +229,7 @@ TEMPLATE_TEST_CASE("GPU MPPI reproduces the CPU MPPI (double integrator)", "[rmp
   DIModel<S> mg;
   mg.dt = S(0.02);
   Mppi<DIModel<double>, CircleCost<double>> cpu(md, circle_cost<double>(), sd);
-  cuda::GpuMppi<DIModel<S>, CircleCost<S>> gpu(mg, circle_cost<S>(), cast_settings<S>(sd));
+  cuda::GpuMppi<DIModel<S>, CircleCost<S>> gpu(mg, circle_cost<S>(), scalar_cast<S>(sd));
   Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
   const Worst w = run_pair(
       cpu, gpu, x0, 4,
@@ -245,7 +245,7 @@ TEMPLATE_TEST_CASE("GPU MPPI reproduces the CPU MPPI (double integrator)", "[rmp
 }
 
 TEST_CASE("GPU MPPI: graph replay equals direct launches; bad input throws", "[rmppi][gpu]") {
-  const auto s = cast_settings<float>(di_settings());
+  const auto s = scalar_cast<float>(di_settings());
   DIModel<float> m;
   m.dt = 0.02f;
   cuda::GpuSettings direct;
@@ -282,7 +282,7 @@ TEMPLATE_TEST_CASE("GPU Tube-MPPI with iLQG gains (NU = 2) reproduces the CPU", 
   using CpuP = IlqgTrackingFeedback<DIModel<double>>;
   using GpuP = cuda::GpuIlqgFeedback<DIModel<S>>;
   TubeMppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, pc);
-  cuda::GpuTubeMppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), cast_settings<S>(sd), GpuP::like(pc, mg));
+  cuda::GpuTubeMppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), scalar_cast<S>(sd), GpuP::like(pc, mg));
   Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
   int resets_cpu = 0, resets_gpu = 0;
   const Worst w = run_pair(
@@ -310,7 +310,7 @@ TEST_CASE("GPU Tube-MPPI with CCM feedback (Manchester-3, NU = 1) reproduces the
   using CpuP = FixedFeedback<ccm::CcmFeedback<Manchester3<double>, 8>>;
   using GpuP = cuda::GpuFixedFeedback<ccm::CcmFeedback<Manchester3<float>, 8>>;
   TubeMppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, CpuP{m3_ccm<double>()});
-  cuda::GpuTubeMppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
+  cuda::GpuTubeMppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), scalar_cast<float>(sd),
                                                                              GpuP{m3_ccm<float>()});
   const Worst w = run_pair(
       cpu, gpu, Vec<double, 3>(1.0, -0.5, 0.8), 4,
@@ -333,7 +333,7 @@ TEMPLATE_TEST_CASE("GPU RMPPI with iLQG gains (NU = 2) reproduces the CPU", "[rm
   using CpuP = IlqgTrackingFeedback<DIModel<double>>;
   using GpuP = cuda::GpuIlqgFeedback<DIModel<S>>;
   Rmppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, pc);
-  cuda::GpuRmppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), cast_settings<S>(sd), GpuP::like(pc, mg));
+  cuda::GpuRmppi<DIModel<S>, CircleCost<S>, GpuP> gpu(mg, circle_cost<S>(), scalar_cast<S>(sd), GpuP::like(pc, mg));
   Vec<double, 4> x0(2.0, 0.0, 0.0, 1.5);
   std::vector<int> chosen_cpu, chosen_gpu;
   const Worst w = run_pair(
@@ -362,7 +362,7 @@ TEST_CASE("GPU RMPPI with iLQG gains (Manchester-3, NU = 1) reproduces the CPU",
   using CpuP = IlqgTrackingFeedback<M3Model<double>>;
   using GpuP = cuda::GpuIlqgFeedback<M3Model<float>>;
   Rmppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, pc);
-  cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
+  cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), scalar_cast<float>(sd),
                                                                           GpuP::like(pc, mg));
   const Worst w = run_pair(cpu, gpu, Vec<double, 3>(1.0, -0.5, 0.8), 5, rmppi_checks(cpu, gpu),
                            constant_kick<3>(Vec<double, 3>(0.05, 0.02, -0.04)));
@@ -380,7 +380,7 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
     using CpuP = FixedFeedback<ccm::CcmFeedback<DoubleIntegrator<double>, 1>>;
     using GpuP = cuda::GpuFixedFeedback<ccm::CcmFeedback<DoubleIntegrator<float>, 1>>;
     Rmppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, CpuP{di_ccm<double>()});
-    cuda::GpuRmppi<DIModel<float>, CircleCost<float>, GpuP> gpu(mg, circle_cost<float>(), cast_settings<float>(sd),
+    cuda::GpuRmppi<DIModel<float>, CircleCost<float>, GpuP> gpu(mg, circle_cost<float>(), scalar_cast<float>(sd),
                                                                 GpuP{di_ccm<float>()});
     const Worst w = run_pair(cpu, gpu, Vec<double, 4>(2.0, 0.0, 0.0, 1.5), 5, rmppi_checks(cpu, gpu),
                              odd_step_kick<4>(Vec<double, 4>(0.15, -0.1, 0.6, 0.3)));
@@ -397,13 +397,13 @@ TEST_CASE("GPU RMPPI with CCM feedback reproduces the CPU (double integrator and
     using CpuP = FixedFeedback<ccm::CcmFeedback<Manchester3<double>, 8>>;
     using GpuP = cuda::GpuFixedFeedback<ccm::CcmFeedback<Manchester3<float>, 8>>;
     Rmppi<M3Model<double>, QuadraticTrackingCost<double, 3>, CpuP> cpu(md, m3_cost<double>(), sd, CpuP{m3_ccm<double>()});
-    cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), cast_settings<float>(sd),
+    cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu(mg, m3_cost<float>(), scalar_cast<float>(sd),
                                                                             GpuP{m3_ccm<float>()});
     // The same with 8 lanes per sample sharing the geodesic's quadrature nodes.
     cuda::GpuSettings grouped;
     grouped.ccm_group_size = 8;
     cuda::GpuRmppi<M3Model<float>, QuadraticTrackingCost<float, 3>, GpuP> gpu8(
-        mg, m3_cost<float>(), cast_settings<float>(sd), GpuP{m3_ccm<float>()}, grouped);
+        mg, m3_cost<float>(), scalar_cast<float>(sd), GpuP{m3_ccm<float>()}, grouped);
     Vec<double, 3> x0(1.0, -0.5, 0.8);
     Worst w, w8;
     for (int k = 0; k < 4; ++k) {

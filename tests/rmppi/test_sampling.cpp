@@ -1,9 +1,17 @@
 // Philox known answers, noise statistics, Lemma 1 (property test), Lemma 2 (importance weight =
 // density ratio), Lemma 3 (its first inequality as a property under exact contraction; Lipschitz
 // estimates), the rollout cost conventions (summed, not averaged), settings validation.
+#include <type_traits>
+
 #include <catch2/catch.hpp>
 
+#include "ccmkit/rmppi/ilqg_feedback.hpp"
 #include "ccmkit/rmppi/lemma3.hpp"
+#include "ccmkit/systems/flexible_link.hpp"
+#include "ccmkit/systems/kinematic_car.hpp"
+#include "ccmkit/systems/manchester3.hpp"
+#include "ccmkit/systems/pvtol.hpp"
+#include "ccmkit/systems/scalar_cast.hpp"
 #include "rmppi_test_helpers.hpp"
 
 using namespace ccmkit;
@@ -175,7 +183,7 @@ TEST_CASE("Bad settings throw std::invalid_argument naming the setting", "[rmppi
     s.samples = 8;
     s.horizon = 5;
     mutate(s);
-    return Mppi<DIModel, QuadraticTrackingCost<double, 4>>(model, cost, s);
+    return Rmppi<DIModel, QuadraticTrackingCost<double, 4>, FixedFeedback<NoFeedback<DIModel>>>(model, cost, s);
   };
   using SS = Settings<double, 2>;
   REQUIRE_NOTHROW(make([](SS&) {}));
@@ -196,7 +204,34 @@ TEST_CASE("Bad settings throw std::invalid_argument naming the setting", "[rmppi
   REQUIRE_THROWS_WITH(make([](SS& s) { s.threads = 0; }), Contains("threads"));
   REQUIRE_THROWS_WITH(make([](SS& s) { s.control_lower(0) = 2; s.control_upper(0) = 1; }), Contains("control_lower"));
   REQUIRE_THROWS_WITH(make([](SS& s) { s.control_lower(0) = 30; s.control_upper(0) = 40; }), Contains("control box"));
-  REQUIRE_THROWS_WITH(make([](SS& s) { s.lemma3.tracking_constant = 0.5; }), Contains("tracking_constant"));
+  // Each algorithm validates its own fields: MPPI has no threshold and no candidates.
+  SS s_mppi;
+  s_mppi.samples = 8;
+  s_mppi.horizon = 5;
+  s_mppi.alpha = -1;
+  s_mppi.candidates = 4;
+  REQUIRE_NOTHROW(Mppi<DIModel, QuadraticTrackingCost<double, 4>>(model, cost, s_mppi));
+  REQUIRE_THROWS_WITH((TubeMppi<DIModel, QuadraticTrackingCost<double, 4>, FixedFeedback<NoFeedback<DIModel>>>(model, cost, s_mppi)),
+                      Contains("alpha"));
+  s_mppi.alpha = 1;
+  REQUIRE_NOTHROW(TubeMppi<DIModel, QuadraticTrackingCost<double, 4>, FixedFeedback<NoFeedback<DIModel>>>(model, cost, s_mppi));
+  REQUIRE_THROWS_WITH(validate(s_mppi), Contains("candidates"));  // the bundle checks every algorithm's fields
+  // The Lemma 3 inputs belong to the diagnostics, which validate them.
+  Lemma3Settings<double> l3;
+  l3.tracking_constant = 0.5;
+  REQUIRE_THROWS_WITH(Lemma3Diagnostics<double>(l3), Contains("tracking_constant"));
+  Lemma3Diagnostics<double> diagnostics;
+  l3.tracking_constant = 1;
+  l3.mc_error_sigmas = 0;
+  REQUIRE_THROWS_WITH(diagnostics.set_settings(l3), Contains("mc_error_sigmas"));
+  CHECK(diagnostics.settings().mc_error_sigmas == 3);  // unchanged
+  StepReport<double, 4, 2> mppi_report;  // MPPI reports no threshold: the diagnostics need one
+  mppi_report.horizon = 5;
+  REQUIRE_THROWS_WITH(diagnostics.evaluate(mppi_report), Contains("alpha"));
+  l3.mc_error_sigmas = 3;
+  l3.alpha = 10;
+  diagnostics.set_settings(l3);
+  CHECK(diagnostics.evaluate(mppi_report).alpha_minus_free_energy_nominal == 10);
 }
 
 TEST_CASE("Lipschitz estimates for Lemma 3: empirical <= analytic, close for simple costs", "[rmppi][lemma3]") {
@@ -236,7 +271,7 @@ TEST_CASE("Free energy ignores diverged rollouts and equals the closed form on f
   CHECK(std::isfinite(free_energy(all_bad, 2, 1.0).effective_samples));
 }
 
-TEST_CASE("cast_settings copies every field into another scalar", "[rmppi][settings]") {
+TEST_CASE("scalar_cast copies every field of the settings into another scalar", "[rmppi][settings]") {
   Settings<double, 2> d;
   d.samples = 77;
   d.horizon = 13;
@@ -258,8 +293,9 @@ TEST_CASE("cast_settings copies every field into another scalar", "[rmppi][setti
   d.lemma3.mc_error_bound = 0.75;
   d.lemma3.mc_error_sigmas = 2;
   d.lemma3.disturbance_bound = 0.0625;
-  const Settings<float, 2> f = cast_settings<float>(d);
-  const Settings<double, 2> b = cast_settings<double>(f);  // every value above is exact in float
+  d.lemma3.alpha = 17;
+  const Settings<float, 2> f = scalar_cast<float>(d);
+  const Settings<double, 2> b = scalar_cast<double>(f);  // every value above is exact in float
   CHECK(b.samples == d.samples);
   CHECK(b.horizon == d.horizon);
   CHECK(b.lambda == d.lambda);
@@ -280,7 +316,24 @@ TEST_CASE("cast_settings copies every field into another scalar", "[rmppi][setti
   CHECK(b.lemma3.mc_error_bound == d.lemma3.mc_error_bound);
   CHECK(b.lemma3.mc_error_sigmas == d.lemma3.mc_error_sigmas);
   CHECK(b.lemma3.disturbance_bound == d.lemma3.disturbance_bound);
+  CHECK(b.lemma3.alpha == d.lemma3.alpha);
   CHECK_NOTHROW(validate(f));
+  // Each algorithm's settings: the bundle's conversion, then the cast, keep their fields.
+  const RmppiSettings<float, 2> rf = scalar_cast<float>(d.rmppi());
+  CHECK(rf.alpha == 42);
+  CHECK(rf.candidates == 7);
+  CHECK(rf.candidate_samples == 11);
+  CHECK(rf.seed == d.seed);
+  CHECK(rf.sigma == d.sigma.cast<float>());
+  const TubeMppiSettings<double, 2> tb = scalar_cast<double>(scalar_cast<float>(d.tube_mppi()));
+  CHECK(tb.alpha == 42);
+  CHECK(tb.horizon == 13);
+  CHECK(tb.shift_fill == d.shift_fill);
+  const MppiSettings<double, 2> mb = scalar_cast<double>(scalar_cast<float>(d.mppi()));
+  CHECK(mb.samples == 77);
+  CHECK(mb.lambda == 2.5);
+  CHECK(mb.control_upper == d.control_upper);
+  CHECK(mb.threads == 3);
 }
 
 namespace {
@@ -351,7 +404,11 @@ TEST_CASE("Lemma 3 core: F(x_0) <= F(x*_0) + (L_phi gamma^T + L_q sum gamma^t) |
     const ContractingFeedback fb{(1 - gamma) / model.dt};
     std::vector<Control2> Useq(static_cast<std::size_t>(s.horizon));
     for (auto& u : Useq) u = Control2(G(rng), G(rng));
-    const auto terms = lemma3_terms(model, s, x0, xn0, Control2::Zero(), 0.0, 0.0, 0.0, gamma);
+    s.lemma3.gamma = gamma;
+    StepReport<double, 2, 2> rep;
+    rep.alpha = s.alpha;
+    rep.horizon = s.horizon;
+    const auto terms = lemma3_terms(s.lemma3, rep);
     const double delta1 = terms.growth_factor * e0;
     const double gT = std::pow(gamma, s.horizon);
     const double exact_gap = (cost.w_q * gamma * (1 - gT) / (1 - gamma) + cost.w_phi * gT) * e0;
@@ -419,4 +476,93 @@ TEST_CASE("Step phases shared by both back ends: shift, nominal trajectory, Tube
   CHECK_FALSE(tube_nominal_reset(10.0, 5.0, 5.0));
   CHECK_FALSE(tube_nominal_reset(10.0, 5.0, 4.0));
   CHECK(tube_nominal_reset(-3.0, 5.0, 0.0));
+}
+
+TEST_CASE("scalar_cast of models, costs and feedback providers copies every field", "[rmppi][settings]") {
+  // Values exact in float, so a double -> float -> double round trip must return them unchanged.
+  DIModel m = di_model(0.0625);
+  m.system.position_limit = 7.5;
+  m.system.velocity_limit = 3.25;
+  m.system.acceleration_limit = 12.5;
+  const DIModel mb = scalar_cast<double>(scalar_cast<float>(m));
+  static_assert(std::is_same_v<decltype(scalar_cast<float>(m)), DiscretizedSystem<DoubleIntegrator<float>, ForwardEuler>>);
+  CHECK(mb.dt == m.dt);
+  CHECK(mb.system.position_limit == 7.5);
+  CHECK(mb.system.velocity_limit == 3.25);
+  CHECK(mb.system.acceleration_limit == 12.5);
+  // The float model steps like the double one (to float precision).
+  const State4 x(1.5, -0.5, 0.25, 2.0);
+  const Control2 u(0.5, -1.0);
+  CHECK((scalar_cast<float>(m).step(x.cast<float>(), u.cast<float>()).cast<double>() - m.step(x, u)).norm() < 1e-6);
+
+  CircleCost<double> c;
+  c.radius = 2.5;
+  c.half_width = 0.375;
+  c.target_speed = 1.5;
+  c.speed_weight = 2;
+  c.track_weight = 12;
+  c.crash_weight = 500;
+  c.soft_fraction = 0.625;
+  c.terminal_weight = 4;
+  c.robust = true;
+  const CircleCost<double> cb = scalar_cast<double>(scalar_cast<float>(c));
+  CHECK(cb.radius == c.radius);
+  CHECK(cb.half_width == c.half_width);
+  CHECK(cb.target_speed == c.target_speed);
+  CHECK(cb.speed_weight == c.speed_weight);
+  CHECK(cb.track_weight == c.track_weight);
+  CHECK(cb.crash_weight == c.crash_weight);
+  CHECK(cb.soft_fraction == c.soft_fraction);
+  CHECK(cb.terminal_weight == c.terminal_weight);
+  CHECK(cb.robust);
+  CHECK(cb.state_cost(x) == c.state_cost(x));
+
+  QuadraticTrackingCost<double, 4> q;
+  q.Q = Vec<double, 4>(1, 2, 3, 4).asDiagonal();
+  q.Qf = 0.5 * q.Q;
+  q.x_ref = State4(1, 2, 3, 4);
+  const auto qb = scalar_cast<double>(scalar_cast<float>(q));
+  CHECK(qb.Q == q.Q);
+  CHECK(qb.Qf == q.Qf);
+  CHECK(qb.x_ref == q.x_ref);
+  const std::vector<State4> ref(3, State4::Zero());
+  q.reference = ref.data();
+  q.reference_length = 3;
+  CHECK_THROWS_WITH(scalar_cast<float>(q), Catch::Matchers::Contains("reference"));
+
+  IlqgTrackingFeedback<DIModel> fb;
+  fb.model = m;
+  fb.Q = Vec<double, 4>(5, 6, 0.5, 0.25).asDiagonal();
+  fb.R = Vec<double, 2>(0.125, 0.75).asDiagonal();
+  fb.Qf = 2 * fb.Q;
+  const auto fbb = scalar_cast<double>(scalar_cast<float>(fb));
+  static_assert(std::is_same_v<decltype(fbb), const IlqgTrackingFeedback<DIModel>>);
+  CHECK(fbb.model.dt == m.dt);
+  CHECK(fbb.Q == fb.Q);
+  CHECK(fbb.R == fb.R);
+  CHECK(fbb.Qf == fb.Qf);
+  static_assert(std::is_same_v<decltype(scalar_cast<float>(FixedFeedback<NoFeedback<DIModel>>{})),
+                               FixedFeedback<NoFeedback<DiscretizedSystem<DoubleIntegrator<float>, ForwardEuler>>>>);
+  // The other systems of systems/ round-trip too.
+  Manchester3<double> m3;
+  m3.state_limit = 8.5;
+  m3.control_limit = 50;
+  CHECK(scalar_cast<double>(scalar_cast<float>(m3)).state_limit == 8.5);
+  CHECK(scalar_cast<double>(scalar_cast<float>(m3)).control_limit == 50);
+  Pvtol<double> pv;
+  pv.mass = 0.5;
+  pv.vz_limit = 1.5;
+  CHECK(scalar_cast<double>(scalar_cast<float>(pv)).mass == 0.5);
+  CHECK(scalar_cast<double>(scalar_cast<float>(pv)).vz_limit == 1.5);
+  KinematicCar<double> car;
+  car.speed_min = 0.5;
+  car.speed_max = 2.5;
+  CHECK(scalar_cast<double>(scalar_cast<float>(car)).speed_min == 0.5);
+  CHECK(scalar_cast<double>(scalar_cast<float>(car)).speed_max == 2.5);
+  FlexibleLink<double> link;
+  link.stiffness = 50;
+  link.torque_limit = 20;
+  CHECK(scalar_cast<double>(scalar_cast<float>(link)).stiffness == 50);
+  CHECK(scalar_cast<double>(scalar_cast<float>(link)).torque_limit == 20);
+  CHECK(scalar_cast<float>(2.5) == 2.5f);
 }

@@ -106,7 +106,7 @@ Settings<double, 2> soak_settings(int samples, int horizon) {
 template <class R>
 bool report_finite(const R& r) {
   return r.u_applied.allFinite() && r.x_nominal.allFinite() && std::isfinite(r.free_energy_real) &&
-         std::isfinite(r.free_energy_nominal) && std::isfinite(r.effective_samples) && std::isfinite(r.lemma3.d_f);
+         std::isfinite(r.free_energy_nominal) && std::isfinite(r.effective_samples) && std::isfinite(r.step_distance);
 }
 
 struct Outcome {

@@ -32,8 +32,8 @@ class TypedGpuController final : public Controller {
   static constexpr bool kHasNominal = requires(Ctrl& c, const State& x) { c.set_nominal_state(x); };
   static constexpr bool kRmppi = requires(const Ctrl& c) { c.last_candidate_free_energies(); };
 
-  TypedGpuController(ControllerInfo info, Make make, std::vector<State> reference)
-      : Controller(std::move(info)), make_(std::move(make)) {
+  TypedGpuController(ControllerInfo info, Make make, std::vector<State> reference, rmppi::Lemma3Settings<double> lemma3)
+      : Controller(std::move(info)), make_(std::move(make)), lemma3_(lemma3) {
     upload_reference(std::move(reference));
     reset();
   }
@@ -48,7 +48,7 @@ class TypedGpuController final : public Controller {
       point_reference();
     }
     ++steps_;
-    StepReport o = report_of(r);
+    StepReport o = report_of(r, lemma3_);
     if constexpr (kRmppi) {
       // As on the CPU: U_0 of the chosen candidate's sequence (candidate 0: U; a > 0: U shifted by
       // one), or of U itself on a step without propagation.
@@ -134,20 +134,22 @@ class TypedGpuController final : public Controller {
   Make make_;
   std::unique_ptr<Ctrl> ctrl_;
   std::vector<State> reference_;
+  rmppi::Lemma3Settings<double> lemma3_;
   rmppi::cuda::DeviceBuffer<State> d_reference_;
   std::size_t offset_ = 0;
   long steps_ = 0;
 };
 
 template <class Sys, class Make>
-std::unique_ptr<Controller> wrap_gpu(ControllerInfo info, Make make, std::vector<typename Sys::State> reference) {
+std::unique_ptr<Controller> wrap_gpu(ControllerInfo info, Make make, std::vector<typename Sys::State> reference,
+                                     const rmppi::Lemma3Settings<double>& lemma3) {
   // After every argument check, before any allocation (the controllers' pinned host buffers would
   // otherwise fail first, with a less telling CUDA error).
   std::string why;
   if (!rmppi::cuda::device_available(&why))
     throw std::runtime_error("make_controller: the GPU back end has no usable CUDA device (" + why + ")");
   using Ctrl = typename decltype(make())::element_type;
-  return std::make_unique<TypedGpuController<Sys, Ctrl, Make>>(std::move(info), std::move(make), std::move(reference));
+  return std::make_unique<TypedGpuController<Sys, Ctrl, Make>>(std::move(info), std::move(make), std::move(reference), lemma3);
 }
 
 template <class Sys>
@@ -165,10 +167,11 @@ std::unique_ptr<Controller> make_gpu_controller_typed(const Sys& sys, Algorithm 
   require_no_feedback_for_mppi(algorithm, feedback);
   cu::GpuSettings gpu;
   if (st.gpu_ccm_group_size > 0) gpu.ccm_group_size = st.gpu_ccm_group_size;
+  const rmppi::Lemma3Settings<double> l3 = lemma3_settings(s, algorithm);
 
   if (algorithm == Algorithm::Mppi)
     return wrap_gpu<Sys>(std::move(info), [model, c, s, gpu] { return std::make_unique<cu::GpuMppi<Model, Cost>>(model, c, s, gpu); },
-                         std::move(reference));
+                         std::move(reference), l3);
 
   // GPU providers own device memory (not copyable): the controller's maker builds a fresh one from
   // `make_provider` (a copyable host description) on every construction and reset.
@@ -179,12 +182,12 @@ std::unique_ptr<Controller> make_gpu_controller_typed(const Sys& sys, Algorithm 
                            [model, c, s, make_provider, gpu] {
                              return std::make_unique<cu::GpuTubeMppi<Model, Cost, P>>(model, c, s, make_provider(), gpu);
                            },
-                           std::move(reference));
+                           std::move(reference), l3);
     return wrap_gpu<Sys>(std::move(info),
                          [model, c, s, make_provider, gpu] {
                            return std::make_unique<cu::GpuRmppi<Model, Cost, P>>(model, c, s, make_provider(), gpu);
                          },
-                         std::move(reference));
+                         std::move(reference), l3);
   };
 
   switch (feedback.type) {

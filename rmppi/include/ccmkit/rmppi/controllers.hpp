@@ -85,8 +85,19 @@ void require_finite_trajectory(const std::vector<State>& xs) {
     if (!xs[t].allFinite()) require_finite_result(xs[t], "nominal trajectory state " + std::to_string(t));
 }
 
-template <RolloutModel M>
-SamplerConstants<typename M::Scalar, M::kNU> make_constants(const M& model, const Settings<typename M::Scalar, M::kNU>& s) {
+/// The threshold alpha of an algorithm's settings (NaN for MPPI, which has none).
+template <class Set>
+typename Set::Scalar threshold_of(const Set& s) {
+  if constexpr (requires { s.alpha; }) {
+    return s.alpha;
+  } else {
+    return std::numeric_limits<typename Set::Scalar>::quiet_NaN();
+  }
+}
+
+/// Validates an algorithm's settings and derives the sampler's constants from them.
+template <RolloutModel M, class Set>
+SamplerConstants<typename M::Scalar, M::kNU> make_constants(const M& model, const Set& s) {
   using S = typename M::Scalar;
   validate(s);
   SamplerConstants<S, M::kNU> c;
@@ -95,7 +106,7 @@ SamplerConstants<typename M::Scalar, M::kNU> make_constants(const M& model, cons
   c.lambda = s.lambda;
   c.control_cost = s.lambda * (S(1) - s.beta);
   c.nominal_control_cost = s.lambda;
-  c.alpha = s.alpha;
+  c.alpha = threshold_of(s);
   c.lower = s.control_lower.cwiseMax(model.control_lower());
   c.upper = s.control_upper.cwiseMin(model.control_upper());
   for (int i = 0; i < M::kNU; ++i)
@@ -118,26 +129,32 @@ void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S l
 }  // namespace detail
 
 /// Completes a step report whose u_applied and x_nominal are set: F_MC and standard errors of the
-/// real and nominal systems, the effective sample count of the weights that updated U, and Lemma 3
-/// with F_MC(x*) = f_bound (the nominal estimate; the real one after a Tube-MPPI reset) and the
-/// Monte-Carlo error mc_error_sigmas * max(standard errors). One implementation for the CPU and GPU
-/// controllers; MPPI passes its single estimate as both systems.
-template <RolloutModel M>
-void complete_report(const M& model, const Settings<typename M::Scalar, M::kNU>& settings, const typename M::State& x,
+/// real and nominal systems, the effective sample count of the weights that updated U, and the
+/// measured inputs of Lemma 3: the threshold, the horizon, F_MC(x*) = f_bound (the nominal estimate;
+/// the real one after a Tube-MPPI reset), the contraction estimate and the two distances of D_F
+/// (Lemma3Diagnostics, lemma3.hpp, evaluates the bound from them). One implementation for the CPU
+/// and GPU controllers; MPPI passes its single estimate as both systems.
+template <RolloutModel M, class Set>
+void complete_report(const M& model, const Set& settings, const typename M::State& x,
                      const FreeEnergy<typename M::Scalar>& f_real, const FreeEnergy<typename M::Scalar>& f_nom,
-                     typename M::Scalar effective_samples, typename M::Scalar f_bound, typename M::Scalar gamma,
+                     typename M::Scalar effective_samples, typename M::Scalar f_bound, typename M::Scalar contraction,
                      StepReport<typename M::Scalar, M::kNX, M::kNU>& r) {
   r.free_energy_real = f_real.value;
   r.free_energy_nominal = f_nom.value;
   r.std_error_real = f_real.std_error;
   r.std_error_nominal = f_nom.std_error;
   r.effective_samples = effective_samples;
-  r.lemma3 = lemma3_terms(model, settings, x, r.x_nominal, r.u_applied, f_bound, f_real.value,
-                          settings.lemma3.mc_error_sigmas * std::max(f_real.std_error, f_nom.std_error), gamma);
+  r.alpha = detail::threshold_of(settings);
+  r.horizon = settings.horizon;
+  r.free_energy_bound = f_bound;
+  r.contraction_estimate = contraction;
+  r.step_distance = (model.step(x, r.u_applied) - x).norm();
+  r.tracking_distance = (r.x_nominal - x).norm();
 }
 
-/// Shared CPU machinery: settings, constants, pool, sequence and buffers.
-template <RolloutModel M, class C>
+/// Shared CPU machinery: settings (Set: the algorithm's settings struct), constants, pool, sequence
+/// and buffers.
+template <RolloutModel M, class C, class Set>
   requires RolloutCost<C, M>
 class SamplerCore {
  public:
@@ -145,7 +162,7 @@ class SamplerCore {
   using S = Scalar;
   using State = typename M::State;
   using Control = typename M::Control;
-  using SettingsType = Settings<S, M::kNU>;
+  using SettingsType = Set;
   using Report = StepReport<S, M::kNX, M::kNU>;
 
   SamplerCore(const M& model, const C& cost, const SettingsType& settings)
@@ -159,6 +176,38 @@ class SamplerCore {
   }
 
   const SettingsType& settings() const { return settings_; }
+  /// Changes the settings between steps. Validated first: std::invalid_argument naming the bad
+  /// value, and the controller is unchanged (strong guarantee). What carries over: the control
+  /// sequence U (cut to, or extended with shift_fill to, the new horizon, and clamped to the new
+  /// box), the iteration counter, the nominal state and the feedback provider. The noise key takes
+  /// the new seed from the next step on. When samples or horizon change, the last_* buffers of the
+  /// previous step are reset to their state at construction (they described the old sizes).
+  void set_settings(const SettingsType& settings) {
+    SamplerConstants<S, M::kNU> consts = detail::make_constants(model_, settings);  // validates
+    std::unique_ptr<ThreadPool> pool =
+        settings.threads != settings_.threads ? std::make_unique<ThreadPool>(settings.threads) : nullptr;
+    const std::size_t T = static_cast<std::size_t>(settings.horizon);
+    std::vector<Control> U(T);
+    const Control fill_new = clamp_box(settings.shift_fill, consts);
+    for (std::size_t t = 0; t < T; ++t) U[t] = t < U_.size() ? clamp_box(U_[t], consts) : fill_new;
+    const bool resized = settings.samples != settings_.samples || settings.horizon != settings_.horizon;
+    std::vector<Control> eps;
+    std::vector<S> costs;
+    if (resized) {  // as at construction
+      eps.assign(T * static_cast<std::size_t>(settings.samples), Control(Control::Zero()));
+      costs.resize(static_cast<std::size_t>(settings.samples));
+    }
+    // Commit (no-throw from here on).
+    settings_ = settings;
+    consts_ = consts;
+    if (pool) std::swap(pool_, pool);
+    std::swap(U_, U);
+    if (resized) {
+      std::swap(eps_, eps);
+      std::swap(costs_, costs);
+      weights_.clear();
+    }
+  }
   const M& model() const { return model_; }
   M& model() { return model_; }
   const C& cost() const { return cost_; }
@@ -262,8 +311,8 @@ class SamplerCore {
 /// Information-theoretic MPPI (Williams et al.) with importance sampling around U.
 template <RolloutModel M, class C>
   requires RolloutCost<C, M>
-class Mppi : public SamplerCore<M, C> {
-  using Base = SamplerCore<M, C>;
+class Mppi : public SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>> {
+  using Base = SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>>;
 
  public:
   using typename Base::Control;
@@ -288,9 +337,9 @@ class Mppi : public SamplerCore<M, C> {
     r.u_applied = clamp_box(s.U[0], this->consts_);
     r.x_nominal = x;
     complete_report(this->model_, this->settings_, x, f, f, f.effective_samples, f.value,
-                    lemma3_gamma(this->settings_, S(1)), r);
+                    S(1), r);
     detail::require_finite_result(r.u_applied, "applied control");
-    detail::require_finite_result(Vec<S, 1>::Constant(r.lemma3.d_f), "Lemma 3's D_F (model step at the measured state)");
+    detail::require_finite_result(Vec<S, 1>::Constant(r.step_distance), "Lemma 3's D_F (model step at the measured state)");
     Base::shift(s.U, this->fill());
     commit();
     return r;
@@ -325,8 +374,8 @@ class Mppi : public SamplerCore<M, C> {
 /// outside the sampler: u = U[0] + fb(0, x, x*, U[0]). Then x* <- step(x*, U[0]) and U shifts.
 template <RolloutModel M, class C, class P>
   requires RolloutCost<C, M> && FeedbackProvider<P, M>
-class TubeMppi : public SamplerCore<M, C> {
-  using Base = SamplerCore<M, C>;
+class TubeMppi : public SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>> {
+  using Base = SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>>;
 
  public:
   using typename Base::Control;
@@ -348,6 +397,12 @@ class TubeMppi : public SamplerCore<M, C> {
   }
   /// Total costs of the last pass from the real state (same noise as last_costs()).
   const std::vector<S>& last_real_costs() const { return costs_real_; }
+  /// SamplerCore::set_settings; the nominal state and the provider are kept.
+  void set_settings(const SettingsType& settings) {
+    const bool resized = settings.samples != this->N() || settings.horizon != this->T();
+    Base::set_settings(settings);
+    if (resized) costs_real_.clear();
+  }
 
   /// One Tube-MPPI iteration. Strong guarantee (header comment): computes into scratch (buffers,
   /// nominal state and trajectory, a copy of the provider) and commits after every check.
@@ -381,10 +436,10 @@ class TubeMppi : public SamplerCore<M, C> {
     r.x_nominal = xn;
     const FreeEnergy<S>& f_used = r.nominal_reset ? f_real : f_nom;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_used.effective_samples, f_used.value,
-                    lemma3_gamma(this->settings_, S(1)), r);
+                    S(1), r);
     const State x_next = this->model_.step(xn, clamp_box(u0, this->consts_));
     detail::require_finite_result(r.u_applied, "applied control");
-    detail::require_finite_result(Vec<S, 1>::Constant(r.lemma3.d_f), "Lemma 3's D_F (model step at the measured state)");
+    detail::require_finite_result(Vec<S, 1>::Constant(r.step_distance), "Lemma 3's D_F (model step at the measured state)");
     detail::require_finite_result(x_next, "next nominal state");
     Base::shift(s.U, this->fill());
     // Commit (no-throw from here on).
@@ -427,8 +482,8 @@ struct NominalPropagation {
 /// from S^nom. The state the caller passes next time is the measurement after applying u.
 template <RolloutModel M, class C, class P>
   requires RolloutCost<C, M> && FeedbackProvider<P, M>
-class Rmppi : public SamplerCore<M, C> {
-  using Base = SamplerCore<M, C>;
+class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>> {
+  using Base = SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>>;
 
  public:
   using typename Base::Control;
@@ -454,6 +509,17 @@ class Rmppi : public SamplerCore<M, C> {
   const std::vector<AugmentedCosts<S>>& last_augmented_costs() const { return aug_; }
   const Propagation& last_propagation() const { return prop_; }
   S gamma_estimate() const { return gamma_estimate_; }
+  /// SamplerCore::set_settings; the nominal state, the provider and the gamma estimate are kept.
+  void set_settings(const SettingsType& settings) {
+    const bool resized = settings.samples != this->N() || settings.horizon != this->T() ||
+                         settings.candidates != this->settings_.candidates ||
+                         settings.candidate_samples != this->settings_.candidate_samples;
+    Base::set_settings(settings);
+    if (resized) {
+      aug_.clear();
+      prop_ = Propagation{};
+    }
+  }
 
   /// Algorithm 3 for the real state x from the current x* (= x*_{t-1}) and U (no side effects).
   Propagation nominal_state_propagation(const State& x) const {
@@ -556,9 +622,9 @@ class Rmppi : public SamplerCore<M, C> {
 
     r.x_nominal = xn;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_nom_mixed.effective_samples, f_nom.value,
-                    lemma3_gamma(this->settings_, gamma_next), r);
+                    gamma_next, r);
     detail::require_finite_result(r.u_applied, "applied control");
-    detail::require_finite_result(Vec<S, 1>::Constant(r.lemma3.d_f), "Lemma 3's D_F (model step at the measured state)");
+    detail::require_finite_result(Vec<S, 1>::Constant(r.step_distance), "Lemma 3's D_F (model step at the measured state)");
     Base::require_finite_sequence(s.U, "updated control");
 
     // Commit (no-throw from here on).

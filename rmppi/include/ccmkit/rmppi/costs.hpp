@@ -12,6 +12,8 @@
 
 #include <cmath>
 #include <concepts>
+#include <stdexcept>
+#include <string>
 
 #include "ccmkit/rmppi/model.hpp"
 
@@ -34,6 +36,21 @@ struct QuadraticTrackingCost {
   State x_ref = State::Zero();
   const State* reference = nullptr;
   int reference_length = 0;
+
+  /// The same cost in scalar To (scalar_cast, systems/scalar_cast.hpp). A reference trajectory
+  /// cannot be cast (it is a non-owning pointer, on the GPU to device memory): std::invalid_argument.
+  template <class To>
+  QuadraticTrackingCost<To, NX> cast() const {
+    if (reference != nullptr)
+      throw std::invalid_argument("QuadraticTrackingCost::cast: a cost with a reference trajectory (reference_length = " +
+                                  std::to_string(reference_length) +
+                                  ") cannot be cast; cast the reference and set it on the cast cost");
+    QuadraticTrackingCost<To, NX> c;
+    c.Q = Q.template cast<To>();
+    c.Qf = Qf.template cast<To>();
+    c.x_ref = x_ref.template cast<To>();
+    return c;
+  }
 
   CCMKIT_HD State ref(int t) const {
     if (reference == nullptr || reference_length <= 0) return x_ref;
@@ -72,6 +89,22 @@ struct CircleCost {
   S soft_fraction = S(0.7);    // robust cost: the wall starts at 0.7 half_width
   S terminal_weight = S(1);
   bool robust = false;
+
+  /// The same cost in scalar To (scalar_cast, systems/scalar_cast.hpp); every field is copied.
+  template <class To>
+  CircleCost<To> cast() const {
+    CircleCost<To> c;
+    c.radius = To(radius);
+    c.half_width = To(half_width);
+    c.target_speed = To(target_speed);
+    c.speed_weight = To(speed_weight);
+    c.track_weight = To(track_weight);
+    c.crash_weight = To(crash_weight);
+    c.soft_fraction = To(soft_fraction);
+    c.terminal_weight = To(terminal_weight);
+    c.robust = robust;
+    return c;
+  }
 
   CCMKIT_HD S distance_to_centre_line(const State& x) const {
     using std::sqrt;

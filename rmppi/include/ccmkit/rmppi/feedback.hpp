@@ -51,6 +51,12 @@ struct NoFeedback {
                                            const typename M::Control& /*u_nom*/) const {
     return M::Control::Zero();
   }
+  /// The zero law of the model cast to scalar To (scalar_cast, systems/scalar_cast.hpp).
+  template <class To>
+    requires requires(const M& m) { m.template cast<To>(); }
+  auto cast() const {
+    return NoFeedback<decltype(std::declval<const M&>().template cast<To>())>{};
+  }
 };
 
 /// CPU provider of the tracking feedback used by Tube-MPPI and RMPPI. update() receives the nominal
@@ -70,6 +76,12 @@ struct FixedFeedback {
   template <class X, class U>
   void update(const X* /*xs*/, const U* /*us*/, int /*T*/) {}
   const FB& feedback() const { return fb; }
+  /// The provider of the law cast to scalar To (the law must have cast<To>()).
+  template <class To>
+    requires requires(const FB& f) { f.template cast<To>(); }
+  auto cast() const {
+    return FixedFeedback<decltype(fb.template cast<To>())>{fb.template cast<To>()};
+  }
 };
 
 /// GPU provider of the tracking feedback (see the header comment for the device-side update()).

@@ -39,6 +39,20 @@ struct IlqgTrackingFeedback {
   }
   ilqg::GainScheduleFeedback<Model> feedback() const { return gains.feedback(); }
 
+  /// The same provider in scalar To (scalar_cast, systems/scalar_cast.hpp): model and weights. The
+  /// gains are not copied: they are recomputed along the next nominal trajectory anyway.
+  template <class To>
+    requires requires(const Model& m) { m.template cast<To>(); }
+  auto cast() const {
+    using ToModel = decltype(model.template cast<To>());
+    IlqgTrackingFeedback<ToModel> r;
+    r.model = model.template cast<To>();
+    r.Q = Q.template cast<To>();
+    r.R = R.template cast<To>();
+    r.Qf = Qf.template cast<To>();
+    return r;
+  }
+
   /// max_t ||A_t + B_t K_t||_2 along the last nominal trajectory (0 before the first update).
   S linearised_gamma() const {
     S g = S(0);

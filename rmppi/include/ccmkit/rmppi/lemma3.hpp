@@ -1,7 +1,8 @@
 #pragma once
-// Lemma 3 (the free-energy growth bound): its right-hand side for one step (lemma3_terms, the one
-// implementation the CPU and GPU controllers report; inputs in settings.hpp: Lemma3Settings,
-// result in step_report.hpp: Lemma3Terms), helpers for its inputs, and the pieces of its
+// Lemma 3 (the free-energy growth bound): its right-hand side for one step report (lemma3_terms and
+// the diagnostics object Lemma3Diagnostics, one implementation for the CPU and GPU controllers;
+// inputs in settings.hpp: Lemma3Settings, result in step_report.hpp: Lemma3Terms), helpers for its
+// inputs, and the pieces of its
 // right-hand side in any distance (docs/lemma3.md derives each):
 //  - lemma3_growth_factor / lemma3_bound: the bound from its constants and the two distances of
 //    D_F, the same formula for the Euclidean form (distances ||.||) and the metric form (geodesic
@@ -27,40 +28,61 @@
 
 namespace ccmkit::rmppi {
 
-/// Lemma 3's right-hand sides (step_report.hpp, Lemma3Terms) for real state x, nominal x_nom, applied u,
-/// F_MC(x_nom) and F_MC(x), the estimated Monte-Carlo error and the gamma in use: the one
-/// implementation the CPU and GPU controllers report.
-template <RolloutModel M>
-Lemma3Terms<typename M::Scalar> lemma3_terms(const M& model, const Settings<typename M::Scalar, M::kNU>& settings,
-                                             const typename M::State& x, const typename M::State& x_nom,
-                                             const typename M::Control& u, typename M::Scalar f_nominal,
-                                             typename M::Scalar f_real, typename M::Scalar mc_error,
-                                             typename M::Scalar gamma) {
-  using S = typename M::Scalar;
-  const auto& l = settings.lemma3;
-  const int T = settings.horizon;
+/// Lemma 3's right-hand sides (step_report.hpp, Lemma3Terms) for one step report and the inputs
+/// `l` (validated by the caller): the one implementation used for the CPU and GPU controllers.
+/// alpha is l.alpha when set, else the report's; gamma is l.gamma when > 0, else the report's
+/// contraction_estimate; E_M^V is l.mc_error_bound when >= 0, else mc_error_sigmas times the larger
+/// standard error. Throws std::invalid_argument when neither gives alpha (an MPPI report without
+/// Lemma3Settings::alpha) or the report is not finite.
+template <class S, int NX, int NU>
+Lemma3Terms<S> lemma3_terms(const Lemma3Settings<S>& l, const StepReport<S, NX, NU>& rep) {
+  const S alpha = std::isnan(double(l.alpha)) ? rep.alpha : l.alpha;
+  if (std::isnan(double(alpha)))
+    throw std::invalid_argument("lemma3_terms: alpha is NaN: the report's controller has no threshold (MPPI); set "
+                                "Lemma3Settings::alpha to the value to compare with");
+  if (rep.horizon < 1) throw std::invalid_argument("lemma3_terms: report.horizon = " + std::to_string(rep.horizon) + ", expected >= 1 (a report of a step)");
+  const S gamma = l.gamma > S(0) ? l.gamma : rep.contraction_estimate;
+  const int T = rep.horizon;
   Lemma3Terms<S> r;
-  r.alpha_minus_free_energy_nominal = settings.alpha - f_nominal;
-  r.alpha_minus_free_energy_real = settings.alpha - f_real;
-  r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound : mc_error;
+  r.alpha_minus_free_energy_nominal = alpha - rep.free_energy_bound;
+  r.alpha_minus_free_energy_real = alpha - rep.free_energy_real;
+  r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound
+                                              : l.mc_error_sigmas * std::max(rep.std_error_real, rep.std_error_nominal);
   r.gamma = gamma;
   const S gT = std::pow(gamma, S(T));
   const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T) : (S(1) - gT) / (S(1) - gamma);
   r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
-  r.d_f = (model.step(x, u) - x).norm() + (x_nom - x).norm();
+  r.d_f = rep.step_distance + rep.tracking_distance;
   const S common = S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
   r.rhs = r.alpha_minus_free_energy_nominal + common;
   r.rhs_proof = r.alpha_minus_free_energy_real + common;
   return r;
 }
 
-/// gamma for Lemma 3: settings.lemma3.gamma when set (> 0), else `fallback` (1 for MPPI and
-/// Tube-MPPI, RMPPI's running contraction estimate).
-template <class S, int NU>
-S lemma3_gamma(const Settings<S, NU>& settings, S fallback) {
-  return settings.lemma3.gamma > S(0) ? settings.lemma3.gamma : fallback;
-}
+/// Lemma 3 diagnostics: the bound's inputs (Lemma3Settings, validated on construction and on
+/// set_settings) and its evaluation on the reports of any MPPI-family controller, CPU or GPU. Kept
+/// apart from the controllers: a step does not depend on it, and one run can be evaluated with
+/// several sets of constants (the Euclidean and the metric forms, docs/lemma3.md).
+template <class S>
+class Lemma3Diagnostics {
+ public:
+  explicit Lemma3Diagnostics(const Lemma3Settings<S>& settings = {}) : settings_(checked(settings)) {}
+  const Lemma3Settings<S>& settings() const { return settings_; }
+  /// std::invalid_argument naming the bad input (the old settings are kept).
+  void set_settings(const Lemma3Settings<S>& settings) { settings_ = checked(settings); }
+  /// Lemma 3's terms for one step report (lemma3_terms).
+  template <int NX, int NU>
+  Lemma3Terms<S> evaluate(const StepReport<S, NX, NU>& report) const {
+    return lemma3_terms(settings_, report);
+  }
 
+ private:
+  static const Lemma3Settings<S>& checked(const Lemma3Settings<S>& s) {
+    validate(s);
+    return s;
+  }
+  Lemma3Settings<S> settings_;
+};
 
 /// Empirical Lipschitz constant of a scalar function f on the box [lo, hi]: the largest
 /// |f(a) - f(b)| / ||a - b|| over `pairs` random pairs, half of them at distance ~ `local_scale`
@@ -117,7 +139,7 @@ inline CcmContractionInputs ccm_contraction_inputs(double w_lower, double w_uppe
 
 /// The growth factor c (L_phi gamma^T + L_q sum_{t=0}^{T-1} gamma^t) of Lemma 3 (any gamma > 0;
 /// gamma > 1 is allowed: a rate without contraction makes the sum grow geometrically). The same
-/// formula as lemma3_terms (controllers.hpp).
+/// formula as lemma3_terms.
 template <class S>
 CCMKIT_HD S lemma3_growth_factor(S lipschitz_terminal, S lipschitz_running, S gamma, int horizon, S tracking_constant = S(1)) {
   using std::abs;

@@ -1,8 +1,11 @@
 #pragma once
 // What one step of an MPPI-family controller reports (CPU and GPU alike): the applied control, the
-// nominal state, the free-energy estimates and Lemma 3's terms. Plain data; the arithmetic that
-// fills Lemma3Terms is lemma3_terms() in lemma3.hpp, the function that fills a report is
-// complete_report() in controllers.hpp.
+// nominal state, the free-energy estimates and the measured inputs of Lemma 3. Plain data. The
+// function that fills a report is complete_report() in controllers.hpp; Lemma 3's terms are
+// computed from a report by the separate diagnostics object, Lemma3Diagnostics (lemma3.hpp), whose
+// result is Lemma3Terms.
+
+#include <limits>
 
 #include "ccmkit/systems/config.hpp"
 
@@ -38,7 +41,18 @@ struct StepReport {
   S effective_samples = S(0);                 ///< ESS of the weights that updated U
   int candidate = -1;                         ///< RMPPI: chosen candidate (-1: not applicable)
   bool nominal_reset = false;                 ///< Tube-MPPI: x* reset to x; RMPPI: candidate R-1 (= x)
-  Lemma3Terms<S> lemma3{};
+  // Lemma 3's measured inputs (Lemma3Diagnostics turns them into Lemma3Terms):
+  S alpha = std::numeric_limits<S>::quiet_NaN();  ///< the controller's threshold (NaN: MPPI has none)
+  int horizon = 0;                            ///< T of this step
+  /// F_MC(x*_0) of the bound: the nominal estimate (the real one after a Tube-MPPI reset, where
+  /// x* = x; MPPI: its single estimate).
+  S free_energy_bound = S(0);
+  /// Per-step contraction rate measured on this step's rollouts: RMPPI's running estimate (max over
+  /// its AIS rollouts and t of (||x_t - x*_t|| / ||x_0 - x*_0||)^(1/t), kept from the previous step
+  /// when x = x*); MPPI and Tube-MPPI, whose rollouts carry no feedback, report 1.
+  S contraction_estimate = S(1);
+  S step_distance = S(0);      ///< ||step(x, u_applied) - x||, the first term of D_F
+  S tracking_distance = S(0);  ///< ||x*_0 - x_0||, the second term of D_F
 };
 
 }  // namespace ccmkit::rmppi

@@ -42,6 +42,17 @@ struct DiscretizedSystem {
   Sys system{};
   Scalar dt = Scalar(0.02);
 
+  /// The same model in scalar To (scalar_cast, scalar_cast.hpp): the system's cast and dt.
+  template <class To>
+    requires requires(const Sys& s) { s.template cast<To>(); }
+  auto cast() const {
+    using ToSys = decltype(system.template cast<To>());
+    DiscretizedSystem<ToSys, Integ> r;
+    r.system = system.template cast<To>();
+    r.dt = To(dt);
+    return r;
+  }
+
   CCMKIT_HD State step(const State& x, const Control& u) const { return Integ::step(system, x, u, dt); }
   CCMKIT_HD StepJacobians<DiscretizedSystem> jacobians(const State& x, const Control& u) const {
     const DiscreteJacobians<Sys> J = Integ::jacobians(system, x, u, dt);

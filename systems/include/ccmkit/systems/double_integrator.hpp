@@ -21,6 +21,16 @@ struct DoubleIntegrator : SystemTypes<S, 4, 2> {
   S velocity_limit = S(10);      // |vx|, |vy| [m/s]
   S acceleration_limit = S(20);  // |ax|, |ay| [m/s^2]
 
+  /// The same system in scalar To (scalar_cast, scalar_cast.hpp); every field above is copied.
+  template <class To>
+  DoubleIntegrator<To> cast() const {
+    DoubleIntegrator<To> r;
+    r.position_limit = To(position_limit);
+    r.velocity_limit = To(velocity_limit);
+    r.acceleration_limit = To(acceleration_limit);
+    return r;
+  }
+
   CCMKIT_HD State f(const State& x) const {
     State r;
     r << x(2), x(3), S(0), S(0);

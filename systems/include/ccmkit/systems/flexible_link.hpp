@@ -32,6 +32,23 @@ struct FlexibleLink : SystemTypes<S, 4, 1> {
   S rate_limit = S(5);                   // |x2|, |x4| <= 5
   S torque_limit = S(35);                // |u| <= 35
 
+  /// The same system in scalar To (scalar_cast, scalar_cast.hpp); every field above is copied.
+  template <class To>
+  FlexibleLink<To> cast() const {
+    FlexibleLink<To> r;
+    r.mass = To(mass);
+    r.length = To(length);
+    r.link_inertia = To(link_inertia);
+    r.stiffness = To(stiffness);
+    r.motor_inertia = To(motor_inertia);
+    r.damping = To(damping);
+    r.gravity = To(gravity);
+    r.angle_limit = To(angle_limit);
+    r.rate_limit = To(rate_limit);
+    r.torque_limit = To(torque_limit);
+    return r;
+  }
+
   CCMKIT_HD State f(const State& x) const {
     using std::sin;
     State r;

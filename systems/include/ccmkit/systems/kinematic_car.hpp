@@ -25,6 +25,19 @@ struct KinematicCar : SystemTypes<S, 4, 2> {
   S yaw_rate_limit = S(3);               // |omega| [rad/s]
   S acceleration_limit = S(3);           // |a| [m/s^2]
 
+  /// The same system in scalar To (scalar_cast, scalar_cast.hpp); every field above is copied.
+  template <class To>
+  KinematicCar<To> cast() const {
+    KinematicCar<To> r;
+    r.position_limit = To(position_limit);
+    r.heading_limit = To(heading_limit);
+    r.speed_min = To(speed_min);
+    r.speed_max = To(speed_max);
+    r.yaw_rate_limit = To(yaw_rate_limit);
+    r.acceleration_limit = To(acceleration_limit);
+    return r;
+  }
+
   CCMKIT_HD State f(const State& x) const {
     using std::cos;
     using std::sin;

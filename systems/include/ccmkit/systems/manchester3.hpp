@@ -21,6 +21,15 @@ struct Manchester3 : SystemTypes<S, 3, 1> {
   S state_limit = S(10);     // |x_i| of the model box (published initial states reach (9, 9, 9))
   S control_limit = S(100);  // |u|
 
+  /// The same system in scalar To (scalar_cast, scalar_cast.hpp); every field above is copied.
+  template <class To>
+  Manchester3<To> cast() const {
+    Manchester3<To> r;
+    r.state_limit = To(state_limit);
+    r.control_limit = To(control_limit);
+    return r;
+  }
+
   CCMKIT_HD State f(const State& x) const {
     State r;
     r << -x(0) + x(2), x(0) * x(0) - x(1) - S(2) * x(0) * x(2) + x(2), -x(1);

@@ -33,6 +33,22 @@ struct Pvtol : SystemTypes<S, 6, 2> {
   S vx_limit = S(2);
   S vz_limit = S(1);
 
+  /// The same system in scalar To (scalar_cast, scalar_cast.hpp); every field above is copied.
+  template <class To>
+  Pvtol<To> cast() const {
+    Pvtol<To> r;
+    r.mass = To(mass);
+    r.inertia = To(inertia);
+    r.arm = To(arm);
+    r.gravity = To(gravity);
+    r.position_limit = To(position_limit);
+    r.phi_limit = To(phi_limit);
+    r.phidot_limit = To(phidot_limit);
+    r.vx_limit = To(vx_limit);
+    r.vz_limit = To(vz_limit);
+    return r;
+  }
+
   CCMKIT_HD State f(const State& x) const {
     using std::cos;
     using std::sin;

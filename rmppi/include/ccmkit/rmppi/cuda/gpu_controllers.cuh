@@ -82,6 +82,12 @@ struct GpuFixedFeedback {
   };
   void allocate(int /*T*/) {}
   View view() const { return View{fb}; }
+  /// The provider of the law cast to scalar To (scalar_cast; the law must have cast<To>()).
+  template <class To>
+    requires requires(const FB& f) { f.template cast<To>(); }
+  auto cast() const {
+    return GpuFixedFeedback<decltype(fb.template cast<To>())>{fb.template cast<To>()};
+  }
 };
 
 /// iLQG tracking gains recomputed on the device along the nominal trajectory every step.
@@ -131,10 +137,23 @@ struct GpuIlqgFeedback {
     check(cudaMemset(gains.data(), 0, sizeof(Gain) * static_cast<std::size_t>(T)), "cudaMemset(gains)");
   }
   View view() const { return View{model, Q, R, Qf, const_cast<Gain*>(gains.data()), static_cast<int>(gains.size())}; }
+  /// The same provider in scalar To (scalar_cast): model and weights; no device memory (allocate()
+  /// is the controller's).
+  template <class To>
+    requires requires(const Model& m) { m.template cast<To>(); }
+  auto cast() const {
+    using ToModel = decltype(model.template cast<To>());
+    GpuIlqgFeedback<ToModel> g;
+    g.model = model.template cast<To>();
+    g.Q = Q.template cast<To>();
+    g.R = R.template cast<To>();
+    g.Qf = Qf.template cast<To>();
+    return g;
+  }
 };
 
 /// Buffers, stream, graph and the host API shared by the three GPU controllers.
-template <RolloutModel M, class C>
+template <RolloutModel M, class C, class Set>
   requires RolloutCost<C, M>
 class GpuSamplerCore {
  public:
@@ -142,7 +161,7 @@ class GpuSamplerCore {
   using S = Scalar;
   using State = typename M::State;
   using Control = typename M::Control;
-  using SettingsType = Settings<S, M::kNU>;
+  using SettingsType = Set;
   using Report = StepReport<S, M::kNX, M::kNU>;
   using Input = StepInput<S, M::kNX>;
   using Output = StepOutput<S, M::kNX, M::kNU>;
@@ -200,6 +219,28 @@ class GpuSamplerCore {
   }
 
   const SettingsType& settings() const { return settings_; }
+  /// Changes the settings between steps (as SamplerCore::set_settings; validated, and the
+  /// controller is unchanged when it throws). The device buffers are sized at construction, so the
+  /// sizes (samples, horizon; RMPPI: candidates, candidate_samples) must stay: a change of size
+  /// throws std::invalid_argument (construct a new controller). U is clamped to the new box and
+  /// the new shift_fill is uploaded; the graph is re-captured at the next step.
+  void set_settings(const SettingsType& settings) {
+    SamplerConstants<S, M::kNU> consts = rmppi::detail::make_constants(model_, settings);  // validates
+    if (settings.samples != settings_.samples || settings.horizon != settings_.horizon)
+      throw std::invalid_argument("GPU controller set_settings: samples/horizon = " + std::to_string(settings.samples) + "/" +
+                                  std::to_string(settings.horizon) + ", expected the sizes of construction " +
+                                  std::to_string(settings_.samples) + "/" + std::to_string(settings_.horizon) +
+                                  " (device buffers are allocated once; construct a new controller)");
+    check_sizes(settings);
+    std::vector<Control> h(static_cast<std::size_t>(settings.horizon) + 1);
+    check(cudaMemcpy(h.data(), U_.data(), sizeof(Control) * (h.size() - 1), cudaMemcpyDeviceToHost), "download U");
+    for (std::size_t t = 0; t + 1 < h.size(); ++t) h[t] = clamp_box(h[t], consts);
+    h.back() = clamp_box(settings.shift_fill, consts);
+    check(cudaMemcpy(U_.data(), h.data(), sizeof(Control) * h.size(), cudaMemcpyHostToDevice), "upload U");
+    settings_ = settings;
+    consts_ = consts;
+    invalidate_graph();
+  }
   const GpuSettings& gpu_settings() const { return gpu_; }
   const M& model() const { return model_; }
   const C& cost() const { return cost_; }
@@ -236,6 +277,16 @@ class GpuSamplerCore {
  protected:
   int T() const { return settings_.horizon; }
   int N() const { return settings_.samples; }
+  /// Sizes beyond samples and horizon that set_settings may not change (RMPPI's candidates).
+  void check_sizes(const SettingsType& settings) const {
+    if constexpr (requires { settings.candidates; }) {
+      if (settings.candidates != settings_.candidates || settings.candidate_samples != settings_.candidate_samples)
+        throw std::invalid_argument("GPU controller set_settings: candidates/candidate_samples = " +
+                                    std::to_string(settings.candidates) + "/" + std::to_string(settings.candidate_samples) +
+                                    ", expected the sizes of construction " + std::to_string(settings_.candidates) + "/" +
+                                    std::to_string(settings_.candidate_samples) + " (construct a new controller)");
+    }
+  }
   SamplerConstants<S, M::kNU> constants_for(std::uint32_t stream) const {
     SamplerConstants<S, M::kNU> c = consts_;
     c.key.stream = stream;
@@ -376,8 +427,8 @@ class GpuSamplerCore {
 /// MPPI on the GPU.
 template <RolloutModel M, class C>
   requires RolloutCost<C, M>
-class GpuMppi : public GpuSamplerCore<M, C> {
-  using Base = GpuSamplerCore<M, C>;
+class GpuMppi : public GpuSamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>> {
+  using Base = GpuSamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>>;
 
  public:
   using typename Base::Report;
@@ -399,7 +450,7 @@ class GpuMppi : public GpuSamplerCore<M, C> {
     Report r = Base::base_report(o);
     const FreeEnergy<S>& f = o.free_energy[PassSlot::kMppi];
     complete_report(this->model_, this->settings_, x, f, f, f.effective_samples, f.value,
-                    lemma3_gamma(this->settings_, S(1)), r);
+                    S(1), r);
     return r;
   }
 
@@ -424,8 +475,8 @@ class GpuMppi : public GpuSamplerCore<M, C> {
 /// Tube-MPPI on the GPU.
 template <RolloutModel M, class C, class P>
   requires RolloutCost<C, M> && GpuFeedbackProvider<P, M>
-class GpuTubeMppi : public GpuSamplerCore<M, C> {
-  using Base = GpuSamplerCore<M, C>;
+class GpuTubeMppi : public GpuSamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>> {
+  using Base = GpuSamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>>;
 
  public:
   using typename Base::Output;
@@ -477,7 +528,7 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
     r.nominal_reset = o.nominal_reset != 0;
     const FreeEnergy<S>& f_used = r.nominal_reset ? f_real : f_nom;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_used.effective_samples, f_used.value,
-                    lemma3_gamma(this->settings_, S(1)), r);
+                    S(1), r);
     return r;
   }
 
@@ -505,8 +556,8 @@ class GpuTubeMppi : public GpuSamplerCore<M, C> {
 /// Robust MPPI on the GPU (Algorithms 1-3). last_candidate_costs(): R x Nc.
 template <RolloutModel M, class C, class P>
   requires RolloutCost<C, M> && GpuFeedbackProvider<P, M>
-class GpuRmppi : public GpuSamplerCore<M, C> {
-  using Base = GpuSamplerCore<M, C>;
+class GpuRmppi : public GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>> {
+  using Base = GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>>;
 
  public:
   using typename Base::Output;
@@ -589,7 +640,7 @@ class GpuRmppi : public GpuSamplerCore<M, C> {
                        &f_nom = o.free_energy[PassSlot::kRmppiOpenLoop];
     if (o.contraction >= S(0) && std::isfinite(double(o.contraction))) gamma_estimate_ = o.contraction;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_mixed.effective_samples, f_nom.value,
-                    lemma3_gamma(this->settings_, gamma_estimate_), r);
+                    gamma_estimate_, r);
     return r;
   }
 
