@@ -98,6 +98,9 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     validate(scalar_cast<float>(s));
   } catch (const std::invalid_argument&) {
   }
+  Model m;
+  m.dt = 0.05;
+  const CircleCost<double> cost;
   // After a successful step: Lemma 3's terms of the report (when the inputs are valid; MPPI is
   // compared with the bundle's alpha), then new sizes through set_settings and another step.
   auto evaluate = [&](const auto& report) {
@@ -125,9 +128,6 @@ extern "C" int LLVMFuzzerTestOneInput(const std::uint8_t* data, std::size_t size
     check_report(r, s, m);
     evaluate(r);
   };
-  Model m;
-  m.dt = 0.05;
-  const CircleCost<double> cost;
   try {
     if (which == 0) {
       Mppi<Model, CircleCost<double>> c(m, cost, s);

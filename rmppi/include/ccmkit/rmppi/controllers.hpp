@@ -122,7 +122,7 @@ template <class S>
 void normalised_weights(const std::vector<S>& costs, const FreeEnergy<S>& f, S lambda, std::vector<S>& w) {
   w.resize(costs.size());
   for (std::size_t i = 0; i < costs.size(); ++i) {
-    w[i] = std::exp(-(sanitized_cost(costs[i]) - f.min_cost) / lambda) / f.normalizer;
+    w[i] = unnormalised_weight(costs[i], f.min_cost, lambda) / f.normalizer;
   }
 }
 

@@ -278,6 +278,15 @@ CCMKIT_HD inline S sanitized_cost(S c) {
   return (c == c && c < kHuge && c > -kHuge) ? c : kHuge;
 }
 
+/// The unnormalised importance weight exp(-(S_n - rho)/lambda) of a total cost S_n against the
+/// baseline rho = min_n S_n (a non-finite cost weighs as cost_ceiling): the one formula of the CPU
+/// free energies and weights and of the GPU's free_energy_kernel.
+template <class S>
+CCMKIT_HD inline S unnormalised_weight(S cost, S rho, S lambda) {
+  using std::exp;
+  return exp(-(sanitized_cost(cost) - rho) / lambda);
+}
+
 /// The free-energy statistics from the baseline rho = min_n S_n and the sums eta = sum_n w_n,
 /// eta2 = sum_n w_n^2 of w_n = exp(-(S_n - rho)/lambda): shared by the CPU loop below and the GPU's
 /// block reductions.
@@ -304,7 +313,7 @@ inline FreeEnergy<S> free_energy(const S* costs, int n, S lambda) {
     if (finite_cost(i) < rho) rho = finite_cost(i);
   S eta = S(0), eta2 = S(0);
   for (int i = 0; i < n; ++i) {
-    const S w = exp(-(finite_cost(i) - rho) / lambda);
+    const S w = unnormalised_weight(costs[i], rho, lambda);
     eta += w;
     eta2 += w * w;
   }

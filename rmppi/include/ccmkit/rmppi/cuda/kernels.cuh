@@ -186,7 +186,7 @@ __global__ void free_energy_kernel(const S* costs, int stride, int n, S lambda, 
   const S rho = detail::block_reduce(m, red, detail::MinOp{}, huge);
   S eta = S(0), eta2 = S(0);
   for (int i = threadIdx.x; i < n; i += blockDim.x) {
-    const S w = exp(-(sanitized_cost(c[i]) - rho) / lambda);
+    const S w = unnormalised_weight(c[i], rho, lambda);
     eta += w;
     eta2 += w * w;
   }
@@ -195,7 +195,7 @@ __global__ void free_energy_kernel(const S* costs, int stride, int n, S lambda, 
   if (threadIdx.x == 0) fe[blockIdx.x] = free_energy_from_sums(rho, eta, eta2, n, lambda);
   if (weights != nullptr && ((weights_mask >> blockIdx.x) & 1u)) {
     S* w = weights + static_cast<long long>(blockIdx.x) * stride;
-    for (int i = threadIdx.x; i < n; i += blockDim.x) w[i] = exp(-(sanitized_cost(c[i]) - rho) / lambda) / eta;
+    for (int i = threadIdx.x; i < n; i += blockDim.x) w[i] = unnormalised_weight(c[i], rho, lambda) / eta;
   }
 }
 
