@@ -7,6 +7,7 @@
 // plus an integrator and a time step into such a model.
 
 #include <concepts>
+#include <utility>
 
 #include "ccmkit/systems/discretization.hpp"
 
@@ -43,10 +44,8 @@ struct DiscretizedSystem {
   Scalar dt = Scalar(0.02);
 
   /// The same model in scalar To (scalar_cast, scalar_cast.hpp): the system's cast and dt.
-  template <class To>
-    requires requires(const Sys& s) { s.template cast<To>(); }
-  auto cast() const {
-    using ToSys = decltype(system.template cast<To>());
+  template <class To, class ToSys = decltype(std::declval<const Sys&>().template cast<To>())>
+  DiscretizedSystem<ToSys, Integ> cast() const {
     DiscretizedSystem<ToSys, Integ> r;
     r.system = system.template cast<To>();
     r.dt = To(dt);
