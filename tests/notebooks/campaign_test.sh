@@ -27,7 +27,16 @@ same_outputs() {
   done
   echo "  $n files identical ($a vs $b)"
 }
-records() { cat "$1"/campaign/*.records 2>/dev/null | grep -c $'^[0-9]' ; }
+# Recorded seeds: complete (newline-terminated) lines only. A kill can land in the middle of a
+# write, and --resume drops such a partial line, so counting it would make the check below flaky.
+records() {
+  local n=0 f
+  for f in "$1"/campaign/*.records; do
+    [ -f "$f" ] || continue
+    n=$((n + $(head -n "$(wc -l < "$f")" "$f" | grep -c $'^[0-9]')))
+  done
+  echo "$n"
+}
 
 rm -rf "$work" && mkdir -p "$work" || exit 1
 cd "$work" || exit 1
