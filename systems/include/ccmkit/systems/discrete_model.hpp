@@ -7,6 +7,7 @@
 // plus an integrator and a time step into such a model.
 
 #include <concepts>
+#include <utility>
 
 #include "ccmkit/systems/discretization.hpp"
 
@@ -41,6 +42,15 @@ struct DiscretizedSystem {
 
   Sys system{};
   Scalar dt = Scalar(0.02);
+
+  /// The same model in scalar To (scalar_cast, scalar_cast.hpp): the system's cast and dt.
+  template <class To, class ToSys = decltype(std::declval<const Sys&>().template cast<To>())>
+  DiscretizedSystem<ToSys, Integ> cast() const {
+    DiscretizedSystem<ToSys, Integ> r;
+    r.system = system.template cast<To>();
+    r.dt = To(dt);
+    return r;
+  }
 
   CCMKIT_HD State step(const State& x, const Control& u) const { return Integ::step(system, x, u, dt); }
   CCMKIT_HD StepJacobians<DiscretizedSystem> jacobians(const State& x, const Control& u) const {
