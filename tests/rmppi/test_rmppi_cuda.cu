@@ -268,6 +268,54 @@ TEST_CASE("GPU MPPI: graph replay equals direct launches; bad input throws", "[r
                     Catch::Contains("rollout_block = 48"));
 }
 
+TEST_CASE("GPU set_settings: same sizes take effect as on the CPU; refused changes change nothing", "[rmppi][gpu]") {
+  // A GPU RMPPI whose settings change at iteration 2 against the double CPU RMPPI changed the same
+  // way: the steps after the change agree as the parity tests do.
+  const auto sd = di_settings();
+  DIModel<double> md;
+  md.dt = 0.02;
+  DIModel<float> mg;
+  mg.dt = 0.02f;
+  const auto pc = ilqg_provider(md, 10.0, 1.0);
+  using CpuP = IlqgTrackingFeedback<DIModel<double>>;
+  using GpuP = cuda::GpuIlqgFeedback<DIModel<float>>;
+  Rmppi<DIModel<double>, CircleCost<double>, CpuP> cpu(md, circle_cost<double>(), sd, pc);
+  cuda::GpuRmppi<DIModel<float>, CircleCost<float>, GpuP> gpu(mg, circle_cost<float>(), scalar_cast<float>(sd),
+                                                              GpuP::like(pc, mg));
+  Vec<double, 4> x(2.0, 0.0, 0.0, 1.5);
+  auto changed = sd.rmppi();
+  changed.lambda = 12;
+  changed.alpha = 45;
+  changed.sigma << 0.6, 0.05, 0.05, 0.3;
+  changed.control_upper = Vec<double, 2>::Constant(4);
+  changed.seed = 5;
+  for (int k = 0; k < 5; ++k) {
+    if (k == 2) {
+      // Refused first (a size change on the GPU, an invalid value): nothing changes.
+      auto resized = scalar_cast<float>(changed);
+      resized.horizon += 1;
+      const auto U_before = gpu.control_sequence();
+      CHECK_THROWS_WITH(gpu.set_settings(resized), Catch::Contains("samples/horizon"));
+      auto bad = scalar_cast<float>(changed);
+      bad.lambda = -1;
+      CHECK_THROWS_WITH(gpu.set_settings(bad), Catch::Contains("lambda"));
+      CHECK(gpu.control_sequence() == U_before);
+      CHECK(gpu.settings().lambda == float(sd.lambda));
+      cpu.set_settings(changed);
+      gpu.set_settings(scalar_cast<float>(changed));
+      REQUIRE(rel_err(flatten(gpu.control_sequence()), flatten(cpu.control_sequence()), 1e-3) < 1e-4);
+    }
+    const auto rc = cpu.step(x);
+    const auto rg = gpu.step(x.cast<float>());
+    INFO("step " << k);
+    REQUIRE(rel_err(flatten1(rg.u_applied), flatten1(rc.u_applied), 1e-3) < 1e-3);
+    CHECK(scalar_rel(rg.free_energy_real, rc.free_energy_real) < 1e-3);
+    CHECK(rg.alpha == float(k >= 2 ? 45 : sd.alpha));
+    CHECK((rg.u_applied.array() <= float(k >= 2 ? 4 : 6) + 1e-6f).all());
+    x = md.step(x, rc.u_applied);
+  }
+}
+
 // ---- Tube-MPPI ------------------------------------------------------------------------------
 
 TEMPLATE_TEST_CASE("GPU Tube-MPPI with iLQG gains (NU = 2) reproduces the CPU", "[rmppi][gpu]", float, double) {

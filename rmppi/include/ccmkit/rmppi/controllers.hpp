@@ -471,7 +471,7 @@ struct NominalPropagation {
   std::vector<Vec<S, NX>> candidates;    ///< p_0 = x*_{t-1}, p_h = x*_t (h = (R-1)/2), p_{R-1} = x_t
   std::vector<S> free_energies;          ///< F_i from candidate_samples rollouts each
   int chosen = 0;                        ///< a (least F_i when no candidate has F_i <= alpha)
-  Vec<S, NX> x_nominal;                  ///< p_a
+  Vec<S, NX> x_nominal = Vec<S, NX>::Zero();  ///< p_a
   std::vector<Vec<S, NU>> sequence;      ///< U^a (shifted for a > 0)
 };
 
