@@ -87,6 +87,19 @@ endif()
 # std::thread (CPU back ends, certifier); found here so every module sees Threads::Threads.
 find_package(Threads REQUIRED)
 
+# xsimd (Debian libxsimd-dev, header-only): the batched SIMD noise of rmppi/simd_noise.hpp, its test
+# and benchmark. Optional: without it those are not built. Only the headers are used (Debian's
+# xsimd CMake package names an xtl library that the headers do not need).
+if(NOT CCMKIT_GPU_ONLY)
+  find_path(CCMKIT_XSIMD_INCLUDE_DIR xsimd/xsimd.hpp)
+  if(CCMKIT_XSIMD_INCLUDE_DIR)
+    add_library(ccmkit_xsimd INTERFACE)
+    target_include_directories(ccmkit_xsimd SYSTEM INTERFACE ${CCMKIT_XSIMD_INCLUDE_DIR})
+  else()
+    message(STATUS "xsimd not found: the SIMD noise test and benchmark are not built")
+  endif()
+endif()
+
 if(CCMKIT_BUILD_BENCHMARKS)
   find_package(benchmark QUIET)
   if(NOT benchmark_FOUND)

@@ -17,27 +17,38 @@
 
 namespace ccmkit::rmppi {
 
-struct Philox4x32 {
-  std::uint32_t v[4];
+/// One Philox block: four 32-bit words per lane. L = std::uint32_t is one counter (the CPU and GPU
+/// reference); L = a SIMD batch of uint32 (simd_noise.hpp) is one counter per lane, with the same
+/// rounds below.
+template <class L>
+struct PhiloxBlock {
+  L v[4];
+};
+using Philox4x32 = PhiloxBlock<std::uint32_t>;
+
+/// The lane operation Philox needs beyond + and ^: the 64-bit product of two 32-bit words, split
+/// into its high and low halves. Specialised for SIMD lanes in simd_noise.hpp.
+template <class L>
+struct PhiloxLane;
+template <>
+struct PhiloxLane<std::uint32_t> {
+  CCMKIT_HD static void mulhilo(std::uint32_t a, std::uint32_t b, std::uint32_t& hi, std::uint32_t& lo) {
+    const std::uint64_t p = static_cast<std::uint64_t>(a) * static_cast<std::uint64_t>(b);
+    hi = static_cast<std::uint32_t>(p >> 32);
+    lo = static_cast<std::uint32_t>(p);
+  }
 };
 
-namespace detail {
-CCMKIT_HD inline void mulhilo32(std::uint32_t a, std::uint32_t b, std::uint32_t& hi, std::uint32_t& lo) {
-  const std::uint64_t p = static_cast<std::uint64_t>(a) * static_cast<std::uint64_t>(b);
-  hi = static_cast<std::uint32_t>(p >> 32);
-  lo = static_cast<std::uint32_t>(p);
-}
-}  // namespace detail
-
-/// Philox4x32 with 10 rounds: bijection of the 128-bit counter under a 64-bit key.
-CCMKIT_HD inline Philox4x32 philox4x32_10(Philox4x32 ctr, std::uint32_t k0, std::uint32_t k1) {
-  constexpr std::uint32_t kM0 = 0xD2511F53u, kM1 = 0xCD9E8D57u;
-  constexpr std::uint32_t kW0 = 0x9E3779B9u, kW1 = 0xBB67AE85u;
+/// Philox4x32 with 10 rounds: bijection of the 128-bit counter under a 64-bit key (per lane).
+template <class L>
+CCMKIT_HD inline PhiloxBlock<L> philox4x32_10(PhiloxBlock<L> ctr, L k0, L k1) {
+  const L kM0(0xD2511F53u), kM1(0xCD9E8D57u);
+  const L kW0(0x9E3779B9u), kW1(0xBB67AE85u);
   for (int round = 0; round < 10; ++round) {
-    std::uint32_t hi0, lo0, hi1, lo1;
-    detail::mulhilo32(kM0, ctr.v[0], hi0, lo0);
-    detail::mulhilo32(kM1, ctr.v[2], hi1, lo1);
-    const Philox4x32 next{{hi1 ^ ctr.v[1] ^ k0, lo1, hi0 ^ ctr.v[3] ^ k1, lo0}};
+    L hi0, lo0, hi1, lo1;
+    PhiloxLane<L>::mulhilo(kM0, ctr.v[0], hi0, lo0);
+    PhiloxLane<L>::mulhilo(kM1, ctr.v[2], hi1, lo1);
+    const PhiloxBlock<L> next{{hi1 ^ ctr.v[1] ^ k0, lo1, hi0 ^ ctr.v[3] ^ k1, lo0}};
     ctr = next;
     k0 += kW0;
     k1 += kW1;

@@ -1,0 +1,79 @@
+// The batched (SIMD) noise of simd_noise.hpp against the scalar reference of philox.hpp: the Philox
+// words of every lane are bit-identical to the scalar counter of that sample, and the lanes'
+// normals equal standard_normal<Vec<float, NU>>() to float rounding, for random keys, iterations,
+// streams, samples and times, channel counts 1..6 (one and two Philox blocks). This TU is built for
+// the x86-64 baseline (SSE2, 4 lanes); the AVX2 path is the same code on 8 lanes (bench_simd_noise).
+#include <catch2/catch.hpp>
+
+#include <cmath>
+#include <cstdint>
+#include <random>
+
+#include "ccmkit/rmppi/simd_noise.hpp"
+#include "ccmkit/systems/config.hpp"
+
+using namespace ccmkit;
+using namespace ccmkit::rmppi;
+
+namespace {
+using Lanes = NoiseLanes<>;
+constexpr int W = Lanes::kWidth;
+
+template <int NU>
+double worst_normal_error(const NoiseKey& key, int first_sample, int t) {
+  Lanes::F32 z[NU];
+  standard_normal_lanes<NU>(key, first_sample, t, z);
+  alignas(64) float lanes[NU][W];
+  for (int i = 0; i < NU; ++i) z[i].store_aligned(lanes[i]);
+  double worst = 0;
+  for (int j = 0; j < W; ++j) {
+    const Vec<float, NU> ref = standard_normal<Vec<float, NU>>(key, first_sample + j, t);
+    for (int i = 0; i < NU; ++i)
+      worst = std::max(worst, double(std::abs(ref(i) - lanes[i][j])) / (1.0 + std::abs(double(ref(i)))));
+  }
+  return worst;
+}
+}  // namespace
+
+TEST_CASE("SIMD Philox lanes are bit-identical to the scalar counters", "[rmppi][simd]") {
+  std::mt19937_64 rng(2024);
+  using U = Lanes::U32;
+  int mismatches = 0;
+  for (int trial = 0; trial < 2000; ++trial) {
+    const auto k0 = static_cast<std::uint32_t>(rng()), k1 = static_cast<std::uint32_t>(rng());
+    std::uint32_t words[4][W];
+    alignas(64) std::uint32_t c[4][W];
+    for (int w = 0; w < 4; ++w)
+      for (int j = 0; j < W; ++j) c[w][j] = static_cast<std::uint32_t>(rng());  // any counters, high bits too
+    const PhiloxBlock<U> ctr{{U::load_aligned(c[0]), U::load_aligned(c[1]), U::load_aligned(c[2]), U::load_aligned(c[3])}};
+    const PhiloxBlock<U> r = philox4x32_10(ctr, U(k0), U(k1));
+    for (int w = 0; w < 4; ++w) r.v[w].store_unaligned(words[w]);
+    for (int j = 0; j < W; ++j) {
+      const Philox4x32 s = philox4x32_10(Philox4x32{{c[0][j], c[1][j], c[2][j], c[3][j]}}, k0, k1);
+      for (int w = 0; w < 4; ++w) mismatches += s.v[w] != words[w][j];
+    }
+  }
+  CHECK(mismatches == 0);
+  // The known answer of the reference (philox.hpp's test) through the lanes.
+  const PhiloxBlock<U> z{{U(0u), U(0u), U(0u), U(0u)}};
+  std::uint32_t w0[W];
+  philox4x32_10(z, U(0u), U(0u)).v[0].store_unaligned(w0);
+  CHECK(w0[W - 1] == philox4x32_10(Philox4x32{{0u, 0u, 0u, 0u}}, 0u, 0u).v[0]);
+}
+
+TEST_CASE("SIMD normals equal the scalar standard_normal to float rounding", "[rmppi][simd]") {
+  std::mt19937_64 rng(7);
+  double worst = 0;
+  for (int trial = 0; trial < 400; ++trial) {
+    NoiseKey key;
+    key.seed = rng();
+    key.iteration = static_cast<std::uint32_t>(rng());
+    key.stream = static_cast<std::uint32_t>(rng() % 2);
+    const int first = static_cast<int>(rng() % 100000), t = static_cast<int>(rng() % 200);
+    worst = std::max({worst, worst_normal_error<1>(key, first, t), worst_normal_error<2>(key, first, t),
+                      worst_normal_error<3>(key, first, t), worst_normal_error<4>(key, first, t),
+                      worst_normal_error<6>(key, first, t)});
+  }
+  INFO("worst |z_simd - z_scalar| / (1 + |z|) = " << worst << " on " << W << " lanes");
+  CHECK(worst < 2e-6);
+}
