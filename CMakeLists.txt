@@ -87,8 +87,9 @@ endif()
 # std::thread (CPU back ends, certifier); found here so every module sees Threads::Threads.
 find_package(Threads REQUIRED)
 
-# xsimd (Debian libxsimd-dev, header-only): the batched SIMD noise of rmppi/simd_noise.hpp, its test
-# and benchmark. Optional: without it those are not built. Only the headers are used (Debian's
+# xsimd (Debian libxsimd-dev, header-only): the batched SIMD sampler (rmppi/batched.hpp,
+# simd_lanes.hpp, simd_noise.hpp), its tests and benchmarks, and the programs' default CPU executor.
+# Optional: without it those are not built and the programs use the scalar executor. Only the headers are used (Debian's
 # xsimd CMake package names an xtl library that the headers do not need).
 if(NOT CCMKIT_GPU_ONLY)
   find_path(CCMKIT_XSIMD_INCLUDE_DIR xsimd/xsimd.hpp)
@@ -96,7 +97,7 @@ if(NOT CCMKIT_GPU_ONLY)
     add_library(ccmkit_xsimd INTERFACE)
     target_include_directories(ccmkit_xsimd SYSTEM INTERFACE ${CCMKIT_XSIMD_INCLUDE_DIR})
   else()
-    message(STATUS "xsimd not found: the SIMD noise test and benchmark are not built")
+    message(STATUS "xsimd not found: the batched SIMD sampler, its tests and benchmarks are not built")
   endif()
 endif()
 
@@ -110,6 +111,40 @@ endif()
 
 include(CcmkitModule)
 include(CcmkitWarnings)
+
+# ---- AVX2 for the batched SIMD sampler -------------------------------------------------------
+# The batched CPU executor (rmppi/batched.hpp) runs 8 float lanes per AVX2 register and 4 per SSE2
+# one; its speed goals need AVX2. The rest of the project stays on the compiler's baseline (SSE2
+# on x86-64): with -mavx2, GCC 12 reports false out-of-bounds warnings throughout Eigen's
+# fixed-to-dynamic assignments. So only the translation units that run the batched executor (its
+# test and benchmark, the programs' SIMD back ends controller_comparison_simd.cpp and
+# free_energy_bound_simd.cpp) are compiled for AVX2, through
+# ccmkit_simd_target(<target>), with Eigen's maximum alignment held at the baseline's 16 bytes so
+# that every Eigen type has the same layout in both kinds of translation unit.
+#   CCMKIT_SIMD_AVX2: ON by default when the machine that configures the build has AVX2; the
+#   programs built with it then need an AVX2 CPU (x86-64 from 2013 on).
+include(CheckCXXSourceRuns)
+set(CMAKE_REQUIRED_FLAGS "-mavx2")
+check_cxx_source_runs("int main() { __builtin_cpu_init(); return __builtin_cpu_supports(\"avx2\") ? 0 : 1; }"
+                      CCMKIT_HOST_HAS_AVX2)
+unset(CMAKE_REQUIRED_FLAGS)
+option(CCMKIT_SIMD_AVX2 "Compile the batched SIMD executor's translation units for AVX2" ${CCMKIT_HOST_HAS_AVX2})
+function(ccmkit_simd_target tgt)
+  if(CCMKIT_SIMD_AVX2)
+    target_compile_options(${tgt} PRIVATE $<$<COMPILE_LANGUAGE:CXX>:-mavx2>)
+    target_compile_definitions(${tgt} PRIVATE EIGEN_MAX_ALIGN_BYTES=16 EIGEN_MAX_STATIC_ALIGN_BYTES=16)
+  endif()
+endfunction()
+# The same for some source files of a target (call it in the directory that adds the sources).
+function(ccmkit_simd_sources)
+  if(CCMKIT_SIMD_AVX2)
+    set_source_files_properties(${ARGN} PROPERTIES COMPILE_OPTIONS "-mavx2"
+                                COMPILE_DEFINITIONS "EIGEN_MAX_ALIGN_BYTES=16;EIGEN_MAX_STATIC_ALIGN_BYTES=16")
+  endif()
+endfunction()
+if(CCMKIT_SIMD_AVX2)
+  message(STATUS "ccmkit: the batched SIMD executor's translation units are compiled for AVX2 (CCMKIT_SIMD_AVX2)")
+endif()
 
 if(CCMKIT_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")

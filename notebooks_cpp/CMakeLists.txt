@@ -59,20 +59,29 @@ else()
   set(CCMKIT_NOTEBOOKS_GPU OFF)
 endif()
 
-# ccmkit_add_program(<name> LIBS ... [READS_SOURCE_TREE] [GPU_SOURCE <file>]): library
+# ccmkit_add_program(<name> LIBS ... [READS_SOURCE_TREE] [GPU_SOURCE <file>] [SIMD_SOURCE <file>]): library
 # ccmkit_<name>_lib from <name>/<name>.cpp (the run_<name>() function the main job calls) and the
 # thin command-line program ccmkit_<name> from <name>/main.cpp. READS_SOURCE_TREE defines
 # CCMKIT_SOURCE_DIR for programs that read committed files (metrics) from the source tree.
 # GPU_SOURCE: the program's GPU back end (<name>/<file>, a .cu file), compiled into the library with
-# CCMKIT_NOTEBOOK_CUDA=1 when CCMKIT_NOTEBOOKS_GPU is on.
+# CCMKIT_NOTEBOOK_CUDA=1 when CCMKIT_NOTEBOOKS_GPU is on. SIMD_SOURCE: the CPU back end with the
+# batched SIMD executor (<name>/<file>), compiled into the library, for AVX2 under CCMKIT_SIMD_AVX2,
+# when xsimd is found (CCMKIT_HAVE_XSIMD=1; the settings' default executor is then simd).
 function(ccmkit_add_program name)
-  cmake_parse_arguments(ARG "READS_SOURCE_TREE" "GPU_SOURCE" "LIBS" ${ARGN})
+  cmake_parse_arguments(ARG "READS_SOURCE_TREE" "GPU_SOURCE;SIMD_SOURCE" "LIBS" ${ARGN})
   set(lib ccmkit_${name}_lib)
   add_library(${lib} STATIC ${name}/${name}.cpp)
   target_include_directories(${lib} PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
   target_link_libraries(${lib} PUBLIC ${ARG_LIBS} ccmkit_notebook_common)
   if(ARG_READS_SOURCE_TREE)
     target_compile_definitions(${lib} PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  endif()
+  # PUBLIC: the settings structs' default executor depends on CCMKIT_HAVE_XSIMD.
+  if(ARG_SIMD_SOURCE AND TARGET ccmkit_xsimd)
+    target_sources(${lib} PRIVATE ${name}/${ARG_SIMD_SOURCE})
+    ccmkit_simd_sources(${name}/${ARG_SIMD_SOURCE})
+    target_link_libraries(${lib} PUBLIC ccmkit_xsimd)
+    target_compile_definitions(${lib} PUBLIC CCMKIT_HAVE_XSIMD=1)
   endif()
   if(ARG_GPU_SOURCE AND CCMKIT_NOTEBOOKS_GPU)
     target_sources(${lib} PRIVATE ${name}/${ARG_GPU_SOURCE})
@@ -88,9 +97,10 @@ endfunction()
 # MPPI vs Tube-MPPI vs RMPPI (iLQG and CCM feedback) on the double-integrator circle task and
 # Manchester-3 regulation.
 ccmkit_add_program(controller_comparison LIBS ccmkit::rmppi ccmkit::ccm Threads::Threads READS_SOURCE_TREE
-                   GPU_SOURCE controller_comparison_gpu.cu)
+                   GPU_SOURCE controller_comparison_gpu.cu SIMD_SOURCE controller_comparison_simd.cpp)
 # Free-energy growth vs the Lemma 3 bound (the paper's Fig. 1): RMPPI with CCM and with iLQG feedback.
-ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE GPU_SOURCE free_energy_bound_gpu.cu)
+ccmkit_add_program(free_energy_bound LIBS ccmkit::rmppi ccmkit::ccm READS_SOURCE_TREE GPU_SOURCE free_energy_bound_gpu.cu
+                   SIMD_SOURCE free_energy_bound_simd.cpp)
 # AutoRally-style racing benchmark (issue 7): support library, ccmkit_racing.
 add_subdirectory(racing)
 if(CCMKIT_GPU_ONLY)

@@ -183,6 +183,23 @@ struct RegulationTask {
   }
 };
 
+/// The float types of a task's float controllers (the GPU back end, and the batched SIMD executor of
+/// the CPU back end): model, cost and CCM system in float; the plant stays in double.
+template <class Task>
+struct FloatTypes;
+template <>
+struct FloatTypes<CircleTask> {
+  using Sys = DoubleIntegrator<float>;
+  using Model = DiscretizedSystem<Sys, ForwardEuler>;
+  using Cost = rmppi::CircleCost<float>;
+};
+template <>
+struct FloatTypes<RegulationTask> {
+  using Sys = Manchester3<float>;
+  using Model = DiscretizedSystem<Sys, RungeKutta4>;
+  using Cost = rmppi::QuadraticTrackingCost<float, 3>;
+};
+
 // ---------------------------------------------------------------- closed loop
 
 /// One closed-loop run of `ctrl` (either back end) on the task's plant. `s` are the run's sampler
@@ -337,6 +354,19 @@ constexpr std::size_t layout_signature() {
     h = (h ^ v) * 1099511628211ull;
   return h;
 }
+
+#if defined(CCMKIT_HAVE_XSIMD)
+// The CPU back end with the batched SIMD executor (controller_comparison_simd.cpp, compiled for AVX2
+// under CCMKIT_SIMD_AVX2; built where xsimd is found).
+/// layout_signature() as controller_comparison_simd.cpp's compilation sees it.
+std::size_t simd_layout_signature();
+/// One closed-loop run with rmppi::BatchedMppi / BatchedTubeMppi / BatchedRmppi in float (the
+/// controller of `kind`; the GPU back end's float types and CCM law).
+RunResult run_one_simd(Kind kind, const CircleTask& task, const rmppi::Settings<double, 2>& s, const Disturbance& d,
+                       std::uint64_t seed);
+RunResult run_one_simd(Kind kind, const RegulationTask& task, const rmppi::Settings<double, 1>& s, const Disturbance& d,
+                       std::uint64_t seed);
+#endif
 
 #if defined(CCMKIT_NOTEBOOK_CUDA)
 // The GPU back end (controller_comparison_gpu.cu, built with CCMKIT_ENABLE_CUDA).

@@ -164,6 +164,13 @@ void check(const ControllerComparisonSettings& s) {
     throw std::invalid_argument("controller_comparison: " + name + " = " + format_number(v) + "; expected " + expected);
   };
   if (s.seeds < 1) bad("seeds", s.seeds, ">= 1");
+  if (s.executor != "simd" && s.executor != "scalar")
+    throw std::invalid_argument("controller_comparison: executor = '" + s.executor + "'; expected simd or scalar");
+#if !defined(CCMKIT_HAVE_XSIMD)
+  if (s.executor == "simd")
+    throw std::invalid_argument("controller_comparison: executor = 'simd', but this build has no xsimd (the batched "
+                                "executor); use --executor scalar or install libxsimd-dev");
+#endif
   if (s.threads < 1) bad("threads", s.threads, ">= 1");
   if (!s.double_integrator && !s.manchester) bad("double_integrator + manchester (parts run)", 0, "at least one part");
   if (s.steps < 1) bad("steps", s.steps, ">= 1");
@@ -345,13 +352,21 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
   const campaign::Communicator& comm = cs.run.comm ? *cs.run.comm : campaign::single_process();
   const bool talk = comm.rank() == 0;  // -q silences the progress line only
   const Backend backend = choose_backend("controller_comparison", cs.backend, probe_gpu_backend());
+#if defined(CCMKIT_HAVE_XSIMD)
+  if (!backend.gpu && cs.executor == "simd" && comparison::simd_layout_signature() != comparison::layout_signature())
+    throw std::logic_error("controller_comparison: controller_comparison.cpp and controller_comparison_simd.cpp were "
+                           "compiled with different layouts of the shared types (Eigen's alignment settings)");
+#endif
   const ComparisonSizes z = comparison_sizes(cs, backend.gpu);
   const std::string backend_note =
       backend.gpu ? "GPU, " + backend.device +
                         " (rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float; iLQG gains recomputed on the device; "
                         "host threads run seeds in parallel)"
-                  : "CPU (rmppi::Mppi / TubeMppi / Rmppi in double, one thread per controller; threads and processes "
-                    "run seeds in parallel)";
+                  : cs.executor == "simd"
+                      ? "CPU, batched SIMD executor (rmppi::BatchedMppi / BatchedTubeMppi / BatchedRmppi in float, 16 "
+                        "samples per rollout call, one thread per controller; threads and processes run seeds in parallel)"
+                      : "CPU, scalar executor (rmppi::Mppi / TubeMppi / Rmppi in double, one thread per controller; "
+                        "threads and processes run seeds in parallel)";
   if (talk)
     std::cout << "ccmkit_controller_comparison: back end " << backend_note << "; chosen by " << backend.reason << "\n"
               << "ccmkit_controller_comparison: circle " << z.samples << " samples x " << z.horizon << " steps, RMPPI 9 x "
@@ -439,7 +454,7 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
   // ---------------------------------------------------------------- the campaign over seeds
   // Every setting that changes a seed's runs (not the seed range, threads or processes).
   std::ostringstream fp;
-  fp << "controller_comparison v1 backend " << (backend.gpu ? "gpu " + backend.device : std::string("cpu")) << " seed " << cs.seed
+  fp << "controller_comparison v1 backend " << (backend.gpu ? "gpu " + backend.device : "cpu " + cs.executor) << " seed " << cs.seed
      << " sizes " << z.samples << " " << z.horizon << " " << z.candidate_samples << " " << z.m3_samples << " " << z.m3_horizon
      << " " << z.m3_candidate_samples;
   if (cs.double_integrator) {
@@ -455,11 +470,14 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
       fp << " " << st.name << " " << campaign::exact(st.disturbance.noise_ratio) << " " << campaign::exact(st.disturbance.kick_std)
          << " " << st.disturbance.kick_period;
   }
-  const auto runner = [&backend](Kind kind, const auto& task, const auto& s, const Disturbance& d, std::uint64_t seed) {
+  const auto runner = [&](Kind kind, const auto& task, const auto& s, const Disturbance& d, std::uint64_t seed) {
 #if defined(CCMKIT_NOTEBOOK_CUDA)
     if (backend.gpu) return comparison::run_one_gpu(kind, task, s, d, seed);
 #endif
     if (backend.gpu) throw std::logic_error("controller_comparison: GPU back end chosen in a build without it");
+#if defined(CCMKIT_HAVE_XSIMD)
+    if (cs.executor == "simd") return comparison::run_one_simd(kind, task, s, d, seed);
+#endif
     return run_cpu_controller(kind, task, s, d, seed);
   };
   // One seed: every selected setting x controller of both tasks (in the order of the cells), then

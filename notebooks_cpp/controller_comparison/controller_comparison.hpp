@@ -16,7 +16,8 @@
 //
 // Back ends (`backend`): auto (default) runs the controllers on the GPU (rmppi::cuda::GpuMppi /
 // GpuTubeMppi / GpuRmppi in float, controller_comparison_gpu.cu) when the build has CUDA and a device
-// is present at run time, else on the CPU (rmppi::Mppi / TubeMppi / Rmppi in double); cpu or gpu
+// is present at run time, else on the CPU (`executor`: simd, the default, runs rmppi::BatchedMppi /
+// BatchedTubeMppi / BatchedRmppi in float; scalar runs rmppi::Mppi / TubeMppi / Rmppi in double); cpu or gpu
 // force one (gpu throws std::runtime_error when no GPU can be used). The plant, its noise and kicks
 // and every measurement are simulated in double on the host by both. The sampler sizes default per
 // back end (kComparisonCpuDefaults / kComparisonGpuDefaults; a size set in the settings wins):
@@ -70,6 +71,13 @@ struct ControllerComparisonSettings {
   /// auto: the GPU when this build has the CUDA back end and a device is present at run time, the
   /// CPU otherwise; cpu; gpu (std::runtime_error when no GPU can be used).
   std::string backend = "auto";
+  /// The CPU back end's executor: simd (default where the build has xsimd: the batched SIMD
+  /// executor, controllers in float, rmppi/batched.hpp) or scalar (the reference executor, double).
+#if defined(CCMKIT_HAVE_XSIMD)
+  std::string executor = "simd";
+#else
+  std::string executor = "scalar";
+#endif
 
   // Double-integrator circle task.
   bool double_integrator = true;  // run this part

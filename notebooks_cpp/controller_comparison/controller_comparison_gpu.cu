@@ -22,21 +22,9 @@ namespace {
 
 namespace rc = rmppi::cuda;
 
-/// The float types of a task's GPU controllers.
+/// The float types of a task's GPU controllers (comparison_loop.hpp).
 template <class Task>
-struct GpuTypes;
-template <>
-struct GpuTypes<CircleTask> {
-  using Sys = DoubleIntegrator<float>;
-  using Model = DiscretizedSystem<Sys, ForwardEuler>;
-  using Cost = rmppi::CircleCost<float>;
-};
-template <>
-struct GpuTypes<RegulationTask> {
-  using Sys = Manchester3<float>;
-  using Model = DiscretizedSystem<Sys, RungeKutta4>;
-  using Cost = rmppi::QuadraticTrackingCost<float, 3>;
-};
+using GpuTypes = FloatTypes<Task>;
 
 /// run_one of run_study() for the GPU: builds the controller of `kind` in float and runs the shared
 /// closed loop. The float CCM feedback is built once (all settings of a task share the metric).

@@ -29,6 +29,9 @@ int main(int argc, char** argv) {
   app.add_option("--seed", s.seed, "base seed")->capture_default_str();
   app.add_option("--backend", s.backend, "auto (GPU when available, else CPU), cpu or gpu")->capture_default_str()
       ->check(CLI::IsMember({"auto", "cpu", "gpu"}));
+  app.add_option("--executor", s.executor, "CPU back end: simd (batched SIMD executor, float) or scalar (reference, double)")
+      ->capture_default_str()
+      ->check(CLI::IsMember({"simd", "scalar"}));
   // Sizes left unset take the chosen back end's default.
   const auto& cpu = ccmkit::notebooks::kComparisonCpuDefaults;
   const auto& gpu = ccmkit::notebooks::kComparisonGpuDefaults;

@@ -255,6 +255,16 @@ constexpr std::size_t layout_signature() {
   return h;
 }
 
+#if defined(CCMKIT_HAVE_XSIMD)
+// The CPU back end with the batched SIMD executor (free_energy_bound_simd.cpp, compiled for AVX2
+// under CCMKIT_SIMD_AVX2; built where xsimd is found).
+/// layout_signature() as free_energy_bound_simd.cpp's compilation sees it.
+std::size_t simd_layout_signature();
+/// One case with rmppi::BatchedRmppi in float (the GPU back end's float model, cost, settings and CCM law).
+CaseResult run_case_simd(const Manchester3System& sys, bool use_ccm, int steps, std::uint64_t seed);
+CaseResult run_case_simd(const DoubleIntegratorSystem& sys, bool use_ccm, int steps, std::uint64_t seed);
+#endif
+
 #if defined(CCMKIT_NOTEBOOK_CUDA)
 // The GPU back end (free_energy_bound_gpu.cu, built with CCMKIT_ENABLE_CUDA).
 /// layout_signature() as the .cu file's compilation sees it.

@@ -74,11 +74,16 @@ GpuProbe probe_gpu_backend() {
 
 // One case (CCM or iLQG feedback) of one system on the chosen back end.
 template <class System>
-CaseResult run_on(const Backend& backend, const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
+CaseResult run_on(const Backend& backend, const std::string& executor, const System& sys, bool use_ccm, int steps,
+                  std::uint64_t seed) {
 #if defined(CCMKIT_NOTEBOOK_CUDA)
   if (backend.gpu) return bound::run_case_gpu(sys, use_ccm, steps, seed);
 #endif
   if (backend.gpu) throw std::logic_error("free_energy_bound: GPU back end chosen in a build without it");
+#if defined(CCMKIT_HAVE_XSIMD)
+  if (executor == "simd") return bound::run_case_simd(sys, use_ccm, steps, seed);
+#endif
+  (void)executor;
   return run_case_cpu(sys, use_ccm, steps, seed);
 }
 
@@ -87,6 +92,13 @@ void check(const FreeEnergyBoundSettings& s) {
     throw std::invalid_argument("free_energy_bound: " + name + " = " + format_number(v) + "; expected " + expected);
   };
   if (s.steps < 2) bad("steps", s.steps, ">= 2");
+  if (s.executor != "simd" && s.executor != "scalar")
+    throw std::invalid_argument("free_energy_bound: executor = '" + s.executor + "'; expected simd or scalar");
+#if !defined(CCMKIT_HAVE_XSIMD)
+  if (s.executor == "simd")
+    throw std::invalid_argument("free_energy_bound: executor = 'simd', but this build has no xsimd (the batched "
+                                "executor); use --executor scalar or install libxsimd-dev");
+#endif
   if (s.seeds < 1) bad("seeds", s.seeds, ">= 1");
   if (s.first_seed < 0) bad("first_seed", double(s.first_seed), ">= 0");
   if (!(s.noise_ratio_manchester >= 0)) bad("noise_ratio_manchester", s.noise_ratio_manchester, ">= 0");
@@ -239,11 +251,19 @@ bool free_energy_bound_gpu_available(std::string* why) {
 ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const std::filesystem::path& out) {
   check(fs);
   const Backend backend = choose_backend("free_energy_bound", fs.backend, probe_gpu_backend());
+#if defined(CCMKIT_HAVE_XSIMD)
+  if (!backend.gpu && fs.executor == "simd" && bound::simd_layout_signature() != bound::layout_signature())
+    throw std::logic_error("free_energy_bound: free_energy_bound.cpp and free_energy_bound_simd.cpp were compiled with "
+                           "different layouts of the shared types (Eigen's alignment settings)");
+#endif
   const FreeEnergyBoundSizes z = free_energy_bound_sizes(fs, backend.gpu);
   const std::string backend_note =
       backend.gpu ? "GPU, " + backend.device +
                         " (rmppi::cuda::GpuRmppi in float; CCM through GpuFixedFeedback, iLQG gains recomputed on the device)"
-                  : "CPU (rmppi::Rmppi in double, " + std::to_string(fs.threads) + " thread(s))";
+                  : fs.executor == "simd"
+                      ? "CPU, batched SIMD executor (rmppi::BatchedRmppi in float, 16 samples per rollout call, " +
+                            std::to_string(fs.threads) + " thread(s))"
+                      : "CPU, scalar executor (rmppi::Rmppi in double, " + std::to_string(fs.threads) + " thread(s))";
   std::cout << "ccmkit_free_energy_bound: back end " << backend_note << "; chosen by " << backend.reason << "\n"
             << "ccmkit_free_energy_bound: " << z.samples << " samples x " << z.horizon << " steps, RMPPI 9 x "
             << z.candidate_samples << ", " << fs.steps << " closed-loop steps per case\n";
@@ -367,7 +387,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
   // noise and the plant's); its record depends on the index alone.
   std::ostringstream fp;
   fp << "free_energy_bound v1 seed " << fs.seed << " steps " << fs.steps << " backend " << backend.name() << " "
-     << (backend.gpu ? backend.device : std::string("host")) << " sizes " << z.samples << " " << z.horizon << " "
+     << (backend.gpu ? backend.device : "host " + fs.executor) << " sizes " << z.samples << " " << z.horizon << " "
      << z.candidate_samples << " noise " << campaign::exact(fs.noise_ratio_manchester) << " "
      << campaign::exact(fs.noise_ratio_double_integrator) << " metrics " << file_hash(m3_system->metric_file) << " "
      << file_hash(di_system->metric_file);
@@ -381,7 +401,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     std::string text;
     const auto run_both = [&](auto sys) {
       sys.ccm_settings.seed = sys.ilqg_settings.seed = seed;
-      for (bool use_ccm : {true, false}) encode_case(run_on(backend, sys, use_ccm, fs.steps, seed), text);
+      for (bool use_ccm : {true, false}) encode_case(run_on(backend, fs.executor, sys, use_ccm, fs.steps, seed), text);
     };
     run_both(*m3_system);
     run_both(*di_system);

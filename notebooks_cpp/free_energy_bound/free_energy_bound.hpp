@@ -53,6 +53,13 @@ struct FreeEnergyBoundSettings {
   /// auto: the GPU when this build has the CUDA back end and a device is present at run time, the
   /// CPU otherwise; cpu; gpu (std::runtime_error when no GPU can be used).
   std::string backend = "auto";
+  /// The CPU back end's executor: simd (default where the build has xsimd: rmppi::BatchedRmppi in
+  /// float, rmppi/batched.hpp) or scalar (the reference executor, rmppi::Rmppi in double).
+#if defined(CCMKIT_HAVE_XSIMD)
+  std::string executor = "simd";
+#else
+  std::string executor = "scalar";
+#endif
   // Sampler sizes, unset: the chosen back end's default (kFreeEnergyBoundCpuDefaults / kFreeEnergyBoundGpuDefaults).
   std::optional<int> samples;            // rollouts per iteration [CPU 256, GPU 2048]
   std::optional<int> horizon;            // steps per rollout [30]

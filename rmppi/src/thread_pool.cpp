@@ -1,7 +1,15 @@
 #include "ccmkit/rmppi/thread_pool.hpp"
 
+#include <chrono>
 #include <stdexcept>
 #include <string>
+
+#if defined(__x86_64__) || defined(__i386__)
+#include <immintrin.h>
+#define CCMKIT_CPU_RELAX() _mm_pause()
+#else
+#define CCMKIT_CPU_RELAX() ((void)0)
+#endif
 
 namespace ccmkit::rmppi {
 
@@ -10,6 +18,19 @@ void chunk(int n, int parts, int index, int& begin, int& end) {
   const int base = n / parts, extra = n % parts;
   begin = index * base + (index < extra ? index : extra);
   end = begin + base + (index < extra ? 1 : 0);
+}
+
+/// Spins until done() or kSpinMicroseconds have passed; true if done().
+template <class Done>
+bool spin_until(const Done& done) {
+  const auto deadline = std::chrono::steady_clock::now() + std::chrono::microseconds(ThreadPool::kSpinMicroseconds);
+  for (;;) {
+    for (int i = 0; i < 64; ++i) {
+      if (done()) return true;
+      CCMKIT_CPU_RELAX();
+    }
+    if (std::chrono::steady_clock::now() >= deadline) return done();
+  }
 }
 }  // namespace
 
@@ -22,7 +43,7 @@ ThreadPool::ThreadPool(int threads) {
 ThreadPool::~ThreadPool() {
   {
     std::lock_guard<std::mutex> lock(mutex_);
-    stop_ = true;
+    stop_.store(true);
   }
   start_cv_.notify_all();
   for (auto& w : workers_) w.join();
@@ -33,11 +54,12 @@ void ThreadPool::worker_loop(int index) {
   for (;;) {
     const std::function<void(int, int)>* job;
     int n;
+    spin_until([&] { return stop_.load(std::memory_order_acquire) || generation_.load(std::memory_order_acquire) != seen; });
     {
       std::unique_lock<std::mutex> lock(mutex_);
-      start_cv_.wait(lock, [&] { return stop_ || generation_ != seen; });
-      if (stop_) return;
-      seen = generation_;
+      start_cv_.wait(lock, [&] { return stop_.load() || generation_.load() != seen; });
+      if (stop_.load()) return;
+      seen = generation_.load();
       job = job_;
       n = job_n_;
     }
@@ -49,10 +71,10 @@ void ThreadPool::worker_loop(int index) {
       std::lock_guard<std::mutex> lock(mutex_);
       if (!error_) error_ = std::current_exception();
     }
-    {
-      std::lock_guard<std::mutex> lock(mutex_);
-      if (--pending_ == 0) done_cv_.notify_one();
-    }
+    // The last worker to finish wakes the caller (under the mutex, so the wake-up cannot be lost
+    // between the caller's check and its wait).
+    std::lock_guard<std::mutex> lock(mutex_);
+    if (pending_.fetch_sub(1, std::memory_order_acq_rel) == 1) done_cv_.notify_one();
   }
 }
 
@@ -66,9 +88,9 @@ void ThreadPool::parallel_for(int n, const std::function<void(int, int)>& fn) {
     std::lock_guard<std::mutex> lock(mutex_);
     job_ = &fn;
     job_n_ = n;
-    pending_ = static_cast<int>(workers_.size());
+    pending_.store(static_cast<int>(workers_.size()));
     error_ = nullptr;
-    ++generation_;
+    generation_.fetch_add(1, std::memory_order_release);
   }
   start_cv_.notify_all();
   int begin, end;
@@ -79,8 +101,9 @@ void ThreadPool::parallel_for(int n, const std::function<void(int, int)>& fn) {
   } catch (...) {
     mine = std::current_exception();
   }
+  spin_until([&] { return pending_.load(std::memory_order_acquire) == 0; });
   std::unique_lock<std::mutex> lock(mutex_);
-  done_cv_.wait(lock, [&] { return pending_ == 0; });
+  done_cv_.wait(lock, [&] { return pending_.load() == 0; });
   if (mine) std::rethrow_exception(mine);
   if (error_) std::rethrow_exception(error_);
 }

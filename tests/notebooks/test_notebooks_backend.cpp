@@ -178,6 +178,19 @@ TEST_CASE("backend cpu is named in the report", "[notebooks][backend]") {
   f.backend = "cpu";
   const auto s = run_free_energy_bound(f, dir);
   CHECK(s.ok);
-  CHECK_THAT(read_text(s.report), Catch::Contains("Back end: CPU (rmppi::Rmppi in double, 2 thread(s)); chosen by backend = cpu"));
+#if defined(CCMKIT_HAVE_XSIMD)
+  CHECK(f.executor == "simd");  // the default CPU executor where the build has xsimd
+  CHECK_THAT(read_text(s.report), Catch::Contains("Back end: CPU, batched SIMD executor (rmppi::BatchedRmppi in float"));
+#endif
+  CHECK_THAT(read_text(s.report), Catch::Contains("2 thread(s)); chosen by backend = cpu"));
   fs::remove_all(dir);
+  // The reference executor on request.
+  f.executor = "scalar";
+  const auto s2 = run_free_energy_bound(f, dir);
+  CHECK(s2.ok);
+  CHECK_THAT(read_text(s2.report), Catch::Contains("Back end: CPU, scalar executor (rmppi::Rmppi in double, 2 thread(s)); chosen by backend = cpu"));
+  fs::remove_all(dir);
+  // An unknown executor is refused by name.
+  f.executor = "vector";
+  CHECK_THROWS_WITH(run_free_energy_bound(f, dir), Catch::Contains("executor = 'vector'; expected simd or scalar"));
 }

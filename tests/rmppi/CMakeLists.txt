@@ -10,7 +10,16 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
 endif()
 # The batched SIMD noise against the scalar reference (needs xsimd, Debian libxsimd-dev).
 if(TARGET ccmkit_xsimd)
+  # On the baseline lanes (SSE2, 4 lanes) and, as test_simd_noise_avx2, on the AVX2 lanes of the
+  # batched executor's translation units (CCMKIT_SIMD_AVX2).
   ccmkit_add_test(test_simd_noise SOURCES test_simd_noise.cpp LIBS ccmkit::rmppi ccmkit_xsimd LABELS rmppi)
+  if(CCMKIT_SIMD_AVX2)
+    ccmkit_add_test(test_simd_noise_avx2 SOURCES test_simd_noise.cpp LIBS ccmkit::rmppi ccmkit_xsimd LABELS rmppi)
+    ccmkit_simd_target(test_simd_noise_avx2)
+  endif()
+  # The batched executor against the scalar one (parity in float), on the lanes the programs use.
+  ccmkit_add_test(test_batched SOURCES test_batched.cpp LIBS ccmkit_example_diff_drive ccmkit_xsimd LABELS rmppi)
+  ccmkit_simd_target(test_batched)
 endif()
 if(CCMKIT_ENABLE_CUDA)
   ccmkit_add_gpu_test(test_rmppi_gpu SOURCES test_rmppi_gpu.cu LIBS ccmkit::rmppi)

@@ -1,8 +1,9 @@
 // The batched (SIMD) noise of simd_noise.hpp against the scalar reference of philox.hpp: the Philox
 // words of every lane are bit-identical to the scalar counter of that sample, and the lanes'
 // normals equal standard_normal<Vec<float, NU>>() to float rounding, for random keys, iterations,
-// streams, samples and times, channel counts 1..6 (one and two Philox blocks). This TU is built for
-// the x86-64 baseline (SSE2, 4 lanes); the AVX2 path is the same code on 8 lanes (bench_simd_noise).
+// streams, samples and times, channel counts 1..6 (one and two Philox blocks). This TU is built twice:
+// test_simd_noise for the x86-64 baseline (SSE2, 4 lanes) and test_simd_noise_avx2 for AVX2 (8 lanes,
+// the lanes of the batched executor under CCMKIT_SIMD_AVX2).
 #include <catch2/catch.hpp>
 
 #include <cmath>
@@ -76,4 +77,31 @@ TEST_CASE("SIMD normals equal the scalar standard_normal to float rounding", "[r
   }
   INFO("worst |z_simd - z_scalar| / (1 + |z|) = " << worst << " on " << W << " lanes");
   CHECK(worst < 2e-6);
+}
+
+TEST_CASE("two steps per Philox evaluation give the values of two single-step draws", "[rmppi][simd]") {
+  // standard_normal_lanes_2steps runs the rounds of steps t and t + 1 interleaved (LanePair): the
+  // same counters, so bit-identical words and normals.
+  std::mt19937_64 rng(11);
+  int mismatches = 0;
+  for (int trial = 0; trial < 300; ++trial) {
+    NoiseKey key;
+    key.seed = rng();
+    key.iteration = static_cast<std::uint32_t>(rng());
+    key.stream = static_cast<std::uint32_t>(rng() % 2);
+    const int first = static_cast<int>(rng() % 100000), t = static_cast<int>(rng() % 200);
+    Lanes::F32 a0[5], a1[5], b0[5], b1[5];
+    standard_normal_lanes<5>(key, first, t, a0);
+    standard_normal_lanes<5>(key, first, t + 1, a1);
+    standard_normal_lanes_2steps<5>(key, first, t, b0, b1);
+    for (int i = 0; i < 5; ++i) {
+      alignas(64) float x[W], y[W], u[W], v[W];
+      a0[i].store_aligned(x);
+      b0[i].store_aligned(y);
+      a1[i].store_aligned(u);
+      b1[i].store_aligned(v);
+      for (int j = 0; j < W; ++j) mismatches += (x[j] != y[j]) + (u[j] != v[j]);
+    }
+  }
+  CHECK(mismatches == 0);
 }

@@ -8,23 +8,27 @@
 
 #include <stdexcept>
 #include <string>
+#include <type_traits>
+#include <utility>
 #include <vector>
 
 #include "ccmkit/ilqg/backward_pass.hpp"
 #include "ccmkit/ilqg/cost.hpp"
 #include "ccmkit/ilqg/validation.hpp"
 #include "ccmkit/systems/discrete_model.hpp"
+#include "ccmkit/systems/lanes.hpp"
 #include "ccmkit/systems/small_linalg.hpp"
 
 namespace ccmkit::ilqg {
 
 /// Non-owning, trivially copyable view of a gain schedule: the TrackingFeedback that RMPPI evaluates
 /// inside its rollouts on CPU and GPU. `gains` points to `horizon` matrices (host or device memory);
-/// beyond the horizon the last gain is held.
+/// beyond the horizon the last gain is held. Model::Scalar may be a SIMD batch (one rollout per
+/// lane, systems/lanes.hpp): the gains stay plain matrices of its element type and are broadcast.
 template <class Model>
 struct GainScheduleFeedback {
   using S = typename Model::Scalar;
-  using Gain = Mat<S, Model::kNU, Model::kNX>;
+  using Gain = Mat<lane_scalar_t<S>, Model::kNU, Model::kNX>;
   using State = Vec<S, Model::kNX>;
   using Control = Vec<S, Model::kNU>;
 
@@ -34,7 +38,19 @@ struct GainScheduleFeedback {
   CCMKIT_HD Control operator()(int t, const State& x, const State& x_nom, const Control& /*u_nom*/) const {
     if (horizon <= 0) return Control::Zero();
     const int i = t < 0 ? 0 : (t < horizon ? t : horizon - 1);
-    return gains[i] * (x - x_nom);
+    if constexpr (lane_width<S> > 1) {
+      return gains[i].template cast<S>() * (x - x_nom);
+    } else {
+      return gains[i] * (x - x_nom);
+    }
+  }
+
+  /// The same view for the model cast to To, a scalar with the same element type (a SIMD batch of
+  /// S): the gains are shared.
+  template <class To>
+    requires std::is_same_v<lane_scalar_t<To>, lane_scalar_t<S>> && requires(const Model& m) { m.template cast<To>(); }
+  auto cast() const {
+    return GainScheduleFeedback<decltype(std::declval<const Model&>().template cast<To>())>{gains, horizon};
   }
 };
 

@@ -34,6 +34,7 @@
 //     definite on the curve; ccm_feedback.hpp), so the step succeeds with finite controls.
 
 #include <algorithm>
+#include <array>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -152,9 +153,18 @@ void complete_report(const M& model, const Set& settings, const typename M::Stat
   r.tracking_distance = (r.x_nominal - x).norm();
 }
 
+/// The scalar executor: one rollout per sample, the reference implementation (and the only one for
+/// double controllers). The batched executor, SimdRollouts, is in batched.hpp.
+struct ScalarRollouts {
+  static constexpr bool kBatched = false;
+  static constexpr const char* name() { return "scalar"; }
+  template <class S, int NU>
+  struct NoiseSum {};  // the scalar executor stores the noise instead
+};
+
 /// Shared CPU machinery: settings (Set: the algorithm's settings struct), constants, pool, sequence
-/// and buffers.
-template <RolloutModel M, class C, class Set>
+/// and buffers. Exec: how the rollouts are executed (ScalarRollouts or SimdRollouts, batched.hpp).
+template <RolloutModel M, class C, class Set, class Exec = ScalarRollouts>
   requires RolloutCost<C, M>
 class SamplerCore {
  public:
@@ -163,6 +173,7 @@ class SamplerCore {
   using State = typename M::State;
   using Control = typename M::Control;
   using SettingsType = Set;
+  using Executor = Exec;
   using Report = StepReport<S, M::kNX, M::kNU>;
 
   SamplerCore(const M& model, const C& cost, const SettingsType& settings)
@@ -224,7 +235,8 @@ class SamplerCore {
       if (!U[t].allFinite()) detail::require_finite_input(U[t], "set_control_sequence: control " + std::to_string(t));
     for (std::size_t t = 0; t < U.size(); ++t) U_[t] = clamp_box(U[t], consts_);
   }
-  /// The noise of the last sampling pass, sample-major: eps[n * T + t].
+  /// The noise of the last sampling pass, sample-major: eps[n * T + t]. Empty with the batched
+  /// executor, which keeps no noise buffer (batched.hpp).
   const std::vector<Control>& last_noise() const { return eps_; }
   /// The normalised weights that produced the last update of the sequence U.
   const std::vector<S>& last_weights() const { return weights_; }
@@ -278,6 +290,15 @@ class SamplerCore {
     });
   }
 
+  /// The batched executor's update: U_out[t] = clamp(U[t] + sum_n w_n eps[n, t]) from the weighted
+  /// noise sum of its pass and the free energy of the same costs.
+  template <class Sum>
+  void fused_update(const std::vector<Control>& U, const Sum& sum, const FreeEnergy<S>& f, std::vector<Control>& U_out) const {
+    U_out.resize(U.size());
+    for (std::size_t t = 0; t < U.size(); ++t)
+      U_out[t] = clamp_box(Control(U[t] + sum.weighted_noise(static_cast<int>(t), f, settings_.lambda)), consts_);
+  }
+
   Control weighted_first_noise(const std::vector<S>& w, const std::vector<Control>& eps) const {
     Control d = Control::Zero();
     for (int n = 0; n < N(); ++n) d += w[static_cast<std::size_t>(n)] * eps[static_cast<std::size_t>(n * T())];
@@ -309,10 +330,10 @@ class SamplerCore {
 };
 
 /// Information-theoretic MPPI (Williams et al.) with importance sampling around U.
-template <RolloutModel M, class C>
+template <RolloutModel M, class C, class Exec = ScalarRollouts>
   requires RolloutCost<C, M>
-class Mppi : public SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>> {
-  using Base = SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>>;
+class Mppi : public SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>, Exec> {
+  using Base = SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>, Exec>;
 
  public:
   using typename Base::Control;
@@ -350,12 +371,24 @@ class Mppi : public SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>> 
   FreeEnergy<S> compute(const State& x) {
     detail::require_finite_input(x, "measured state");
     auto& s = this->scratch_;
-    this->open_loop_pass(x, this->U_, s.costs, &s.eps);
-    const FreeEnergy<S> f = free_energy(s.costs.data(), this->N(), this->settings_.lambda);
-    detail::normalised_weights(s.costs, f, this->settings_.lambda, s.weights);
-    this->weighted_update(this->U_, s.weights, s.eps, s.U);
-    Base::require_finite_sequence(s.U, "updated control");
-    return f;
+    if constexpr (Exec::kBatched) {
+      typename Exec::template NoiseSum<S, M::kNU> sum;
+      Exec::open_loop_pass(this->model_, this->cost_, this->constants_for(0), &x, 1, this->U_, this->N(), *this->pool_,
+                           &s.costs, &sum);
+      s.eps.clear();
+      const FreeEnergy<S> f = free_energy(s.costs.data(), this->N(), this->settings_.lambda);
+      detail::normalised_weights(s.costs, f, this->settings_.lambda, s.weights);
+      this->fused_update(this->U_, sum, f, s.U);
+      Base::require_finite_sequence(s.U, "updated control");
+      return f;
+    } else {
+      this->open_loop_pass(x, this->U_, s.costs, &s.eps);
+      const FreeEnergy<S> f = free_energy(s.costs.data(), this->N(), this->settings_.lambda);
+      detail::normalised_weights(s.costs, f, this->settings_.lambda, s.weights);
+      this->weighted_update(this->U_, s.weights, s.eps, s.U);
+      Base::require_finite_sequence(s.U, "updated control");
+      return f;
+    }
   }
   void commit() noexcept {
     auto& s = this->scratch_;
@@ -372,10 +405,10 @@ class Mppi : public SamplerCore<M, C, MppiSettings<typename M::Scalar, M::kNU>> 
 /// F_MC(x) - F_MC(x*) < alpha the nominal is reset to the real state and U to the real system's
 /// updated sequence; otherwise U takes the nominal update. The ancillary feedback is applied
 /// outside the sampler: u = U[0] + fb(0, x, x*, U[0]). Then x* <- step(x*, U[0]) and U shifts.
-template <RolloutModel M, class C, class P>
+template <RolloutModel M, class C, class P, class Exec = ScalarRollouts>
   requires RolloutCost<C, M> && FeedbackProvider<P, M>
-class TubeMppi : public SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>> {
-  using Base = SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>>;
+class TubeMppi : public SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>, Exec> {
+  using Base = SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M::kNU>, Exec>;
 
  public:
   using typename Base::Control;
@@ -410,9 +443,22 @@ class TubeMppi : public SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M
     detail::require_finite_input(x, "measured state");
     auto& s = this->scratch_;
     const State x_start = initialised_ ? x_nom_ : x;
-    this->open_loop_pass(x_start, this->U_, s.costs, &s.eps);
-    this->open_loop_pass(x, this->U_, s.costs_real, nullptr);  // same key: same noise
     const S lambda = this->settings_.lambda;
+    [[maybe_unused]] std::array<typename Exec::template NoiseSum<S, M::kNU>, 2> sums;  // batched: nominal, real
+    if constexpr (Exec::kBatched) {
+      const State starts[2] = {x_start, x};  // one pass, both start states, the same noise
+      std::vector<S> costs[2];
+      std::swap(costs[0], s.costs);
+      std::swap(costs[1], s.costs_real);
+      Exec::open_loop_pass(this->model_, this->cost_, this->constants_for(0), starts, 2, this->U_, this->N(), *this->pool_,
+                           costs, sums.data());
+      std::swap(costs[0], s.costs);
+      std::swap(costs[1], s.costs_real);
+      s.eps.clear();
+    } else {
+      this->open_loop_pass(x_start, this->U_, s.costs, &s.eps);
+      this->open_loop_pass(x, this->U_, s.costs_real, nullptr);  // same key: same noise
+    }
     const FreeEnergy<S> f_nom = free_energy(s.costs.data(), this->N(), lambda);
     const FreeEnergy<S> f_real = free_energy(s.costs_real.data(), this->N(), lambda);
     Report r;
@@ -423,7 +469,11 @@ class TubeMppi : public SamplerCore<M, C, TubeMppiSettings<typename M::Scalar, M
     } else {
       detail::normalised_weights(s.costs, f_nom, lambda, s.weights);
     }
-    this->weighted_update(this->U_, s.weights, s.eps, s.U);
+    if constexpr (Exec::kBatched) {
+      this->fused_update(this->U_, sums[r.nominal_reset ? 1 : 0], r.nominal_reset ? f_real : f_nom, s.U);
+    } else {
+      this->weighted_update(this->U_, s.weights, s.eps, s.U);
+    }
     Base::require_finite_sequence(s.U, "updated control");
     xs_scratch_.resize(s.U.size() + 1);
     nominal_trajectory(this->model_, this->consts_, xn, s.U.data(), this->T(), xs_scratch_.data());
@@ -480,10 +530,10 @@ struct NominalPropagation {
 /// gets the nominal trajectory (iLQG gains along it); (3) AIS; (4) u = U_0 + k(0, x, x*, U_0)
 /// + sum_n w^real_n eps^n_0 with w^real from S^real; (5) U <- U + sum_n w^nom_n E^n with w^nom
 /// from S^nom. The state the caller passes next time is the measurement after applying u.
-template <RolloutModel M, class C, class P>
+template <RolloutModel M, class C, class P, class Exec = ScalarRollouts>
   requires RolloutCost<C, M> && FeedbackProvider<P, M>
-class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>> {
-  using Base = SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>>;
+class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>, Exec> {
+  using Base = SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>, Exec>;
 
  public:
   using typename Base::Control;
@@ -536,15 +586,21 @@ class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>
     // F_i differ by the start state and sequence only.
     const auto c = this->constants_for(1);
     std::vector<S> costs(static_cast<std::size_t>(R * Nc));
-    this->pool_->parallel_for(R * Nc, [&](int b, int e) {
-      for (int k = b; k < e; ++k) {
-        const int i = k / Nc, j = k % Nc;
-        const std::vector<Control>& Ui = i == 0 ? this->U_ : shifted;
-        costs[static_cast<std::size_t>(k)] =
-            open_loop_rollout(this->model_, this->cost_, c, p.candidates[static_cast<std::size_t>(i)], Ui.data(), T_, j, nullptr)
-                .total;
-      }
-    });
+    if constexpr (Exec::kBatched) {
+      std::vector<const std::vector<Control>*> sequences(static_cast<std::size_t>(R), &shifted);
+      sequences[0] = &this->U_;
+      Exec::candidate_pass(this->model_, this->cost_, c, p.candidates, sequences, Nc, *this->pool_, costs);
+    } else {
+      this->pool_->parallel_for(R * Nc, [&](int b, int e) {
+        for (int k = b; k < e; ++k) {
+          const int i = k / Nc, j = k % Nc;
+          const std::vector<Control>& Ui = i == 0 ? this->U_ : shifted;
+          costs[static_cast<std::size_t>(k)] =
+              open_loop_rollout(this->model_, this->cost_, c, p.candidates[static_cast<std::size_t>(i)], Ui.data(), T_, j, nullptr)
+                  .total;
+        }
+      });
+    }
     p.free_energies.resize(static_cast<std::size_t>(R));
     for (int i = 0; i < R; ++i)
       p.free_energies[static_cast<std::size_t>(i)] = free_energy(costs.data() + i * Nc, Nc, this->settings_.lambda).value;
@@ -588,14 +644,21 @@ class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>
     const auto c = this->constants_for(0);
     const int T_ = this->T();
     const std::size_t N_ = static_cast<std::size_t>(this->N());
-    aug_scratch_.resize(N_);
-    s.eps.resize(N_ * static_cast<std::size_t>(T_));
     const State x0 = x, xn0 = xn;
-    this->pool_->parallel_for(this->N(), [&](int b, int e) {
-      for (int n = b; n < e; ++n)
-        aug_scratch_[static_cast<std::size_t>(n)] = augmented_rollout(this->model_, this->cost_, fb, c, x0, xn0, u_start_.data(),
-                                                                      T_, n, &s.eps[static_cast<std::size_t>(n * T_)]);
-    });
+    [[maybe_unused]] typename Exec::template NoiseSum<S, M::kNU> sum_nom, sum_real_first;
+    if constexpr (Exec::kBatched) {
+      Exec::augmented_pass(this->model_, this->cost_, fb, c, x0, xn0, u_start_, this->N(), *this->pool_, aug_scratch_, sum_nom,
+                           sum_real_first);
+      s.eps.clear();
+    } else {
+      aug_scratch_.resize(N_);
+      s.eps.resize(N_ * static_cast<std::size_t>(T_));
+      this->pool_->parallel_for(this->N(), [&](int b, int e) {
+        for (int n = b; n < e; ++n)
+          aug_scratch_[static_cast<std::size_t>(n)] = augmented_rollout(this->model_, this->cost_, fb, c, x0, xn0, u_start_.data(),
+                                                                        T_, n, &s.eps[static_cast<std::size_t>(n * T_)]);
+      });
+    }
     const S lambda = this->settings_.lambda;
     real_.resize(N_);
     nom_.resize(N_);
@@ -615,10 +678,20 @@ class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>
     // Applied control from the real-system weights, with the pre-update U_0 (Algorithm 1).
     detail::normalised_weights(real_, f_real, lambda, s.weights);
     const Control u0 = u_start_[0];
-    r.u_applied = clamp_box(Control(u0 + fb(0, x, xn, u0) + this->weighted_first_noise(s.weights, s.eps)), this->consts_);
+    Control first_noise;
+    if constexpr (Exec::kBatched) {
+      first_noise = sum_real_first.weighted_noise(0, f_real, lambda);
+    } else {
+      first_noise = this->weighted_first_noise(s.weights, s.eps);
+    }
+    r.u_applied = clamp_box(Control(u0 + fb(0, x, xn, u0) + first_noise), this->consts_);
     // Sequence update from the nominal (mixed) weights.
     detail::normalised_weights(nom_, f_nom_mixed, lambda, s.weights);
-    this->weighted_update(u_start_, s.weights, s.eps, s.U);
+    if constexpr (Exec::kBatched) {
+      this->fused_update(u_start_, sum_nom, f_nom_mixed, s.U);
+    } else {
+      this->weighted_update(u_start_, s.weights, s.eps, s.U);
+    }
 
     r.x_nominal = xn;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_nom_mixed.effective_samples, f_nom.value,

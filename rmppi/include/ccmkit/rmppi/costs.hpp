@@ -16,6 +16,7 @@
 #include <string>
 
 #include "ccmkit/rmppi/model.hpp"
+#include "ccmkit/systems/lanes.hpp"
 
 namespace ccmkit::rmppi {
 
@@ -106,32 +107,33 @@ struct CircleCost {
     return c;
   }
 
+  // Written with where() (systems/lanes.hpp), not branches on S, so that S may be a SIMD batch of
+  // samples; for scalars where(c, a, b) is c ? a : b.
   CCMKIT_HD S distance_to_centre_line(const State& x) const {
     using std::sqrt;
     const S r = sqrt(x(0) * x(0) + x(1) * x(1));
-    return r > radius ? r - radius : radius - r;
+    return where(r > radius, S(r - radius), S(radius - r));
   }
-  CCMKIT_HD bool crashed(const State& x) const { return !(distance_to_centre_line(x) <= half_width); }
+  CCMKIT_HD LaneMask<S> crashed(const State& x) const { return !(distance_to_centre_line(x) <= half_width); }
   CCMKIT_HD S tangential_speed(const State& x) const {
     using std::sqrt;
     const S r = sqrt(x(0) * x(0) + x(1) * x(1));
-    if (!(r > S(1e-9))) return S(0);
-    return (-x(1) * x(2) + x(0) * x(3)) / r;
+    return where(r > S(1e-9), S((-x(1) * x(2) + x(0) * x(3)) / r), S(0));
   }
   CCMKIT_HD S state_cost(const State& x) const {
     using std::sqrt;
     const S r = sqrt(x(0) * x(0) + x(1) * x(1));
-    const S d = r > radius ? r - radius : radius - r;
-    const S v_tan = r > S(1e-9) ? (-x(1) * x(2) + x(0) * x(3)) / r : S(0);
+    const S d = where(r > radius, S(r - radius), S(radius - r));
+    const S v_tan = where(r > S(1e-9), S((-x(1) * x(2) + x(0) * x(3)) / r), S(0));
     const S dv = v_tan - target_speed;
     S q = speed_weight * dv * dv;
     if (robust) {
       const S d_soft = soft_fraction * half_width;
       q += track_weight * d;
-      if (d > d_soft) q += crash_weight * (d - d_soft) / (half_width - d_soft);
+      q = where(d > d_soft, S(q + crash_weight * (d - d_soft) / (half_width - d_soft)), q);
     } else {
       q += track_weight * d * d;
-      if (!(d <= half_width)) q += crash_weight;
+      q = where(!(d <= half_width), S(q + crash_weight), q);
     }
     return q;
   }

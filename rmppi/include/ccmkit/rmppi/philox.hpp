@@ -14,6 +14,7 @@
 #include <cstdint>
 
 #include "ccmkit/systems/config.hpp"
+#include "ccmkit/systems/lanes.hpp"
 
 namespace ccmkit::rmppi {
 
@@ -27,7 +28,8 @@ struct PhiloxBlock {
 using Philox4x32 = PhiloxBlock<std::uint32_t>;
 
 /// The lane operation Philox needs beyond + and ^: the 64-bit product of two 32-bit words, split
-/// into its high and low halves. Specialised for SIMD lanes in simd_noise.hpp.
+/// into its high and low halves. Specialised for SIMD lanes in simd_noise.hpp, which relies on the
+/// first operand being a round constant (the same in every lane), as in philox4x32_10 below.
 template <class L>
 struct PhiloxLane;
 template <>
@@ -93,22 +95,32 @@ struct NoiseKey {
   std::uint32_t stream = 0;
 };
 
-/// z ~ N(0, I_n) for (sample, t) of the stream `key` (n = compile-time length of Vec).
+/// The noise of a block of samples, one per lane, for lane scalars S (`lane_width<S> > 1`):
+/// specialised in simd_lanes.hpp, where the lane types are defined.
+template <class S>
+struct LaneNoise;
+
+/// z ~ N(0, I_n) for (sample, t) of the stream `key` (n = compile-time length of Vec). For a Vec of
+/// SIMD lanes (lane_width > 1), lane j holds the noise of sample `sample + j` (LaneNoise).
 template <class Vec>
 CCMKIT_HD inline Vec standard_normal(const NoiseKey& key, int sample, int t) {
   using S = typename Vec::Scalar;
   constexpr int n = Vec::RowsAtCompileTime;
-  Vec z;
-  const std::uint32_t k0 = static_cast<std::uint32_t>(key.seed);
-  const std::uint32_t k1 = static_cast<std::uint32_t>(key.seed >> 32);
-  for (int block = 0; 4 * block < n; ++block) {
-    const Philox4x32 ctr{{static_cast<std::uint32_t>(t), static_cast<std::uint32_t>(sample), key.iteration,
-                          (key.stream << 16) | static_cast<std::uint32_t>(block)}};
-    S g[4];
-    normals4<S>(philox4x32_10(ctr, k0, k1), g, n - 4 * block < 4 ? n - 4 * block : 4);
-    for (int j = 0; j < 4 && 4 * block + j < n; ++j) z(4 * block + j) = g[j];
+  if constexpr (lane_width<S> > 1) {
+    return LaneNoise<S>::template standard_normal<Vec>(key, sample, t);
+  } else {
+    Vec z;
+    const std::uint32_t k0 = static_cast<std::uint32_t>(key.seed);
+    const std::uint32_t k1 = static_cast<std::uint32_t>(key.seed >> 32);
+    for (int block = 0; 4 * block < n; ++block) {
+      const Philox4x32 ctr{{static_cast<std::uint32_t>(t), static_cast<std::uint32_t>(sample), key.iteration,
+                            (key.stream << 16) | static_cast<std::uint32_t>(block)}};
+      S g[4];
+      normals4<S>(philox4x32_10(ctr, k0, k1), g, n - 4 * block < 4 ? n - 4 * block : 4);
+      for (int j = 0; j < 4 && 4 * block + j < n; ++j) z(4 * block + j) = g[j];
+    }
+    return z;
   }
-  return z;
 }
 
 }  // namespace ccmkit::rmppi

@@ -28,6 +28,7 @@
 #include "ccmkit/rmppi/feedback.hpp"
 #include "ccmkit/rmppi/model.hpp"
 #include "ccmkit/rmppi/philox.hpp"
+#include "ccmkit/systems/lanes.hpp"
 
 namespace ccmkit::rmppi {
 
@@ -60,8 +61,8 @@ CCMKIT_HD inline S likelihood_ratio_term(const Vec<S, NU>& m, const Vec<S, NU>& 
 /// Lemma 1's mixed cost: S~ = 1/2 S + 1/2 max(min(S_hat, alpha), S).
 template <class S>
 CCMKIT_HD inline S mixed_cost(S s_nominal, S s_hat, S alpha) {
-  const S m = s_hat < alpha ? s_hat : alpha;
-  return S(0.5) * s_nominal + S(0.5) * (m > s_nominal ? m : s_nominal);
+  const S m = where(s_hat < alpha, s_hat, alpha);
+  return S(0.5) * s_nominal + S(0.5) * where(m > s_nominal, m, s_nominal);
 }
 
 /// Tube-MPPI's reset rule (the one implementation of the CPU step and the GPU kernels): the nominal
@@ -74,7 +75,16 @@ CCMKIT_HD inline bool tube_nominal_reset(S free_energy_real, S free_energy_nomin
 
 template <class S, int NU>
 CCMKIT_HD inline Vec<S, NU> clamp_box(const Vec<S, NU>& u, const SamplerConstants<S, NU>& c) {
-  return u.cwiseMax(c.lower).cwiseMin(c.upper);
+  if constexpr (lane_width<S> > 1) {  // per lane, as std::max then std::min (NaN stays NaN)
+    Vec<S, NU> r;
+    for (int i = 0; i < NU; ++i) {
+      const S lo = where(u(i) < c.lower(i), c.lower(i), u(i));
+      r(i) = where(c.upper(i) < lo, c.upper(i), lo);
+    }
+    return r;
+  } else {
+    return u.cwiseMax(c.lower).cwiseMin(c.upper);
+  }
 }
 
 /// The shift at the end of a step (Algorithm 3: U_{t} <- U_{t+1}, the last entry <- fill): entry t
@@ -140,27 +150,64 @@ struct OpenLoopCosts {
   S total = S(0);  ///< state + lambda (1 - beta) sum_t 1/2 u^T Sigma^-1 (u + 2 eps)
 };
 
-/// One open-loop rollout from x0 around U[0..T-1] with the noise of `sample`; writes eps_t to
-/// eps_out[t] unless eps_out is null.
-template <RolloutModel M, class C>
+/// The noise of an open-loop rollout: drawn for `sample` (and written to out[t] unless out is null)...
+template <class S, int NU>
+struct SampledNoise {
+  const SamplerConstants<S, NU>* c;
+  int sample;
+  Vec<S, NU>* out;
+  CCMKIT_HD Vec<S, NU> operator()(int t) const {
+    const Vec<S, NU> eps = sample_noise(*c, sample, t);
+    if (out != nullptr) out[t] = eps;
+    return eps;
+  }
+};
+/// ... or given (eps[t]), e.g. the noise another rollout of the same sample has drawn.
+template <class S, int NU>
+struct GivenNoise {
+  const Vec<S, NU>* eps;
+  CCMKIT_HD Vec<S, NU> operator()(int t) const { return eps[t]; }
+};
+
+/// One open-loop rollout from x0 around U[0..T-1] with the noise eps_t = noise(t).
+template <RolloutModel M, class C, class Noise>
   requires RolloutCost<C, M>
-CCMKIT_HD inline OpenLoopCosts<typename M::Scalar> open_loop_rollout(
+CCMKIT_HD inline OpenLoopCosts<typename M::Scalar> open_loop_rollout_noise(
     const M& model, const C& cost, const SamplerConstants<typename M::Scalar, M::kNU>& c,
-    const typename M::State& x0, const typename M::Control* U, int T, int sample,
-    typename M::Control* eps_out) {
+    const typename M::State& x0, const typename M::Control* U, int T, const Noise& noise) {
   using S = typename M::Scalar;
   using Control = typename M::Control;
   typename M::State x = x0;
   S state = S(0), lr = S(0);
   for (int t = 0; t < T; ++t) {
-    const Control eps = sample_noise(c, sample, t);
-    if (eps_out != nullptr) eps_out[t] = eps;
+    const Control eps = noise(t);
     x = model.step(x, clamp_box(Control(U[t] + eps), c));
     state += cost.running(x, t + 1);
     lr += likelihood_ratio_term(U[t], eps, c.sigma_inv);
   }
   state += cost.terminal(x);
   return {state, state + c.control_cost * lr};
+}
+
+/// One open-loop rollout from x0 around U[0..T-1] with the noise of `sample`; writes eps_t to
+/// eps_out[t] unless eps_out is null. (With lanes, sample is the first sample of the block.)
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+CCMKIT_HD inline OpenLoopCosts<typename M::Scalar> open_loop_rollout(
+    const M& model, const C& cost, const SamplerConstants<typename M::Scalar, M::kNU>& c,
+    const typename M::State& x0, const typename M::Control* U, int T, int sample,
+    typename M::Control* eps_out) {
+  return open_loop_rollout_noise(model, cost, c, x0, U, T,
+                                 SampledNoise<typename M::Scalar, M::kNU>{&c, sample, eps_out});
+}
+
+/// One open-loop rollout with given noise eps[0..T-1] (Tube-MPPI's second start state).
+template <RolloutModel M, class C>
+  requires RolloutCost<C, M>
+CCMKIT_HD inline OpenLoopCosts<typename M::Scalar> open_loop_rollout_with_noise(
+    const M& model, const C& cost, const SamplerConstants<typename M::Scalar, M::kNU>& c,
+    const typename M::State& x0, const typename M::Control* U, int T, const typename M::Control* eps) {
+  return open_loop_rollout_noise(model, cost, c, x0, U, T, GivenNoise<typename M::Scalar, M::kNU>{eps});
 }
 
 /// Costs of one rollout of the augmented (nominal, real) system (Algorithm 2).
@@ -201,20 +248,22 @@ CCMKIT_HD inline Control evaluate_feedback(const FB& fb, int t, const State& x, 
   }
 }
 
-/// One rollout of Algorithm 2 for sample n: the real system with feedback k_t = fb(t, x, x*, u_t)
-/// inside, the nominal system without, both driven by the same noise.
-template <RolloutModel M, class C, class FB>
+/// One rollout of Algorithm 2 with the noise eps_t = noise(t) (SampledNoise or GivenNoise): the
+/// real system with feedback k_t = fb(t, x, x*, u_t) inside, the nominal system without, both
+/// driven by the same noise.
+template <RolloutModel M, class C, class FB, class Noise>
   requires RolloutCost<C, M> && RolloutFeedback<FB, M>
-CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
+CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout_noise(
     const M& model, const C& cost, const FB& fb, const SamplerConstants<typename M::Scalar, M::kNU>& c,
     const typename M::State& x0, const typename M::State& x0_nom, const typename M::Control* U, int T,
-    int sample, typename M::Control* eps_out) {
+    const Noise& noise) {
   using S = typename M::Scalar;
   using Control = typename M::Control;
   using std::pow;
   typename M::State x = x0, xn = x0_nom;
   const S e0_sq = (x0 - x0_nom).squaredNorm();
-  const bool track_contraction = e0_sq > S(1e-24) * (S(1) + x0.squaredNorm());
+  const LaneMask<S> track_contraction = e0_sq > S(1e-24) * (S(1) + x0.squaredNorm());
+  const bool track_any = lane_any<S>(track_contraction);
   AugmentedCosts<S> r;
   S lr_real = S(0), lr_nom = S(0), fb_cost = S(0);
   // Contraction estimate g = max_t (||e_t|| / ||e_0||)^(1/t) without a pow per step: keep
@@ -222,8 +271,7 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
   S g = S(0), g2pow = S(0);
   typename RolloutFeedbackState<FB>::type fb_state{};
   for (int t = 0; t < T; ++t) {
-    const Control eps = sample_noise(c, sample, t);
-    if (eps_out != nullptr) eps_out[t] = eps;
+    const Control eps = noise(t);
     const Control k = evaluate_feedback(fb, t, x, xn, U[t], fb_state);
     x = model.step(x, clamp_box(Control(U[t] + eps + k), c));
     xn = model.step(xn, clamp_box(Control(U[t] + eps), c));
@@ -233,12 +281,13 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
     fb_cost += S(0.5) * k.dot(c.sigma_inv * k);
     lr_real += likelihood_ratio_term(Control(U[t] + k), eps, c.sigma_inv);
     lr_nom += likelihood_ratio_term(U[t], eps, c.sigma_inv);
-    if (track_contraction) {
+    if (track_any) {  // (lanes that do not track are masked out at the end)
       g2pow *= g * g;
       const S ratio_sq = (x - xn).squaredNorm() / e0_sq;
-      if (ratio_sq > g2pow) {
-        g = pow(ratio_sq, S(1) / S(2 * (t + 1)));
-        g2pow = ratio_sq;
+      const LaneMask<S> up = ratio_sq > g2pow;
+      if (lane_any<S>(up)) {
+        g = where(up, S(pow(ratio_sq, S(1) / S(2 * (t + 1)))), g);
+        g2pow = where(up, ratio_sq, g2pow);
       }
     }
   }
@@ -248,8 +297,19 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
   r.real = r.real_state + c.control_cost * lr_real;
   r.nominal = mixed_cost(r.nominal_state, r.hat, c.alpha) + c.nominal_control_cost * lr_nom;
   r.nominal_open_loop = r.nominal_state + c.control_cost * lr_nom;
-  r.contraction = track_contraction ? g : S(-1);
+  r.contraction = where(track_contraction, g, S(-1));
   return r;
+}
+
+/// One rollout of Algorithm 2 for sample n (eps_t written to eps_out[t] unless eps_out is null).
+template <RolloutModel M, class C, class FB>
+  requires RolloutCost<C, M> && RolloutFeedback<FB, M>
+CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout(
+    const M& model, const C& cost, const FB& fb, const SamplerConstants<typename M::Scalar, M::kNU>& c,
+    const typename M::State& x0, const typename M::State& x0_nom, const typename M::Control* U, int T,
+    int sample, typename M::Control* eps_out) {
+  return augmented_rollout_noise(model, cost, fb, c, x0, x0_nom, U, T,
+                                 SampledNoise<typename M::Scalar, M::kNU>{&c, sample, eps_out});
 }
 
 /// Monte-Carlo free energy F_MC = -lambda log((1/N) sum_n exp(-S_n / lambda)) of total costs

@@ -16,6 +16,7 @@
 
 #include <xsimd/xsimd.hpp>
 
+#include "ccmkit/rmppi/lane_pair.hpp"
 #include "ccmkit/rmppi/philox.hpp"
 
 namespace ccmkit::rmppi {
@@ -23,12 +24,15 @@ namespace ccmkit::rmppi {
 template <class A>
 struct PhiloxLane<xsimd::batch<std::uint32_t, A>> {
   using B = xsimd::batch<std::uint32_t, A>;
+  /// a: the same value in every lane (Philox's round constants); b: any lanes.
   static void mulhilo(const B& a, const B& b, B& hi, B& lo) {
 #if defined(__AVX2__)
     if constexpr (std::is_base_of_v<xsimd::avx2, A>) {
       const __m256i va = a, vb = b;
       const __m256i even = _mm256_mul_epu32(va, vb);  // lanes 0, 2, 4, 6 as 64-bit products
-      const __m256i odd = _mm256_mul_epu32(_mm256_srli_epi64(va, 32), _mm256_srli_epi64(vb, 32));
+      // Philox's first operand is a broadcast round constant (its odd lanes equal its even ones),
+      // so only b needs shifting for lanes 1, 3, 5, 7 (philox4x32_10 calls mulhilo(kM, v)).
+      const __m256i odd = _mm256_mul_epu32(va, _mm256_srli_epi64(vb, 32));
       lo = B(_mm256_blend_epi32(even, _mm256_slli_epi64(odd, 32), 0xAA));
       hi = B(_mm256_blend_epi32(_mm256_srli_epi64(even, 32), odd, 0xAA));
       return;
@@ -40,11 +44,22 @@ struct PhiloxLane<xsimd::batch<std::uint32_t, A>> {
     if constexpr (!std::is_base_of_v<xsimd::avx, A>) {
       const __m128i va = a, vb = b;
       const __m128i even = _mm_mul_epu32(va, vb);  // lanes 0, 2
-      const __m128i odd = _mm_mul_epu32(_mm_srli_epi64(va, 32), _mm_srli_epi64(vb, 32));  // lanes 1, 3
+      const __m128i odd = _mm_mul_epu32(va, _mm_srli_epi64(vb, 32));  // lanes 1, 3 (a broadcast, as above)
       const __m128i mask_lo = _mm_set_epi32(0, -1, 0, -1);
       lo = B(_mm_or_si128(_mm_and_si128(even, mask_lo), _mm_slli_epi64(odd, 32)));
       hi = B(_mm_or_si128(_mm_srli_epi64(even, 32), _mm_andnot_si128(mask_lo, odd)));
     }
+  }
+};
+
+/// philox4x32_10 on `LanePair<B>` (lane_pair.hpp) runs two counters' rounds interleaved, which
+/// hides the latency of the multiply-blend-xor chain of one (27 % faster than one after the other
+/// on the AMD EPYC of docs/benchmarks.md; four at once spill registers).
+template <class B>
+struct PhiloxLane<LanePair<B>> {
+  static void mulhilo(const LanePair<B>& a, const LanePair<B>& b, LanePair<B>& hi, LanePair<B>& lo) {
+    PhiloxLane<B>::mulhilo(a.a, b.a, hi.a, lo.a);
+    PhiloxLane<B>::mulhilo(a.b, b.b, hi.b, lo.b);
   }
 };
 
@@ -95,6 +110,33 @@ inline void standard_normal_lanes(const NoiseKey& key, int first_sample, int t, 
     const int count = NU - 4 * block < 4 ? NU - 4 * block : 4;
     normals4_lanes<A>(philox4x32_10(ctr, k0, k1), g, count);
     for (int j = 0; j < count; ++j) z[4 * block + j] = g[j];
+  }
+}
+
+/// standard_normal_lanes for the two steps t and t + 1 at once (z0: step t, z1: step t + 1; the same
+/// values as two calls), with their Philox rounds and Box-Muller transforms interleaved.
+template <int NU, class A = xsimd::default_arch>
+inline void standard_normal_lanes_2steps(const NoiseKey& key, int first_sample, int t, xsimd::batch<float, A> z0[NU],
+                                         xsimd::batch<float, A> z1[NU]) {
+  using U32 = xsimd::batch<std::uint32_t, A>;
+  using P = LanePair<U32>;
+  const P k0(static_cast<std::uint32_t>(key.seed)), k1(static_cast<std::uint32_t>(key.seed >> 32));
+  alignas(64) std::uint32_t lane_samples[U32::size];
+  for (std::size_t j = 0; j < U32::size; ++j) lane_samples[j] = static_cast<std::uint32_t>(first_sample) + std::uint32_t(j);
+  const U32 samples = U32::load_aligned(lane_samples);
+  for (int block = 0; 4 * block < NU; ++block) {
+    const PhiloxBlock<P> ctr{{P(U32(static_cast<std::uint32_t>(t)), U32(static_cast<std::uint32_t>(t + 1))), P(samples, samples),
+                              P(key.iteration), P((key.stream << 16) | static_cast<std::uint32_t>(block))}};
+    const PhiloxBlock<P> r = philox4x32_10(ctr, k0, k1);
+    const PhiloxBlock<U32> ra{{r.v[0].a, r.v[1].a, r.v[2].a, r.v[3].a}}, rb{{r.v[0].b, r.v[1].b, r.v[2].b, r.v[3].b}};
+    xsimd::batch<float, A> ga[4], gb[4];
+    const int count = NU - 4 * block < 4 ? NU - 4 * block : 4;
+    normals4_lanes<A>(ra, ga, count);
+    normals4_lanes<A>(rb, gb, count);
+    for (int j = 0; j < count; ++j) {
+      z0[4 * block + j] = ga[j];
+      z1[4 * block + j] = gb[j];
+    }
   }
 }
 

@@ -2,7 +2,14 @@
 // A fixed pool of worker threads for the CPU back end: parallel_for splits [0, n) into one
 // contiguous chunk per thread (the calling thread takes the first chunk) and returns when all
 // are done. threads = 1 runs inline without any worker.
+//
+// Hand-over: a worker that finished a job spins for up to kSpinMicroseconds on the job counter
+// before it sleeps on the condition variable, and so does the calling thread waiting for the
+// workers. A controller step is one or a few parallel_for calls a few hundred microseconds to a
+// few milliseconds apart; waking a sleeping thread costs tens of microseconds on a VM and left the
+// second core idle for a good part of a 2 ms step (docs/benchmarks.md, batched sampler).
 
+#include <atomic>
 #include <condition_variable>
 #include <cstdint>
 #include <exception>
@@ -20,6 +27,8 @@ class ThreadPool {
   ThreadPool(const ThreadPool&) = delete;
   ThreadPool& operator=(const ThreadPool&) = delete;
 
+  static constexpr int kSpinMicroseconds = 200;
+
   int threads() const { return static_cast<int>(workers_.size()) + 1; }
   /// fn(begin, end) over contiguous chunks of [0, n); rethrows the first exception of a chunk.
   void parallel_for(int n, const std::function<void(int, int)>& fn);
@@ -32,9 +41,9 @@ class ThreadPool {
   std::condition_variable start_cv_, done_cv_;
   const std::function<void(int, int)>* job_ = nullptr;
   int job_n_ = 0;
-  std::uint64_t generation_ = 0;
-  int pending_ = 0;
-  bool stop_ = false;
+  std::atomic<std::uint64_t> generation_{0};  // written under mutex_, read by spinning workers
+  std::atomic<int> pending_{0};                // workers still running the current job
+  std::atomic<bool> stop_{false};
   std::exception_ptr error_;
 };
 

@@ -63,11 +63,13 @@
 #include <span>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "ccmkit/rmppi/costs.hpp"
 #include "ccmkit/rmppi/model.hpp"
 #include "ccmkit/rmppi/settings.hpp"
+#include "ccmkit/systems/lanes.hpp"
 
 namespace ccmkit::rmppi {
 
@@ -99,14 +101,26 @@ struct DiffDriveModel {
 
   CCMKIT_HD static constexpr const char* name() { return "diff_drive"; }
 
+  /// The same model in scalar To (scalar_cast, systems/scalar_cast.hpp; To may be a SIMD batch,
+  /// rmppi/simd_lanes.hpp); every field is copied.
+  template <class To>
+  DiffDriveModel<To> cast() const {
+    DiffDriveModel<To> m;
+    m.dt = To(dt);
+    m.v_min = To(v_min);
+    m.v_max = To(v_max);
+    m.omega_max = To(omega_max);
+    return m;
+  }
+
   CCMKIT_HD State step(const State& x, const Control& u) const {
-    using std::cos;
-    using std::sin;
     const S th = x(2);
     const S ds = dt * u(0);
+    S sin_th, cos_th;
+    lane_sincos(th, sin_th, cos_th);
     State r;
-    r(0) = x(0) + ds * cos(th);
-    r(1) = x(1) + ds * sin(th);
+    r(0) = x(0) + ds * cos_th;
+    r(1) = x(1) + ds * sin_th;
     r(2) = th + dt * u(1);
     return r;
   }
@@ -128,37 +142,64 @@ struct DiffDriveModel {
 /// cells[iy * nx + ix] is the value of the cell covering
 /// [origin_x + ix res, origin_x + (ix + 1) res) x [origin_y + iy res, origin_y + (iy + 1) res),
 /// whose centre is origin + (i + 1/2) res. Values are meant to lie in [0, 1] (1 = obstacle core).
+/// S may be a SIMD batch (one query point per lane; systems/lanes.hpp): the cells are then still
+/// plain floats (lane_scalar_t<S>) and at() gathers one cell per lane.
 template <class S>
 struct ObstacleCostMap {
-  const S* cells = nullptr;
+  const lane_scalar_t<S>* cells = nullptr;
   int nx = 0, ny = 0;
   S resolution = S(0.1);  ///< [m / cell]
   S origin_x = S(0), origin_y = S(0);  ///< lower-left corner of cell (0, 0) [m]
 
-  /// True where (x, y) lies on the map, [origin, origin + n res) in each axis (false for NaN).
-  CCMKIT_HD bool contains(S x, S y) const {
-    const S gx = (x - origin_x) / resolution, gy = (y - origin_y) / resolution;
-    return cells != nullptr && gx >= S(0) && gx < S(nx) && gy >= S(0) && gy < S(ny);
+  /// The same view in scalar To with the same element type (a SIMD batch of S; the cells are not
+  /// copied).
+  template <class To>
+    requires std::is_same_v<lane_scalar_t<To>, lane_scalar_t<S>>
+  ObstacleCostMap<To> cast() const {
+    ObstacleCostMap<To> m;
+    m.cells = cells;
+    m.nx = nx;
+    m.ny = ny;
+    m.resolution = To(resolution);
+    m.origin_x = To(origin_x);
+    m.origin_y = To(origin_y);
+    return m;
   }
-  CCMKIT_HD S cell(int ix, int iy) const { return cells[iy * nx + ix]; }
+
+  /// True where (x, y) lies on the map, [origin, origin + n res) in each axis (false for NaN).
+  CCMKIT_HD LaneMask<S> contains(S x, S y) const {
+    const S gx = (x - origin_x) / resolution, gy = (y - origin_y) / resolution;
+    if (cells == nullptr) return LaneMask<S>(false);
+    return (gx >= S(0)) & (gx < S(nx)) & (gy >= S(0)) & (gy < S(ny));
+  }
+  CCMKIT_HD lane_scalar_t<S> cell(int ix, int iy) const { return cells[iy * nx + ix]; }
 
   /// Bilinear interpolation between the four nearest cell centres (edge cells extended to the
   /// border, like a clamped texture); 1, the maximum cost, outside the map (and for NaN), so that
   /// leaving the map is penalised like an obstacle core. Continuous in (x, y) on the map.
   CCMKIT_HD S at(S x, S y) const {
     using std::floor;
-    if (!contains(x, y)) return S(1);
+    using I = LaneIndex<S>;
+    const LaneMask<S> inside = contains(x, y);
+    if (!lane_any<S>(inside)) return S(1);
     const S u = (x - origin_x) / resolution - S(0.5), v = (y - origin_y) / resolution - S(0.5);
     const S fu = floor(u), fv = floor(v);
     const S a = u - fu, b = v - fv;
-    int i0 = static_cast<int>(fu), j0 = static_cast<int>(fv);
-    int i1 = i0 + 1, j1 = j0 + 1;
-    if (i0 < 0) i0 = 0;
-    if (j0 < 0) j0 = 0;
-    if (i1 > nx - 1) i1 = nx - 1;
-    if (j1 > ny - 1) j1 = ny - 1;
-    const S c00 = cell(i0, j0), c10 = cell(i1, j0), c01 = cell(i0, j1), c11 = cell(i1, j1);
-    return (S(1) - b) * ((S(1) - a) * c00 + a * c10) + b * ((S(1) - a) * c01 + a * c11);
+    // On the map fu is in [-1, nx - 1]: only i0 = -1 and i1 = nx need clamping. The other two
+    // clamps only matter for lanes off the map (whose result is replaced by 1 below), which must
+    // still read inside the array.
+    I i0 = lane_index(fu), j0 = lane_index(fv);
+    I i1 = i0 + 1, j1 = j0 + 1;
+    const I zero(0), last_x(nx - 1), last_y(ny - 1);
+    i0 = where_index<S>(i0 < zero, zero, where_index<S>(i0 > last_x, last_x, i0));
+    j0 = where_index<S>(j0 < zero, zero, where_index<S>(j0 > last_y, last_y, j0));
+    i1 = where_index<S>(i1 > last_x, last_x, where_index<S>(i1 < zero, zero, i1));
+    j1 = where_index<S>(j1 > last_y, last_y, where_index<S>(j1 < zero, zero, j1));
+    const I row0 = j0 * nx, row1 = j1 * nx;
+    const S c00 = lane_gather<S>(cells, row0 + i0), c10 = lane_gather<S>(cells, row0 + i1);
+    const S c01 = lane_gather<S>(cells, row1 + i0), c11 = lane_gather<S>(cells, row1 + i1);
+    const S value = (S(1) - b) * ((S(1) - a) * c00 + a * c10) + b * ((S(1) - a) * c01 + a * c11);
+    return where(inside, value, S(1));
   }
 
   /// The value of the cell containing (x, y); 1 outside the map.
@@ -196,6 +237,25 @@ struct DiffDriveCost {
   /// GoalAngleCritic threshold_to_consider); <= 0: everywhere (the benchmark).
   S heading_radius = S(-1);
 
+  /// The same cost in scalar To with the same element type (a SIMD batch of S, rmppi/simd_lanes.hpp;
+  /// the map view is cast, its cells are shared).
+  template <class To>
+    requires std::is_same_v<lane_scalar_t<To>, lane_scalar_t<S>>
+  DiffDriveCost<To> cast() const {
+    DiffDriveCost<To> c;
+    c.map = map.template cast<To>();
+    c.goal_x = To(goal_x);
+    c.goal_y = To(goal_y);
+    c.goal_theta = To(goal_theta);
+    c.goal_weight = To(goal_weight);
+    c.heading_weight = To(heading_weight);
+    c.obstacle_weight = To(obstacle_weight);
+    c.terminal_weight = To(terminal_weight);
+    c.heading_form = heading_form;
+    c.heading_radius = To(heading_radius);
+    return c;
+  }
+
   CCMKIT_HD S goal_distance(const State& x) const {
     using std::sqrt;
     const S dx = x(0) - goal_x, dy = x(1) - goal_y;
@@ -207,16 +267,18 @@ struct DiffDriveCost {
     using std::cos;
     if (heading_form == HeadingCostForm::kAbsWrapped) {
       const S d = heading_error(x);
-      return d < S(0) ? -d : d;
+      return where(d < S(0), S(-d), d);
     }
     return S(1) - cos(x(2) - goal_theta);
   }
   CCMKIT_HD S obstacle_cost(const State& x) const { return map.at(x(0), x(1)); }
   CCMKIT_HD S state_cost(const State& x) const {
     const S d = goal_distance(x);
-    S q = goal_weight * d + obstacle_weight * obstacle_cost(x);
-    if (!(heading_radius > S(0)) || d < heading_radius) q += heading_weight * heading_cost(x);
-    return q;
+    const S q = goal_weight * d + obstacle_weight * obstacle_cost(x);
+    const LaneMask<S> radius_set = heading_radius > S(0);  // (false for NaN: then everywhere)
+    const LaneMask<S> with_heading = (!radius_set) | (d < heading_radius);
+    if (!lane_any<S>(with_heading)) return q;
+    return where(with_heading, S(q + heading_weight * heading_cost(x)), q);
   }
   CCMKIT_HD S running(const State& x, int /*t*/) const { return state_cost(x); }
   CCMKIT_HD S terminal(const State& x) const { return terminal_weight * state_cost(x); }
