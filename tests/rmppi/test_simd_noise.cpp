@@ -105,3 +105,33 @@ TEST_CASE("two steps per Philox evaluation give the values of two single-step dr
   }
   CHECK(mismatches == 0);
 }
+
+TEST_CASE("the lanes' log and sin/cos of Box-Muller agree with double references on their domains", "[rmppi][simd]") {
+  // log_open01_lanes on the uniforms of uniform_open01 (every 24-bit value is reachable: here random
+  // ones and both ends); sincos_2pi_lanes on the same u (the angle 2 pi u).
+  std::mt19937 rng(3);
+  double worst_log = 0, worst_trig = 0;
+  for (int trial = 0; trial < 20000; ++trial) {
+    alignas(64) float u[W], l[W], s[W], c[W];
+    for (int j = 0; j < W; ++j) u[j] = (static_cast<float>(rng() >> 8) + 0.5f) * 5.9604644775390625e-08f;
+    if (trial == 0) {
+      u[0] = 0.5f * 5.9604644775390625e-08f;               // the smallest uniform
+      u[1] = (16777215.0f + 0.5f) * 5.9604644775390625e-08f;  // the largest, just below 1
+    }
+    const Lanes::F32 uf = Lanes::F32::load_aligned(u);
+    log_open01_lanes<xsimd::default_arch>(uf).store_aligned(l);
+    Lanes::F32 sb, cb;
+    sincos_2pi_lanes<xsimd::default_arch>(uf, sb, cb);
+    sb.store_aligned(s);
+    cb.store_aligned(c);
+    for (int j = 0; j < W; ++j) {
+      const double ld = std::log(double(u[j]));
+      worst_log = std::max(worst_log, std::abs(l[j] - ld) / std::abs(ld));
+      const double th = 6.283185307179586 * double(u[j]);
+      worst_trig = std::max({worst_trig, std::abs(s[j] - std::sin(th)), std::abs(c[j] - std::cos(th))});
+    }
+  }
+  INFO("log: worst relative error " << worst_log << "; sin/cos: worst absolute error " << worst_trig);
+  CHECK(worst_log < 2e-7);
+  CHECK(worst_trig < 2e-7);
+}

@@ -163,7 +163,8 @@ struct LaneNoiseAccumulator {
   S rho = std::numeric_limits<S>::infinity();
   std::vector<Vec<L, NU>> acc;
 
-  explicit LaneNoiseAccumulator(int T) : acc(static_cast<std::size_t>(T), Vec<L, NU>::Constant(L(0.0f))) {}
+  /// (acc is not zeroed: the first block assigns it.)
+  explicit LaneNoiseAccumulator(int T) : acc(static_cast<std::size_t>(T)) {}
 
   /// Folds in a block: total costs per lane (lanes >= valid are not samples), its noise eps[0..T).
   void add(const L& cost, int valid, const Vec<L, NU>* eps, S lambda) {
@@ -175,8 +176,9 @@ struct LaneNoiseAccumulator {
       block_min = std::min(block_min, c[j]);
     }
     if (!(block_min < std::numeric_limits<S>::infinity())) return;
+    const bool first = !(rho < std::numeric_limits<S>::infinity());
     if (block_min < rho) {
-      if (rho < std::numeric_limits<S>::infinity()) {
+      if (!first) {
         const L scale(std::exp(-(rho - block_min) / lambda));
         for (auto& a : acc) a *= scale;
       }
@@ -184,7 +186,11 @@ struct LaneNoiseAccumulator {
     }
     using std::exp;
     const L w = exp(-(L::load_aligned(c) - L(rho)) / L(lambda));  // 0 for lanes past valid
-    for (std::size_t t = 0; t < acc.size(); ++t) acc[t] += w * eps[t];
+    if (first) {
+      for (std::size_t t = 0; t < acc.size(); ++t) acc[t] = w * eps[t];
+    } else {
+      for (std::size_t t = 0; t < acc.size(); ++t) acc[t] += w * eps[t];
+    }
   }
 
   /// Merges the accumulators of all workers into one sum.
@@ -256,9 +262,8 @@ struct SimdRollouts {
     std::vector<std::vector<LaneNoiseAccumulator<L, NU>>> acc(static_cast<std::size_t>(n_starts));
     for (auto& a : acc) a.assign(static_cast<std::size_t>(groups(nb)), LaneNoiseAccumulator<L, NU>(T));
     for (int s = 0; s < n_starts; ++s) costs[s].resize(static_cast<std::size_t>(N));
-    std::vector<std::vector<Vec<L, NU>>> eps_of(static_cast<std::size_t>(groups(nb)), std::vector<Vec<L, NU>>(static_cast<std::size_t>(T)));
     for_each_block(pool, nb, [&](int g, int b) {
-      std::vector<Vec<L, NU>>& eps = eps_of[static_cast<std::size_t>(g)];
+      std::vector<Vec<L, NU>>& eps = noise_buffer<L, NU>(T);
       alignas(64) S out[W];
       const int first = b * W, valid = std::min(W, N - first);
       block_noise(cl, first, T, eps.data());
@@ -299,9 +304,8 @@ struct SimdRollouts {
       if (Ul[static_cast<std::size_t>(i)].empty()) Ul[static_cast<std::size_t>(i)] = Ul[static_cast<std::size_t>(i - 1)];
     const int nbc = (Nc + W - 1) / W, nb = R * nbc;
     costs.resize(static_cast<std::size_t>(R * Nc));
-    std::vector<std::vector<Vec<L, NU>>> eps_of(static_cast<std::size_t>(groups(nb)), std::vector<Vec<L, NU>>(static_cast<std::size_t>(T)));
-    for_each_block(pool, nb, [&](int g, int b) {
-      std::vector<Vec<L, NU>>& eps = eps_of[static_cast<std::size_t>(g)];
+    for_each_block(pool, nb, [&](int, int b) {
+      std::vector<Vec<L, NU>>& eps = noise_buffer<L, NU>(T);
       alignas(64) S out[W];
       const int i = b / nbc, first = (b % nbc) * W, valid = std::min(W, Nc - first);
       const Vec<L, M::kNX> x0 = candidates[static_cast<std::size_t>(i)].template cast<L>();
@@ -338,9 +342,8 @@ struct SimdRollouts {
     std::vector<LaneNoiseAccumulator<L, NU>> acc_nom(static_cast<std::size_t>(G), LaneNoiseAccumulator<L, NU>(T));
     std::vector<LaneNoiseAccumulator<L, NU>> acc_real(static_cast<std::size_t>(G), LaneNoiseAccumulator<L, NU>(1));
     aug.resize(static_cast<std::size_t>(N));
-    std::vector<std::vector<Vec<L, NU>>> eps_of(static_cast<std::size_t>(G), std::vector<Vec<L, NU>>(static_cast<std::size_t>(T)));
     for_each_block(pool, nb, [&](int k, int b) {
-      std::vector<Vec<L, NU>>& eps = eps_of[static_cast<std::size_t>(k)];
+      std::vector<Vec<L, NU>>& eps = noise_buffer<L, NU>(T);
       alignas(64) S f[7][W];
       const int first = b * W, valid = std::min(W, N - first);
       block_noise(cl, first, T, eps.data());
@@ -371,6 +374,14 @@ struct SimdRollouts {
   }
 
  private:
+  /// The calling thread's noise buffer of one block (T entries; reused across passes).
+  template <class L, int NU>
+  static std::vector<Vec<L, NU>>& noise_buffer(int T) {
+    thread_local std::vector<Vec<L, NU>> eps;
+    if (eps.size() < static_cast<std::size_t>(T)) eps.resize(static_cast<std::size_t>(T));
+    return eps;
+  }
+
   template <class L, class Control>
   static std::vector<Vec<L, Control::RowsAtCompileTime>> broadcast_sequence(const std::vector<Control>& U) {
     std::vector<Vec<L, Control::RowsAtCompileTime>> r(U.size());

@@ -3,8 +3,11 @@
 // rounds (philox.hpp, PhiloxBlock<L> with L a batch of uint32) and the same Box-Muller transform as
 // the scalar reference standard_normal(), evaluated W = batch size samples at a time with xsimd
 // (Debian libxsimd-dev, header-only). Lane j of a block holds sample (first_sample + j), so the
-// uniforms are bit-identical to the scalar path's; the normals agree to float rounding (xsimd's
-// log and sincos against libm's).
+// uniforms are bit-identical to the scalar path's; the normals agree to float rounding. The
+// transform's log and sin/cos are evaluated on their known domains (u in (0, 1), angle 2 pi u) by
+// log_open01_lanes and sincos_2pi_lanes, without a general log's special cases or a general range
+// reduction (7 % of a batched differential-drive iteration, docs/benchmarks.md); both agree with
+// double-precision references to 1.1e-7 (tests/rmppi/test_simd_noise.cpp).
 //
 // Architectures: SSE2 (4 lanes, the x86-64 baseline every build has) and AVX2 (8 lanes, when the
 // translation unit is compiled with -mavx2); the 32 x 32 -> 64-bit products Philox needs are
@@ -79,18 +82,71 @@ inline xsimd::batch<float, A> uniform_open01_lanes(const xsimd::batch<std::uint3
   return (xsimd::batch_cast<float>(top) + 0.5f) * 5.9604644775390625e-08f;
 }
 
+/// log(u) for u in (0, 1) (a uniform of uniform_open01_lanes: normal, positive, below 1), without
+/// the special cases of a general log: u = m 2^e with m in [sqrt(1/2), sqrt(2)), log(u) = e log 2 +
+/// log(m), log(m) by the Cephes logf polynomial (about 1 ulp).
+template <class A>
+inline xsimd::batch<float, A> log_open01_lanes(const xsimd::batch<float, A>& u) {
+  using F = xsimd::batch<float, A>;
+  using I = xsimd::batch<std::int32_t, A>;
+  const I bits = xsimd::bitwise_cast<I>(u);
+  I e = (bits >> 23) - I(126);                                         // u = m 2^e, m in [0.5, 1)
+  F m = xsimd::bitwise_cast<F>((bits & I(0x007fffff)) | I(0x3f000000));  // [0.5, 1)
+  const auto small = m < F(0.70710678118654752f);
+  const F x = xsimd::select(small, m + m, m) - F(1.0f);                // m in [sqrt(1/2), sqrt(2)), minus 1
+  const F ef = xsimd::batch_cast<float>(e) - xsimd::select(small, F(1.0f), F(0.0f));
+  const F z = x * x;
+  F y = F(7.0376836292e-2f);
+  y = y * x - F(1.1514610310e-1f);
+  y = y * x + F(1.1676998740e-1f);
+  y = y * x - F(1.2420140846e-1f);
+  y = y * x + F(1.4249322787e-1f);
+  y = y * x - F(1.6668057665e-1f);
+  y = y * x + F(2.0000714765e-1f);
+  y = y * x - F(2.4999993993e-1f);
+  y = y * x + F(3.3333331174e-1f);
+  y = y * x * z;
+  y = y + F(-2.12194440e-4f) * ef;
+  y = y - F(0.5f) * z;
+  return (x + y) + F(0.693359375f) * ef;
+}
+
+/// sin(2 pi u), cos(2 pi u) for u in [0, 1): the quadrant is read off 4u directly (no general range
+/// reduction), r = (4u - q) pi/2 in [-pi/4, pi/4], Cephes sinf/cosf polynomials on r.
+template <class A>
+inline void sincos_2pi_lanes(const xsimd::batch<float, A>& u, xsimd::batch<float, A>& s, xsimd::batch<float, A>& c) {
+  using F = xsimd::batch<float, A>;
+  const F u4 = u * F(4.0f);
+  const F q = xsimd::nearbyint(u4);
+  const F r = (u4 - q) * F(1.5707963267948966f);
+  const F z = r * r;
+  F ps = F(-1.9515295891e-4f);
+  ps = ps * z + F(8.3321608736e-3f);
+  ps = ps * z - F(1.6666654611e-1f);
+  const F sr = r + r * z * ps;
+  F pc = F(2.443315711809948e-5f);
+  pc = pc * z - F(1.388731625493765e-3f);
+  pc = pc * z + F(4.166664568298827e-2f);
+  const F cr = F(1.0f) - F(0.5f) * z + z * z * pc;
+  const F qm = q - F(4.0f) * xsimd::floor(q * F(0.25f));  // the quadrant, 0..3 (q = 4 is 0)
+  const auto odd = (qm == F(1.0f)) | (qm == F(3.0f));
+  const F sb = xsimd::select(odd, cr, sr), cb = xsimd::select(odd, sr, cr);
+  s = xsimd::select(qm >= F(2.0f), F(-sb), sb);
+  c = xsimd::select((qm == F(1.0f)) | (qm == F(2.0f)), F(-cb), cb);
+}
+
 /// normals4<float> per lane: Box-Muller on (v0, v1) and (v2, v3); pairs beyond `count` are skipped.
 template <class A>
 inline void normals4_lanes(const PhiloxBlock<xsimd::batch<std::uint32_t, A>>& r, xsimd::batch<float, A> out[4],
                            int count = 4) {
-  constexpr float kTwoPi = 6.283185307179586f;
   for (int p = 0; 2 * p < count; ++p) {
     const auto u1 = uniform_open01_lanes<A>(r.v[2 * p]);
     const auto u2 = uniform_open01_lanes<A>(r.v[2 * p + 1]);
-    const auto rad = xsimd::sqrt(-2.0f * xsimd::log(u1));
-    const auto sc = xsimd::sincos(kTwoPi * u2);
-    out[2 * p] = rad * sc.second;
-    out[2 * p + 1] = rad * sc.first;
+    const auto rad = xsimd::sqrt(-2.0f * log_open01_lanes<A>(u1));
+    xsimd::batch<float, A> sn, cs;
+    sincos_2pi_lanes<A>(u2, sn, cs);
+    out[2 * p] = rad * cs;
+    out[2 * p + 1] = rad * sn;
   }
 }
 
