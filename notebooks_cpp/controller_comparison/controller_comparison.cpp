@@ -363,8 +363,8 @@ ProgramSummary run_controller_comparison(const ControllerComparisonSettings& cs,
                         " (rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float; iLQG gains recomputed on the device; "
                         "host threads run seeds in parallel)"
                   : cs.executor == "simd"
-                      ? "CPU, batched SIMD executor (rmppi::BatchedMppi / BatchedTubeMppi / BatchedRmppi in float, 16 "
-                        "samples per rollout call, one thread per controller; threads and processes run seeds in parallel)"
+                      ? "CPU, batched SIMD executor (rmppi::BatchedMppi / BatchedTubeMppi / BatchedRmppi in float, two SIMD "
+                        "batches of samples per rollout call, one thread per controller; threads and processes run seeds in parallel)"
                       : "CPU, scalar executor (rmppi::Mppi / TubeMppi / Rmppi in double, one thread per controller; "
                         "threads and processes run seeds in parallel)";
   if (talk)

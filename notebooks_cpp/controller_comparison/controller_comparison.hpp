@@ -28,7 +28,8 @@
 //   m3_samples             256  1024   Manchester-3 rollouts
 //   m3_horizon              30    30   Manchester-3 rollout steps (dt 0.05 s: 1.5 s)
 //   m3_candidate_samples    32    64   Manchester-3 RMPPI samples per candidate
-// The CPU defaults keep the whole program under 3 minutes on 2 cores (136 s); the horizons are the
+// The CPU defaults keep the whole program under 3 minutes on 2 cores (71 s with the batched executor,
+// 136 s with the scalar one); the horizons are the
 // same on both, so that the free energies (sums over the horizon) and the thresholds alpha keep
 // their meaning.
 

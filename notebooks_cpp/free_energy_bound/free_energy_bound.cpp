@@ -261,7 +261,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
       backend.gpu ? "GPU, " + backend.device +
                         " (rmppi::cuda::GpuRmppi in float; CCM through GpuFixedFeedback, iLQG gains recomputed on the device)"
                   : fs.executor == "simd"
-                      ? "CPU, batched SIMD executor (rmppi::BatchedRmppi in float, 16 samples per rollout call, " +
+                      ? "CPU, batched SIMD executor (rmppi::BatchedRmppi in float, two SIMD batches of samples per rollout call, " +
                             std::to_string(fs.threads) + " thread(s))"
                       : "CPU, scalar executor (rmppi::Rmppi in double, " + std::to_string(fs.threads) + " thread(s))";
   std::cout << "ccmkit_free_energy_bound: back end " << backend_note << "; chosen by " << backend.reason << "\n"

@@ -3,8 +3,8 @@
 // the aliases BatchedMppi, BatchedTubeMppi, BatchedRmppi at the end of this file). Host code only.
 //
 // What it does differently from the scalar executor (ScalarRollouts, the reference):
-//  - Rollouts run W = 16 samples at a time (FloatLanes: two batches of 8 floats with AVX2, of 4 with
-//    SSE2): the model, cost and feedback law are cast to the lane scalar (their cast<L>() members)
+//  - Rollouts run W = 16 samples at a time with AVX2, 8 with SSE2 (FloatLanes: two batches of 8 or
+//    4 floats): the model, cost and feedback law are cast to the lane scalar (their cast<L>() members)
 //    and the ONE implementation of a rollout in sampling.hpp (open_loop_rollout_noise,
 //    augmented_rollout_noise) runs on them: lane j of block b is sample b W + j, with that sample's
 //    noise (simd_noise.hpp). Laws without a lane form (ccm::CcmFeedback: an iterative geodesic solve
