@@ -16,7 +16,8 @@
 //
 // Back ends (`backend`): auto (default) runs the controllers on the GPU (rmppi::cuda::GpuMppi /
 // GpuTubeMppi / GpuRmppi in float, controller_comparison_gpu.cu) when the build has CUDA and a device
-// is present at run time, else on the CPU (rmppi::Mppi / TubeMppi / Rmppi in double); cpu or gpu
+// is present at run time, else on the CPU (`executor`: simd, the default, runs rmppi::BatchedMppi /
+// BatchedTubeMppi / BatchedRmppi in float; scalar runs rmppi::Mppi / TubeMppi / Rmppi in double); cpu or gpu
 // force one (gpu throws std::runtime_error when no GPU can be used). The plant, its noise and kicks
 // and every measurement are simulated in double on the host by both. The sampler sizes default per
 // back end (kComparisonCpuDefaults / kComparisonGpuDefaults; a size set in the settings wins):
@@ -27,7 +28,8 @@
 //   m3_samples             256  1024   Manchester-3 rollouts
 //   m3_horizon              30    30   Manchester-3 rollout steps (dt 0.05 s: 1.5 s)
 //   m3_candidate_samples    32    64   Manchester-3 RMPPI samples per candidate
-// The CPU defaults keep the whole program under 3 minutes on 2 cores (136 s); the horizons are the
+// The CPU defaults keep the whole program under 3 minutes on 2 cores (71 s with the batched executor,
+// 136 s with the scalar one); the horizons are the
 // same on both, so that the free energies (sums over the horizon) and the thresholds alpha keep
 // their meaning.
 
@@ -70,6 +72,13 @@ struct ControllerComparisonSettings {
   /// auto: the GPU when this build has the CUDA back end and a device is present at run time, the
   /// CPU otherwise; cpu; gpu (std::runtime_error when no GPU can be used).
   std::string backend = "auto";
+  /// The CPU back end's executor: simd (default where the build has xsimd: the batched SIMD
+  /// executor, controllers in float, rmppi/batched.hpp) or scalar (the reference executor, double).
+#if defined(CCMKIT_HAVE_XSIMD)
+  std::string executor = "simd";
+#else
+  std::string executor = "scalar";
+#endif
 
   // Double-integrator circle task.
   bool double_integrator = true;  // run this part
