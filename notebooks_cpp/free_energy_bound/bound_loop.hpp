@@ -30,25 +30,39 @@
 
 namespace ccmkit::notebooks::bound {
 
-/// One form of Lemma 3's right-hand side along a run (docs/lemma3.md): per step t the bound on
-/// F_MC(x_{t+1}) - F_MC(x_t) as stated (alpha - F_MC(x*_t)) with the resampling E_M^V (`bound`), as
-/// proved (alpha - F_MC(x_t), `bound_proof`), as stated with the delta-method E_M^V (`bound_delta`),
-/// and the per-step rate gamma the form used.
+/// One form of Lemma 3's right-hand side along a run (docs/lemma3.md). Per step t the bound on
+/// F_MC(x_{t+1}) - F_MC(x_t), every one with the measured disturbance D_t = dist(x_{t+1}, F(x_t, u_t))
+/// and the likelihood-ratio gap G_LR(t+1) of the step that estimates F_MC(x_{t+1}):
+///  - `bound`: the lemma's statement, alpha - F_MC(x*_t), with the bootstrap E_M^V (99% level);
+///  - `bound_proof`: what the proof gives, alpha - F_MC(x_t) in its place;
+///  - `bound_delta`: the statement with the delta-method E_M^V (3 standard errors), for comparison;
+///  - `ordering`: 1 where Step 5's d(x_{t+1}, x*_{t+1}) <= d(x_{t+1}, x*_t) held in the form's distance;
+///  - `gamma`: the per-step rate the form used.
 struct FormSeries {
-  std::string name;  // "CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG worst-case"
-  std::vector<double> bound, bound_proof, bound_delta, gamma;
+  std::string name;  // "CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG sampled"
+  std::vector<double> bound, bound_proof, bound_delta, ordering, gamma;
 };
 
 struct CaseResult {
   std::string name, gamma_source;
   // Per step t: growth F_MC(x_{t+1}) - F_MC(x_t) of the real system's free energy, the forms of the
-  // bound that apply to the case's feedback, and the Monte-Carlo errors E_M^V at step t (delta
-  // method as the controllers report it; jackknife; bootstrap; all times mc_error_sigmas).
+  // bound that apply to the case's feedback, and the terms measured at step t + 1: the
+  // likelihood-ratio gap G_LR, the premises of the derivation (`premise_candidate`: the chosen
+  // candidate's estimate was <= alpha, i.e. Algorithm 3 did not fall back; `premise_nominal`: the
+  // N-sample F_MC(x*_{t+1}) < alpha), the plant's disturbance in the Euclidean norm, the effective
+  // sample size, and the Monte-Carlo errors E_M^V (delta method: 3 lambda sqrt(1/ESS - 1/N) as the
+  // controllers report it; bootstrap: the 99% quantile of the resampled deviations of F_MC(x),
+  // F_MC(x*) and the chosen candidate's estimate, the largest of the three).
   std::vector<double> growth;
   std::vector<FormSeries> forms;
-  std::vector<double> effective_samples, mc_error_delta, mc_error_jackknife, mc_error_bootstrap;
+  std::vector<double> likelihood_ratio_gap, premise_candidate, premise_nominal, disturbance;
+  std::vector<double> effective_samples, mc_error_delta, mc_error_bootstrap;
   bool finite = true;
 };
+
+/// The level of the bootstrap E_M^V (free_energy_bootstrap_error) and its resample count.
+inline constexpr double kMcErrorLevel = 0.99;
+inline constexpr int kMcErrorResamples = 500;
 
 inline double median_of(std::vector<double> v) {
   if (v.empty()) return std::nan("");
@@ -57,58 +71,94 @@ inline double median_of(std::vector<double> v) {
   return n % 2 ? v[n / 2] : 0.5 * (v[n / 2 - 1] + v[n / 2]);
 }
 
-/// The last step's sample costs of an RMPPI controller of either back end, in double: S^real
-/// (F_MC(x)) and the nominal open-loop costs (F_MC(x*)).
+/// What Lemma 3 needs of the last step of an RMPPI controller of either back end, in double.
+struct StepSamples {
+  std::vector<double> real, nominal;  // S^real (F_MC(x)) and the nominal open-loop costs (F_MC(x*))
+  std::vector<double> candidate;      // the chosen candidate's costs (empty on the first step)
+  double candidate_free_energy = std::nan("");  // its estimate F_i
+  double likelihood_ratio_gap = 0;              // G_LR of the step
+};
 template <class Controller>
-void last_sample_costs(const Controller& ctrl, std::vector<double>& real, std::vector<double>& nominal) {
-  real.clear();
-  nominal.clear();
+StepSamples last_step_samples(const Controller& ctrl, int chosen) {
+  StepSamples s;
+  const auto to_double = [](const auto& v, std::vector<double>& out) {
+    for (auto x : v) out.push_back(double(x));
+  };
   if constexpr (requires { ctrl.last_open_loop_costs(); }) {  // rmppi::cuda::GpuRmppi (copies from the device)
-    for (auto v : ctrl.last_real_costs()) real.push_back(double(v));
-    for (auto v : ctrl.last_open_loop_costs()) nominal.push_back(double(v));
-  } else {  // rmppi::Rmppi
+    to_double(ctrl.last_real_costs(), s.real);
+    to_double(ctrl.last_open_loop_costs(), s.nominal);
+    s.likelihood_ratio_gap = double(ctrl.last_likelihood_ratio_gap());
+    if (chosen >= 0) {
+      const auto costs = ctrl.last_candidate_costs();
+      const std::size_t Nc = costs.size() / ctrl.last_candidate_free_energies().size();
+      for (std::size_t j = 0; j < Nc; ++j) s.candidate.push_back(double(costs[std::size_t(chosen) * Nc + j]));
+      s.candidate_free_energy = double(ctrl.last_candidate_free_energies()[std::size_t(chosen)]);
+    }
+  } else {  // rmppi::Rmppi (scalar or batched executor)
     for (const auto& a : ctrl.last_augmented_costs()) {
-      real.push_back(double(a.real));
-      nominal.push_back(double(a.nominal_open_loop));
+      s.real.push_back(double(a.real));
+      s.nominal.push_back(double(a.nominal_open_loop));
+    }
+    if (chosen >= 0) {
+      const auto& p = ctrl.last_propagation();
+      const std::size_t Nc = p.candidate_costs.size() / p.free_energies.size();
+      for (std::size_t j = 0; j < Nc; ++j) s.candidate.push_back(double(p.candidate_costs[std::size_t(chosen) * Nc + j]));
+      s.candidate_free_energy = double(p.free_energies[std::size_t(chosen)]);
     }
   }
+  return s;
 }
 
-/// Resampling Monte-Carlo errors of F_MC(x) and F_MC(x*) (lemma3.hpp): sigmas times the larger of
-/// the two systems' jackknife and bootstrap standard errors (200 resamples seeded with `seed`).
-inline std::pair<double, double> resampling_mc_errors(const std::vector<double>& real, const std::vector<double>& nominal,
-                                                      double lambda, double sigmas, std::uint64_t seed) {
-  const int n = static_cast<int>(real.size());
-  const double jack = std::max(rmppi::free_energy_jackknife_std_error(real.data(), n, lambda),
-                               rmppi::free_energy_jackknife_std_error(nominal.data(), n, lambda));
-  const double boot = std::max(rmppi::free_energy_bootstrap_std_error(real.data(), n, lambda, 200, 2 * seed),
-                               rmppi::free_energy_bootstrap_std_error(nominal.data(), n, lambda, 200, 2 * seed + 1));
-  return {sigmas * jack, sigmas * boot};
+/// E_M^V of one step (docs/lemma3.md): the largest 99% bootstrap error of the estimates the bound
+/// compares, F_MC(x), F_MC(x*) and the chosen candidate's F_i (kMcErrorResamples resamples each).
+inline double bootstrap_mc_error(const StepSamples& s, double lambda, std::uint64_t seed) {
+  const auto at = [&](const std::vector<double>& c, std::uint64_t k) {
+    return c.size() < 2 ? 0.0
+                        : rmppi::free_energy_bootstrap_error(c.data(), int(c.size()), lambda, kMcErrorLevel,
+                                                             kMcErrorResamples, 3 * seed + k);
+  };
+  return std::max({at(s.real, 0), at(s.nominal, 1), at(s.candidate, 2)});
 }
 
-/// The host's iLQG worst-case rate at one step: gains recomputed by a copy of the CPU provider along
-/// the nominal trajectory from x*_t under the controller's sequence U (after the step's update, which
-/// the GPU and CPU controllers both expose), then closed_loop_worst_case_rate over the nominal
-/// states, x*_t +- e_t and 4 states per step in the ball of radius ||e_t||, e_t = x_t - x*_t.
-template <class Model, class Ilqg>
-double ilqg_worst_case_rate(const Model& model, Ilqg provider, const typename Model::State& x_nom,
-                            const std::vector<typename Model::Control>& U, const typename Model::State& x, std::uint64_t seed) {
-  const int T = static_cast<int>(U.size());
-  std::vector<typename Model::State> xs(static_cast<std::size_t>(T + 1));
-  std::vector<typename Model::Control> us(U.size());
-  xs[0] = x_nom;
-  for (int t = 0; t < T; ++t) {
-    us[static_cast<std::size_t>(t)] = clamp_control(model.system, U[static_cast<std::size_t>(t)]);
-    xs[static_cast<std::size_t>(t + 1)] = model.step(xs[static_cast<std::size_t>(t)], us[static_cast<std::size_t>(t)]);
-  }
-  provider.update(xs.data(), us.data(), T);
+/// The iLQG sampled rate at one step (closed_loop_sampled_rate): over the trajectory and the gains
+/// the step's rollouts used (the CPU provider keeps them), x*_t +- e_t and 4 states per step in the
+/// ball of radius ||e_t|| grown with the rate found so far. The GPU provider keeps its gains on the
+/// device; there a host copy of the provider recomputes them along the nominal trajectory under
+/// the updated sequence U (`fallback`, `U`).
+template <class Model, class Controller, class Ilqg>
+double ilqg_sampled_rate(const Model& model, const Controller& ctrl, Ilqg fallback, const typename Model::State& x_nom,
+                         const typename Model::State& x, std::uint64_t seed) {
   const typename Model::State e0 = x - x_nom;
-  return rmppi::closed_loop_worst_case_rate(model, xs, us, provider.gains.K, e0, e0.norm(), 4, seed);
+  if constexpr (requires { ctrl.provider().gains.K; ctrl.provider().xs; }) {
+    const auto& p = ctrl.provider();
+    std::vector<typename Model::State> xs;
+    std::vector<typename Model::Control> us;
+    for (const auto& v : p.xs) xs.push_back(v.template cast<double>());
+    for (const auto& v : p.us) us.push_back(v.template cast<double>());
+    std::vector<Mat<double, Model::kNU, Model::kNX>> K;
+    for (const auto& k : p.gains.K) K.push_back(k.template cast<double>());
+    return rmppi::closed_loop_sampled_rate(model, xs, us, K, e0, e0.norm(), 4, seed);
+  } else {
+    std::vector<typename Model::Control> U;
+    for (const auto& v : ctrl.control_sequence()) U.push_back(v.template cast<double>());
+    const int T = static_cast<int>(U.size());
+    std::vector<typename Model::State> xs(static_cast<std::size_t>(T + 1));
+    std::vector<typename Model::Control> us(U.size());
+    xs[0] = x_nom;
+    for (int t = 0; t < T; ++t) {
+      us[std::size_t(t)] = clamp_control(model.system, U[std::size_t(t)]);
+      xs[std::size_t(t + 1)] = model.step(xs[std::size_t(t)], us[std::size_t(t)]);
+    }
+    fallback.update(xs.data(), us.data(), T);
+    return rmppi::closed_loop_sampled_rate(model, xs, us, fallback.gains.K, e0, e0.norm(), 4, seed);
+  }
 }
 
 // Closed loop of one feedback of `sys`: the plant adds control noise of sys.noise_ratio times the
 // assumed covariance; every step evaluates the forms of Lemma 3 that apply (CCM: Euclidean and
-// metric; iLQG: empirical and worst-case rate) with the same library functions on either back end.
+// metric; iLQG: empirical and sampled rate) with the same library functions on either back end.
+// The bound on the growth from step t to t + 1 is assembled at step t + 1: its alpha - F_MC, growth
+// factor and D_F are step t's, its E_M^V, G_LR and D_t (the plant's disturbance) step t + 1's.
 template <class System, class Controller>
 CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps, std::uint64_t seed) {
   using Model = typename System::Model;
@@ -118,19 +168,25 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
   const auto& settings = use_ccm ? sys.ccm_settings : sys.ilqg_settings;
   const auto& l3 = settings.lemma3;
   const int T = settings.horizon;
+  const double alpha = settings.alpha;
   CaseResult r;
   r.name = sys.name + (use_ccm ? "_ccm" : "_ilqg");
   r.forms.resize(2);
   r.forms[0].name = use_ccm ? "CCM Euclidean" : "iLQG empirical";
-  r.forms[1].name = use_ccm ? "CCM metric" : "iLQG worst-case";
+  r.forms[1].name = use_ccm ? "CCM metric" : "iLQG sampled";
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> g(0, 1);
   const Mat<double, Model::kNU, Model::kNU> L = plant_noise_factor(sys.noise_ratio, settings.sigma);
+  // The form's distance: f = 0 Euclidean; f = 1 the metric's geodesic distance for CCM, else Euclidean.
+  const auto dist = [&](int f, const State& a, const State& b) {
+    if (use_ccm && f == 1) return rmppi::geodesic_distance_upper(sys.ccm.metric(), sys.ccm.solver(), a, b);
+    return (a - b).norm();
+  };
   State x = sys.x0;
-  double prev_F = 0;
-  std::vector<double> real, nominal;
+  // Step t's part of the bound, completed at step t + 1.
   struct Pending {
-    double rhs[2], rhs_proof[2], rhs_delta[2], gamma[2];
+    double F = 0, F_nom = 0, growth[2] = {0, 0}, d_f[2] = {0, 0}, gamma[2] = {0, 0};
+    State x, x_nom, x_pred;  // x_t, x*_t, F(x_t, u_t)
   } prev{};
   for (int k = 0; k <= steps; ++k) {
     const auto rep = ctrl.step(controller_state<Controller>(x));
@@ -138,61 +194,53 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     const State x_nom = rep.x_nominal.template cast<double>();
     const double F = double(rep.free_energy_real), F_nom = double(rep.free_energy_nominal);
     if (!std::isfinite(F) || !std::isfinite(F_nom) || !u.allFinite() || !x_nom.allFinite()) r.finite = false;
-    // Monte-Carlo errors.
-    last_sample_costs(ctrl, real, nominal);
-    // Lemma 3's terms of this report (the diagnostics in the controller's scalar).
-    const auto terms = rmppi::lemma3_terms(l3.template cast<decltype(rep.free_energy_real)>(), rep);
-    const double e_delta = double(terms.mc_error_bound);
-    const auto [e_jack, e_boot] = resampling_mc_errors(real, nominal, settings.lambda, l3.mc_error_sigmas, seed * 100003u + unsigned(k));
-    const double e_res = std::max(e_jack, e_boot);
-    // The forms' distances and growth factors.
-    const State x_next_nominal = model.step(x, u);
-    Pending cur{};
-    double growth[2], d_step[2], d_track[2];
-    if (use_ccm) {
-      growth[0] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, l3.gamma, T, l3.tracking_constant);
-      d_step[0] = (x_next_nominal - x).norm();
-      d_track[0] = (x_nom - x).norm();
-      growth[1] = rmppi::lemma3_growth_factor(sys.lipschitz_terminal_metric, sys.lipschitz_running_metric, l3.gamma, T, 1.0);
-      d_step[1] = rmppi::geodesic_distance_upper(sys.ccm.metric(), sys.ccm.solver(), x, x_next_nominal);
-      d_track[1] = rmppi::geodesic_distance_upper(sys.ccm.metric(), sys.ccm.solver(), x_nom, x);
-      cur.gamma[0] = cur.gamma[1] = l3.gamma;
-    } else {
-      std::vector<Control> U;
-      for (const auto& v : ctrl.control_sequence()) U.push_back(v.template cast<double>());
-      cur.gamma[0] = double(terms.gamma);
-      cur.gamma[1] = ilqg_worst_case_rate(model, sys.ilqg, x_nom, U, x, seed * 100003u + unsigned(k));
-      for (int f = 0; f < 2; ++f) {
-        growth[f] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, cur.gamma[f], T, 1.0);
-        d_step[f] = (x_next_nominal - x).norm();
-        d_track[f] = (x_nom - x).norm();
-      }
-    }
-    for (int f = 0; f < 2; ++f) {
-      const auto b = rmppi::lemma3_bound(settings.alpha, F_nom, F, e_res, growth[f], d_step[f], d_track[f]);
-      cur.rhs[f] = b.rhs;
-      cur.rhs_proof[f] = b.rhs_proof;
-      cur.rhs_delta[f] = b.rhs - 2 * e_res + 2 * e_delta;
-      if (!std::isfinite(b.rhs) && !(b.rhs > 0)) r.finite = false;
-    }
-    if (k > 0) {
-      r.growth.push_back(F - prev_F);
-      for (int f = 0; f < 2; ++f) {
-        r.forms[static_cast<std::size_t>(f)].bound.push_back(prev.rhs[f]);
-        r.forms[static_cast<std::size_t>(f)].bound_proof.push_back(prev.rhs_proof[f]);
-        r.forms[static_cast<std::size_t>(f)].bound_delta.push_back(prev.rhs_delta[f]);
-        r.forms[static_cast<std::size_t>(f)].gamma.push_back(prev.gamma[f]);
-      }
-    }
-    if (k < steps) {
+    const int chosen = k > 0 ? rep.candidate : -1;
+    const StepSamples samples = last_step_samples(ctrl, chosen);
+    if (k > 0) {  // complete the bound on F_MC(x_k) - F_MC(x_{k-1})
+      const double e_boot = bootstrap_mc_error(samples, settings.lambda, seed * 100003u + unsigned(k));
+      const double e_delta = l3.mc_error_sigmas * std::max(double(rep.std_error_real), double(rep.std_error_nominal));
+      r.growth.push_back(F - prev.F);
+      r.likelihood_ratio_gap.push_back(samples.likelihood_ratio_gap);
+      r.premise_candidate.push_back(samples.candidate_free_energy <= alpha ? 1.0 : 0.0);
+      r.premise_nominal.push_back(F_nom < alpha ? 1.0 : 0.0);
+      r.disturbance.push_back((x - prev.x_pred).norm());
       r.effective_samples.push_back(double(rep.effective_samples));
       r.mc_error_delta.push_back(e_delta);
-      r.mc_error_jackknife.push_back(e_jack);
       r.mc_error_bootstrap.push_back(e_boot);
+      if (!std::isfinite(samples.likelihood_ratio_gap)) r.finite = false;
+      for (int f = 0; f < 2; ++f) {
+        auto& series = r.forms[static_cast<std::size_t>(f)];
+        const double D = dist(f, x, prev.x_pred);
+        const auto b = rmppi::lemma3_bound(alpha, prev.F_nom, prev.F, e_boot, prev.growth[f], prev.d_f[f], 0.0, D,
+                                           std::isfinite(samples.likelihood_ratio_gap) ? samples.likelihood_ratio_gap : 0.0);
+        series.bound.push_back(b.rhs);
+        series.bound_proof.push_back(b.rhs_proof);
+        series.bound_delta.push_back(b.rhs - 2 * e_boot + 2 * e_delta);
+        series.ordering.push_back(dist(f, x, x_nom) <= dist(f, x, prev.x_nom) * (1 + 1e-9) + 1e-12 ? 1.0 : 0.0);
+        series.gamma.push_back(prev.gamma[f]);
+        if (std::isnan(b.rhs)) r.finite = false;  // +inf is a bound (an expanding sampled rate)
+      }
     }
-    prev_F = F;
-    prev = cur;
     if (k == steps) break;
+    // Step k's part: the growth factors, D_F = dist(F(x_k, u), x_k) + dist(x*_k, x_k) per form.
+    Pending cur{};
+    cur.F = F;
+    cur.F_nom = F_nom;
+    cur.x = x;
+    cur.x_nom = x_nom;
+    cur.x_pred = model.step(x, u);
+    if (use_ccm) {
+      cur.gamma[0] = cur.gamma[1] = l3.gamma;
+      cur.growth[0] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, l3.gamma, T, l3.tracking_constant);
+      cur.growth[1] = rmppi::lemma3_growth_factor(sys.lipschitz_terminal_metric, sys.lipschitz_running_metric, l3.gamma, T, 1.0);
+    } else {
+      cur.gamma[0] = double(rep.contraction_estimate);
+      cur.gamma[1] = ilqg_sampled_rate(model, ctrl, sys.ilqg, x_nom, x, seed * 100003u + unsigned(k));
+      for (int f = 0; f < 2; ++f)
+        cur.growth[f] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, cur.gamma[f], T, 1.0);
+    }
+    for (int f = 0; f < 2; ++f) cur.d_f[f] = dist(f, cur.x_pred, x) + dist(f, x_nom, x);
+    prev = cur;
     Control n;
     for (int i = 0; i < Model::kNU; ++i) n(i) = g(rng);
     x = model.step(x, clamp_control(model.system, Control(u + L * n)));
@@ -205,7 +253,7 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
 }
 
 /// One system of the program, everything in double: model, cost, the two feedbacks and RMPPI's
-/// settings for each (CCM: the certified gamma; iLQG: gamma estimated every step). A back end that
+/// settings for each (CCM: the metric's gamma; iLQG: gamma estimated every step). A back end that
 /// runs its controllers in another scalar builds the CCM feedback from metric_file and geodesic
 /// (which `ccm` was built from).
 template <class SysT, class IntegT, class CostT, int MetricTerms>

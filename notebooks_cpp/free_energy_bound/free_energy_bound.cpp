@@ -106,18 +106,21 @@ void check(const FreeEnergyBoundSettings& s) {
 }
 
 void write_case(const CaseResult& c, const std::filesystem::path& out, MarkdownReport& report) {
-  CsvTable t({"step", "growth", "bound_" + std::to_string(0), "bound_" + std::to_string(1), "bound_proof_0", "bound_proof_1",
-              "gamma_0", "gamma_1", "mc_error_delta", "mc_error_jackknife", "mc_error_bootstrap", "effective_samples"});
+  CsvTable t({"step", "growth", "bound_0", "bound_1", "bound_proof_0", "bound_proof_1", "ordering_0", "ordering_1", "gamma_0",
+              "gamma_1", "likelihood_ratio_gap", "premise_candidate", "premise_nominal", "disturbance", "mc_error_delta",
+              "mc_error_bootstrap", "effective_samples"});
   for (std::size_t i = 0; i < c.growth.size(); ++i)
     t.add_row({double(i), c.growth[i], c.forms[0].bound[i], c.forms[1].bound[i], c.forms[0].bound_proof[i],
-               c.forms[1].bound_proof[i], c.forms[0].gamma[i], c.forms[1].gamma[i], c.mc_error_delta[i],
-               c.mc_error_jackknife[i], c.mc_error_bootstrap[i], c.effective_samples[i]});
+               c.forms[1].bound_proof[i], c.forms[0].ordering[i], c.forms[1].ordering[i], c.forms[0].gamma[i],
+               c.forms[1].gamma[i], c.likelihood_ratio_gap[i], c.premise_candidate[i], c.premise_nominal[i], c.disturbance[i],
+               c.mc_error_delta[i], c.mc_error_bootstrap[i], c.effective_samples[i]});
   const auto csv = out / (c.name + ".csv");
   t.write(csv);
   if (plot_png(out / (c.name + ".png"),
                {{csv, 1, 2, "measured growth F(x_{t+1}) - F(x_t) (> 0 only)", "points pt 7 ps 0.5 lc rgb 'blue'"},
                 {csv, 1, 3, "Lemma 3 bound, " + c.forms[0].name, "lines lc rgb 'red'"},
-                {csv, 1, 4, "Lemma 3 bound, " + c.forms[1].name, "lines lc rgb 'dark-green'"}},
+                {csv, 1, 4, "Lemma 3 bound, " + c.forms[1].name, "lines lc rgb 'dark-green'"},
+                {csv, 1, 11, "likelihood-ratio gap G_LR (its own term)", "lines lc rgb 'orange'"}},
                {c.name + ": free-energy growth and Lemma 3 bounds (first seed)", "step",
                 "free energy", true}))
     report.image(c.name, c.name + ".png");
@@ -138,8 +141,10 @@ template <class Case>  // CaseResult or const CaseResult
 auto series_of(Case& c) {
   std::vector<decltype(&c.growth)> v{&c.growth};
   for (auto& f : c.forms)
-    for (auto* x : {&f.bound, &f.bound_proof, &f.bound_delta, &f.gamma}) v.push_back(x);
-  for (auto* x : {&c.effective_samples, &c.mc_error_delta, &c.mc_error_jackknife, &c.mc_error_bootstrap}) v.push_back(x);
+    for (auto* x : {&f.bound, &f.bound_proof, &f.bound_delta, &f.ordering, &f.gamma}) v.push_back(x);
+  for (auto* x : {&c.likelihood_ratio_gap, &c.premise_candidate, &c.premise_nominal, &c.disturbance, &c.effective_samples,
+                  &c.mc_error_delta, &c.mc_error_bootstrap})
+    v.push_back(x);
   return v;
 }
 void encode_case(const CaseResult& c, std::string& s) {
@@ -169,7 +174,7 @@ std::vector<CaseResult> decode_cases(const std::string& text, const std::vector<
       c.name = system + (use_ccm ? "_ccm" : "_ilqg");
       c.forms.resize(2);
       c.forms[0].name = use_ccm ? "CCM Euclidean" : "iLQG empirical";
-      c.forms[1].name = use_ccm ? "CCM metric" : "iLQG worst-case";
+      c.forms[1].name = use_ccm ? "CCM metric" : "iLQG sampled";
       need(1);
       c.finite = campaign::parse_integer(f[i++]) != 0;
       for (auto* v : series_of(c)) {
@@ -188,11 +193,15 @@ std::vector<CaseResult> decode_cases(const std::string& text, const std::vector<
   return out;
 }
 
-// Pooled statistics of one form over the seeds of one case.
+// Pooled statistics of one form over the seeds of one case. "Applicable" steps are those where the
+// derivation's premises held (docs/lemma3.md): the chosen candidate passed alpha (no fallback) and
+// Step 5's ordering held in the form's distance. held_proof_applicable is the one fraction the proof
+// predicts to be 100% for a contracting loop (up to the discrete-time and clamping caveats).
 struct FormSummary {
   std::string case_name, form;
   long long steps = 0, held = 0, held_delta = 0, held_proof = 0, positive = 0;
-  Interval held_ci{}, median_ci{};
+  long long applicable = 0, held_applicable = 0, held_proof_applicable = 0, held_without_gap = 0;
+  Interval held_ci{}, held_proof_ci{}, held_proof_applicable_ci{}, median_ci{};
   double median_ratio = 0, p90_ratio = 0, held_min = 1, held_max = 0, gamma_median = 0;
 };
 
@@ -207,9 +216,16 @@ FormSummary summarize(const std::vector<CaseResult>& seeds, std::size_t form) {
     long long held = 0;
     std::vector<double> rs;
     for (std::size_t i = 0; i < c.growth.size(); ++i) {
-      held += c.growth[i] <= f.bound[i] ? 1 : 0;
+      const bool h = c.growth[i] <= f.bound[i], hp = c.growth[i] <= f.bound_proof[i];
+      held += h ? 1 : 0;
       s.held_delta += c.growth[i] <= f.bound_delta[i] ? 1 : 0;
-      s.held_proof += c.growth[i] <= f.bound_proof[i] ? 1 : 0;
+      s.held_proof += hp ? 1 : 0;
+      s.held_without_gap += c.growth[i] <= f.bound[i] - c.likelihood_ratio_gap[i] ? 1 : 0;
+      if (c.premise_candidate[i] > 0 && f.ordering[i] > 0) {
+        ++s.applicable;
+        s.held_applicable += h ? 1 : 0;
+        s.held_proof_applicable += hp ? 1 : 0;
+      }
       if (c.growth[i] > 0) rs.push_back(f.bound[i] / c.growth[i]);
       gammas.push_back(f.gamma[i]);
     }
@@ -222,7 +238,10 @@ FormSummary summarize(const std::vector<CaseResult>& seeds, std::size_t form) {
     ratios_by_seed.push_back(std::move(rs));
   }
   s.positive = static_cast<long long>(ratios.size());
-  s.held_ci = s.steps > 0 ? wilson_interval(s.held, s.steps) : Interval{0.0, 1.0};  // no step: no information
+  const auto wilson = [](long long k, long long n) { return n > 0 ? wilson_interval(k, n) : Interval{0.0, 1.0}; };
+  s.held_ci = wilson(s.held, s.steps);  // no step: no information
+  s.held_proof_ci = wilson(s.held_proof, s.steps);
+  s.held_proof_applicable_ci = wilson(s.held_proof_applicable, s.applicable);
   s.median_ratio = quantile_of(ratios, 0.5);
   s.p90_ratio = quantile_of(ratios, 0.9);
   s.median_ci = bootstrap_median_interval(ratios_by_seed, 1000, 7);
@@ -287,14 +306,14 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     const std::string path = metric_path(CCMKIT_SOURCE_DIR, fs.manchester_metric, "manchester3.json");
     const auto metric = load_metric<Sys, 8>(path);
     const ccm::GeodesicSettings geodesic;
-    // L_q = L_phi: |grad q| = |Q e| <= sqrt(3) * 10 on the certified box |x_i| <= 10 (Q = I).
+    // L_q = L_phi: |grad q| = |Q e| <= sqrt(3) * 10 on the metric's box |x_i| <= 10 (Q = I).
     const double box = std::min(-metric.region_lower.minCoeff(), metric.region_upper.minCoeff());
     auto s = base_settings<Model>(fs, z, 10.0, 1.0, 20.0);
     s.alpha = 200.0;
     s.lemma3.lipschitz_running = std::sqrt(3.0) * box;
     s.lemma3.lipschitz_terminal = s.lemma3.lipschitz_running;
     // Metric form: L_q^W = sup sqrt(e^T Q W(x) Q e) on the same box, W(x) state-dependent: a sampled
-    // maximum (vertices, centre, 20000 uniform states) plus 10%, capped by the certified
+    // maximum (vertices, centre, 20000 uniform states) plus 10%, capped by the
     // sqrt(w_upper) L_q (W <= w_upper I).
     const Model::State lo = Model::State::Constant(-box), hi = Model::State::Constant(box);
     const auto lw = rmppi::sampled_metric_lipschitz(
@@ -302,10 +321,10 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
     const double Lw = std::min(lw.value, lw.certified);
     lipschitz_notes.push_back("Manchester-3: L_q = L_phi = sqrt(3) * " + format_number(box, 3) + " = " +
                               format_number(s.lemma3.lipschitz_running, 4) +
-                              " (analytic, |Q e| on the certified box); L_q^W = L_phi^W = " + format_number(Lw, 4) +
+                              " (analytic, |Q e| on the metric's box); L_q^W = L_phi^W = " + format_number(Lw, 4) +
                               " = sampled maximum " + format_number(lw.sampled_max, 4) + " over " + std::to_string(lw.samples) +
-                              " states of the box (vertices, centre, uniform) plus a 10% margin (not certified); the certified "
-                              "upper bound sqrt(w_upper) L_q is " + format_number(lw.certified, 4) + ".");
+                              " states of the box (vertices, centre, uniform) plus a 10% margin (checked on samples, not proved); the "
+                              "upper bound sqrt(w_upper) L_q (proved, given the metric's bounds) is " + format_number(lw.certified, 4) + ".");
     auto sc = s;
     const auto ci = set_ccm_lemma3(sc, metric, model.dt);
     auto si = s;
@@ -324,10 +343,10 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                                fs.noise_ratio_manchester,
                                Lw,
                                Lw});
-    gamma_sources[0] = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) + " (certified metric, lambda " +
+    gamma_sources[0] = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) + " (the committed metric's checked rate, lambda " +
                        format_number(double(metric.lambda), 3) + "); Euclidean c = sqrt(w_upper/w_lower) = " +
                        format_number(ci.tracking_constant, 3) + ", metric c = 1";
-    gamma_sources[1] = "empirical: from the AIS rollouts each step; worst-case: max ||A + B K_t||_2 (no guarantee)";
+    gamma_sources[1] = "empirical: from the AIS rollouts each step; sampled: max ||A + B K_t||_2 at sampled states (no guarantee)";
   }
   // ---------------- Double integrator: the circle task with the robust (Lipschitz) cost, dt = 0.02 s.
   {
@@ -386,7 +405,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
   // The campaign: seed index i runs the four cases with the seed value fs.seed + i (the controller's
   // noise and the plant's); its record depends on the index alone.
   std::ostringstream fp;
-  fp << "free_energy_bound v1 seed " << fs.seed << " steps " << fs.steps << " backend " << backend.name() << " "
+  fp << "free_energy_bound v2 seed " << fs.seed << " steps " << fs.steps << " backend " << backend.name() << " "
      << (backend.gpu ? backend.device : "host " + fs.executor) << " sizes " << z.samples << " " << z.horizon << " "
      << z.candidate_samples << " noise " << campaign::exact(fs.noise_ratio_manchester) << " "
      << campaign::exact(fs.noise_ratio_double_integrator) << " metrics " << file_hash(m3_system->metric_file) << " "
@@ -438,23 +457,42 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                    "origin (dt 0.05 s, RK4, alpha 200); the double integrator runs the circle task with the robust cost (dt 0.02 "
                    "s, alpha 2000). docs/lemma3.md derives the forms.");
   report.heading("The forms of the bound");
-  report.paragraph("Every form is (alpha - F_MC(x*_t)) + 2 E_M^V + c (L_phi gamma^T + L_q sum_{t<T} gamma^t) D_F (the lemma as "
-                   "stated, disturbance bound D = 0 as in the statement). CCM Euclidean: norms, gamma = exp(-lambda dt), c = "
-                   "sqrt(w_upper/w_lower), Euclidean L. CCM metric: D_F = d_M(F(x_t, u), x_t) + d_M(x*_t, x_t) in geodesic "
-                   "distance (the geodesic solver's curve energy, capped by ||.||/sqrt(w_lower)), gamma = exp(-lambda dt), c = 1, "
-                   "L^W measured in the metric. iLQG empirical (no guarantee): gamma estimated from the AIS rollouts each step, "
-                   "c = 1. iLQG worst-case (no guarantee): gamma = max ||A_t(x) + B_t(x) K_t||_2 over the nominal trajectory, "
-                   "x*_t +- e_t and 4 states per step in the ball of radius ||e_t|| (may exceed 1). E_M^V = 3 x the larger of the "
-                   "jackknife and bootstrap (200 resamples) standard errors of F_MC(x_t) and F_MC(x*_t); the delta-method "
-                   "estimate (3 lambda sqrt(1/ESS - 1/N), at most 3 lambda) is kept for comparison.");
+  report.paragraph(
+      "Every form bounds F_MC(x_{t+1}) - F_MC(x_t) by (alpha - F_MC(x*_t)) + 2 E_M^V + c (L_phi gamma^T + L_q sum_{t=1}^{T} "
+      "gamma^t) (D_F + D_t) + G_LR (the statement; 'as proved' has alpha - F_MC(x_t) in place of alpha - F_MC(x*_t)). "
+      "D_t = dist(x_{t+1}, F(x_t, u_t)) is the plant's disturbance, measured (the statement drops it, the proof needs it). "
+      "G_LR is the likelihood-ratio gap of step t + 1, measured: the real rollouts carry the control cost of the mean u + k, "
+      "the nominal ones that of u, and no Lipschitz term bounds the difference. E_M^V is the " +
+      format_number(100 * bound::kMcErrorLevel, 3) + "% bootstrap quantile (" + std::to_string(bound::kMcErrorResamples) +
+      " resamples) of the deviations of the three estimates the derivation compares at step t + 1: F_MC(x_{t+1}), "
+      "F_MC(x*_{t+1}) and the chosen candidate's estimate; the delta-method estimate 3 lambda sqrt(1/ESS - 1/N) is kept for "
+      "comparison. CCM Euclidean: norms, gamma = exp(-lambda dt), c = sqrt(w_upper/w_lower), Euclidean L. CCM metric: "
+      "distances are geodesic distances (the solver's curve energy, capped by ||.||/sqrt(w_lower)), gamma = exp(-lambda dt), "
+      "c = 1, L^W in the metric. iLQG empirical (no guarantee): gamma from the AIS rollouts each step, c = 1. iLQG sampled "
+      "(no guarantee): gamma = the largest ||A_t(x) + B_t(x) K_t||_2 over the gains and trajectory the step's rollouts used, "
+      "at x*_t, x*_t +- e and 4 states per step in a ball whose radius grows with the rate found (a sampled lower estimate of "
+      "the worst case, may exceed 1). The CCM rate exp(-lambda dt) is the continuous-time certificate's; the sampled, "
+      "integrated and clamped loop only approximates it (docs/lemma3.md measures the discrete-time rate).");
+  report.paragraph(
+      "Premises (docs/lemma3.md): the derivation needs the chosen nominal state's estimate below alpha (Algorithm 3 did not "
+      "fall back to the least free energy) and Step 5's ordering dist(x_{t+1}, x*_{t+1}) <= dist(x_{t+1}, x*_t), which the "
+      "Euclidean candidate choice gives whenever x*_t's candidate passes but which is not implied in the metric. 'Applicable' "
+      "steps are those where both held; there the proof's form is a theorem up to the contraction assumption.");
   for (const auto& n : lipschitz_notes) report.paragraph(n);
 
-  std::vector<std::vector<std::string>> rows;
-  CsvTable summary({"case", "form", "steps", "fraction_held", "held_lo", "held_hi", "median_ratio", "median_lo", "median_hi",
-                    "p90_ratio", "positive_steps", "fraction_held_delta_error", "fraction_held_proof", "held_min_seed",
+  std::vector<std::vector<std::string>> rows, prows;
+  CsvTable summary({"case", "form", "steps", "fraction_held", "held_lo", "held_hi", "fraction_held_proof", "held_proof_lo",
+                    "held_proof_hi", "applicable_steps", "fraction_held_applicable", "fraction_held_proof_applicable",
+                    "held_proof_applicable_lo", "held_proof_applicable_hi", "fraction_held_without_gap", "median_ratio",
+                    "median_lo", "median_hi", "p90_ratio", "positive_steps", "fraction_held_delta_error", "held_min_seed",
                     "held_max_seed", "gamma_median"});
   bool finite = true;
   std::vector<FormSummary> sums;
+  const auto wilson_text = [](long long k, long long n) {
+    if (n == 0) return std::string("- (no step)");
+    const Interval ci = wilson_interval(k, n);
+    return pct(double(k) / double(n)) + " [" + pct(ci.lo) + ", " + pct(ci.hi) + "]";
+  };
   for (std::size_t i = 0; i < cases.size(); ++i) {
     for (const auto& c : cases[i]) finite = finite && c.finite;
     write_case(cases[i].front(), out, report);
@@ -462,53 +500,68 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
       const FormSummary fsum = summarize(cases[i], f);
       sums.push_back(fsum);
       const auto frac = [&](long long k) { return double(k) / double(fsum.steps); };
-      const double steps = double(fsum.steps);
-      summary.add_row({double(i), double(f), steps, frac(fsum.held), fsum.held_ci.lo, fsum.held_ci.hi, fsum.median_ratio,
-                       fsum.median_ci.lo, fsum.median_ci.hi, fsum.p90_ratio, double(fsum.positive), frac(fsum.held_delta),
-                       frac(fsum.held_proof), fsum.held_min, fsum.held_max, fsum.gamma_median});
-      const bool no_guarantee = fsum.form.rfind("iLQG", 0) == 0;
-      rows.push_back({fsum.case_name, fsum.form + (no_guarantee ? " (no guarantee)" : ""), pct(frac(fsum.held)) + " [" + pct(fsum.held_ci.lo) + ", " + pct(fsum.held_ci.hi) + "]",
+      const auto afrac = [&](long long k) { return fsum.applicable > 0 ? double(k) / double(fsum.applicable) : std::nan(""); };
+      summary.add_row({double(i), double(f), double(fsum.steps), frac(fsum.held), fsum.held_ci.lo, fsum.held_ci.hi,
+                       frac(fsum.held_proof), fsum.held_proof_ci.lo, fsum.held_proof_ci.hi, double(fsum.applicable),
+                       afrac(fsum.held_applicable), afrac(fsum.held_proof_applicable), fsum.held_proof_applicable_ci.lo,
+                       fsum.held_proof_applicable_ci.hi, frac(fsum.held_without_gap), fsum.median_ratio, fsum.median_ci.lo,
+                       fsum.median_ci.hi, fsum.p90_ratio, double(fsum.positive), frac(fsum.held_delta), fsum.held_min,
+                       fsum.held_max, fsum.gamma_median});
+      const std::string form = fsum.form + (fsum.form.rfind("iLQG", 0) == 0 ? " (no guarantee)" : "");
+      rows.push_back({fsum.case_name, form, wilson_text(fsum.held, fsum.steps), wilson_text(fsum.held_proof, fsum.steps),
                       format_number(fsum.median_ratio, 3) + " [" + format_number(fsum.median_ci.lo, 3) + ", " +
                           format_number(fsum.median_ci.hi, 3) + "]",
                       format_number(fsum.p90_ratio, 3), std::to_string(fsum.positive) + " / " + std::to_string(fsum.steps),
-                      pct(frac(fsum.held_delta)), pct(frac(fsum.held_proof)),
+                      pct(frac(fsum.held_delta)), pct(frac(fsum.held_without_gap)),
                       pct(fsum.held_min) + " .. " + pct(fsum.held_max), format_number(fsum.gamma_median, 4)});
+      prows.push_back({fsum.case_name, form, std::to_string(fsum.applicable) + " / " + std::to_string(fsum.steps),
+                       wilson_text(fsum.held_applicable, fsum.applicable), wilson_text(fsum.held_proof_applicable, fsum.applicable)});
     }
   }
   summary.write(out / "summary.csv");
   report.heading("Summary");
-  report.table({"case", "form", "steps where growth <= bound [Wilson 95%]", "median bound / growth (growth > 0) [bootstrap 95%]",
-                "90th percentile", "steps with growth > 0", "held with the delta-method E_M^V", "held, as proved (alpha - F(x_t))",
-                "held, range over seeds", "median gamma"},
+  report.table({"case", "form", "held, statement [Wilson 95%]", "held, as proved [Wilson 95%]",
+                "median bound / growth (growth > 0) [bootstrap 95%]", "90th percentile", "steps with growth > 0",
+                "held with the delta-method E_M^V", "held without G_LR", "held, range over seeds", "median gamma"},
                rows);
-  report.paragraph("Intervals: the held fraction's Wilson interval treats the pooled steps of all seeds as independent "
-                   "trials (steps of one run are correlated, so it is optimistic; the range over seeds is beside it); the "
+  report.heading("Where the derivation's premises held");
+  report.table({"case", "form", "applicable steps", "held there, statement", "held there, as proved"}, prows);
+  report.paragraph("Intervals: the held fractions' Wilson intervals treat the pooled steps of all seeds as independent "
+                   "trials (steps of one run are correlated, so they are optimistic; the range over seeds is beside them); the "
                    "median's interval is a percentile bootstrap that resamples whole seeds (1000 resamples; with one seed, the "
-                   "steps). A tighter bound has a smaller ratio bound / growth; the paper's Fig. 1 reports the CCM bound much "
-                   "tighter than the iLQG one. The iLQG forms carry no guarantee.");
+                   "steps). A tighter bound has a smaller ratio bound / growth. The iLQG forms carry no guarantee.");
   {
     std::vector<std::vector<std::string>> erows;
     for (const auto& runs : cases) {
-      std::vector<double> ess, ed, ej, eb;
+      std::vector<double> ess, ed, eb, gap, pc, pn, dist;
       for (const auto& c : runs) {
         ess.insert(ess.end(), c.effective_samples.begin(), c.effective_samples.end());
         ed.insert(ed.end(), c.mc_error_delta.begin(), c.mc_error_delta.end());
-        ej.insert(ej.end(), c.mc_error_jackknife.begin(), c.mc_error_jackknife.end());
         eb.insert(eb.end(), c.mc_error_bootstrap.begin(), c.mc_error_bootstrap.end());
+        gap.insert(gap.end(), c.likelihood_ratio_gap.begin(), c.likelihood_ratio_gap.end());
+        pc.insert(pc.end(), c.premise_candidate.begin(), c.premise_candidate.end());
+        pn.insert(pn.end(), c.premise_nominal.begin(), c.premise_nominal.end());
+        dist.insert(dist.end(), c.disturbance.begin(), c.disturbance.end());
       }
+      const auto mean = [](const std::vector<double>& v) {
+        double m = 0;
+        for (double x : v) m += x / double(v.size());
+        return m;
+      };
       erows.push_back({runs.front().name, format_number(quantile_of(ess, 0.5), 3), format_number(quantile_of(ed, 0.5), 3),
-                       format_number(quantile_of(ej, 0.5), 3), format_number(quantile_of(eb, 0.5), 3),
-                       format_number(quantile_of(ed, 0.9), 3), format_number(quantile_of(ej, 0.9), 3),
-                       format_number(quantile_of(eb, 0.9), 3)});
+                       format_number(quantile_of(eb, 0.5), 3), format_number(quantile_of(eb, 0.9), 3),
+                       format_number(quantile_of(gap, 0.5), 3), format_number(quantile_of(gap, 0.9), 3),
+                       format_number(quantile_of(dist, 0.5), 3), pct(mean(pc)), pct(mean(pn))});
     }
-    report.heading("Monte-Carlo error E_M^V (3 standard errors)");
-    report.table({"case", "median ESS", "median delta", "median jackknife", "median bootstrap", "p90 delta", "p90 jackknife",
-                  "p90 bootstrap"},
+    report.heading("Measured terms: E_M^V, G_LR, D_t and the premises");
+    report.table({"case", "median ESS", "median E_M^V, delta", "median E_M^V, bootstrap", "p90 E_M^V, bootstrap",
+                  "median G_LR", "p90 G_LR", "median D_t (Euclidean)", "candidate passed alpha", "F_MC(x*_{t+1}) < alpha"},
                  erows);
   }
   report.paragraph("The lemma as stated has alpha - F_MC(x*_t). Its proof bounds F_MC(x_{t+1}) itself by alpha + 2 E_M^V + "
-                   "the growth term and then subtracts the real state's estimate F_MC(x_t); that form is in the column 'as "
-                   "proved'. The two differ by F_MC(x_t) - F_MC(x*_t).");
+                   "the growth term + G_LR and then subtracts the real state's estimate F_MC(x_t); that form is in the column "
+                   "'as proved'. The two differ by F_MC(x_t) - F_MC(x*_t), so the statement is not implied by the proof where "
+                   "F_MC(x*_t) > F_MC(x_t).");
   campaign::write_output(out / "report.md", report.text());
   ProgramSummary sum;
   sum.name = "free_energy_bound";
@@ -516,13 +569,16 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
   sum.ok = finite;
   const auto med = [&](std::size_t k) { return format_number(sums[k].median_ratio, 3); };
   const auto held = [&](std::size_t k) { return pct(double(sums[k].held) / double(sums[k].steps)); };
+  const auto held_proof = [&](std::size_t k) { return pct(double(sums[k].held_proof) / double(sums[k].steps)); };
   sum.headlines = {"median bound/growth, Manchester-3: CCM Euclidean " + med(0) + ", CCM metric " + med(1) + ", iLQG empirical " +
-                       med(2) + ", iLQG worst-case " + med(3),
+                       med(2) + ", iLQG sampled " + med(3),
                    "median bound/growth, double integrator: CCM Euclidean " + med(4) + ", CCM metric " + med(5) +
-                       ", iLQG empirical " + med(6) + ", iLQG worst-case " + med(7),
-                   "bound held (same order): " + held(0) + " / " + held(1) + " / " + held(2) + " / " + held(3) + "; " + held(4) +
-                       " / " + held(5) + " / " + held(6) + " / " + held(7) + " of " + std::to_string(sums[0].steps) +
+                       ", iLQG empirical " + med(6) + ", iLQG sampled " + med(7),
+                   "bound held, statement (same order): " + held(0) + " / " + held(1) + " / " + held(2) + " / " + held(3) + "; " +
+                       held(4) + " / " + held(5) + " / " + held(6) + " / " + held(7) + " of " + std::to_string(sums[0].steps) +
                        " steps per case",
+                   "bound held, as proved: " + held_proof(0) + " / " + held_proof(1) + " / " + held_proof(2) + " / " +
+                       held_proof(3) + "; " + held_proof(4) + " / " + held_proof(5) + " / " + held_proof(6) + " / " + held_proof(7),
                    std::string("back end: ") + backend.name() + (backend.gpu ? ", " + backend.device : std::string()) + " (" +
                        backend.reason + "); " + std::to_string(z.samples) + " samples x " + std::to_string(z.horizon) +
                        " steps; " + std::to_string(fs.seeds) + " seed(s)"};

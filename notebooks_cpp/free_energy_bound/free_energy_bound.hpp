@@ -4,7 +4,7 @@
 // the double integrator (100 times). Per step: the measured growth F_MC(x_{t+1}) - F_MC(x_t) of the
 // real system's free energy and the right-hand side of Lemma 3 at step t in every form that applies
 // (docs/lemma3.md): CCM in the Euclidean norm and in the contraction metric; iLQG with the empirical
-// and with a worst-case rate (both without a guarantee). `seeds` runs per case give intervals.
+// and with a sampled estimate of the worst-case rate (both without a guarantee). `seeds` runs per case give intervals.
 //
 // The seeds run as a campaign (docs/campaigns.md): seed index i (first_seed .. first_seed + seeds - 1)
 // runs the four cases with the seed value seed + i, so its results depend on the index alone and

@@ -105,7 +105,7 @@ TEST_CASE("free_energy_bound runs small and writes finite outputs", "[notebooks]
   const auto summary = run_free_energy_bound(s, dir);
   check_outputs(dir, summary, 5);  // 4 cases + summary
   const std::string report = ccmkit::notebooks::test::read_text(summary.report);
-  for (const char* form : {"CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG worst-case", "Wilson"})
+  for (const char* form : {"CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG sampled", "Wilson", "applicable steps", "G_LR"})
     CHECK(report.find(form) != std::string::npos);
   s.seeds = 0;
   CHECK_THROWS_WITH(run_free_energy_bound(s, dir), Catch::Matchers::Contains("seeds = 0"));

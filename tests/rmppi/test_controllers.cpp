@@ -142,7 +142,7 @@ TEST_CASE("RMPPI Algorithm 2 matches an independent implementation (gains, contr
   // Lemma 3 right-hand side from its inputs.
   CHECK(rmppi.gamma_estimate() == Approx(gamma_ref).epsilon(1e-12));
   const double gT = std::pow(gamma_ref, T);
-  const double growth = 3.0 * gT + 2.0 * (1 - gT) / (1 - gamma_ref);
+  const double growth = 3.0 * gT + 2.0 * gamma_ref * (1 - gT) / (1 - gamma_ref);  // sum_{t=1}^{T} gamma^t
   const double DF = (model.step(x0, rep.u_applied) - x0).norm() + (xn0 - x0).norm();
   const double E = 3 * std::max(rep.std_error_real, rep.std_error_nominal);
   CHECK(rep.contraction_estimate == Approx(gamma_ref).epsilon(1e-12));

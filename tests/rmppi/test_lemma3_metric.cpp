@@ -1,19 +1,22 @@
 // Lemma 3 in the contraction metric (docs/lemma3.md) and the pieces of every form of the bound:
-//  - the metric-form inequality F(x_0) <= F(x*_0) + (L_phi^W gamma^T + L_q^W sum gamma^t) d_M(x_0, x*_0)
-//    per rollout and for the free energies, under the CCM law (double integrator with the certified
+//  - the metric-form inequality F(x_0) <= F(x*_0) + (L_phi^W gamma^T + L_q^W sum_{t=1}^T gamma^t) d_M + G_LR
+//    per rollout and for the free energies, under the CCM law (double integrator with a published
 //    constant metric; Manchester-3 with the committed metric), over random seeds, costs and states,
-//    and its mutations (the square root of L^W dropped, M in
-//    place of W) violate it on some case, so the property is not vacuous;
-//  - E_M^V: the resampling estimates cover the seed-to-seed spread of F_MC at a small effective
-//    sample size where the delta-method estimate understates it;
-//  - the helpers (largest singular value, worst-case rate, analytic L^W, geodesic distance,
-//    lemma3_bound equal to lemma3_terms).
+//    and its mutations (the square root of L^W dropped, M in place of W) violate it on some case;
+//  - the same inside RMPPI's own rollouts (Manchester-3, noise of standard deviation 2): contraction
+//    in the metric along the rollouts, the per-rollout cost gap, the controller's free energies with
+//    the likelihood-ratio gap, each tight enough that a mutation fails it (docs/lemma3.md lists them);
+//  - E_M^V: the 99% bootstrap error's coverage over independent seeds, checked statistically;
+//  - the helpers (largest singular value, sampled rate, analytic L^W, geodesic distance,
+//    lemma3_bound equal to lemma3_terms, the growth factor's sum in closed form).
 #include <catch2/catch.hpp>
 
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <cstdlib>
 #include <random>
+#include <string>
 #include <vector>
 
 #include "ccmkit/ccm/ccm_feedback.hpp"
@@ -55,8 +58,9 @@ struct Outcome {
 };
 
 // Runs `samples` augmented rollouts of RMPPI's sampler with the CCM law from x0 (real) and xn0
-// (nominal) and compares per rollout S(V, x_0) - S(V, x*_0) (state costs, the likelihood term is
-// shared) with the metric-form delta_1 for L^W = lw and its mutations.
+// (nominal) and compares per rollout S(V, x_0) - S(V, x*_0) (state costs; the likelihood terms are
+// not shared: the free-energy check adds the measured gap G_LR) with the metric-form delta_1 for
+// L^W = lw and its mutations.
 template <class Model, class Cost, class Fb>
 Outcome check_metric_form(const Model& model, const Cost& cost, const Fb& fb, const Settings<double, Model::kNU>& s,
                           const typename Model::State& x0, const typename Model::State& xn0, double lw, double lw_no_sqrt,
@@ -71,20 +75,23 @@ Outcome check_metric_form(const Model& model, const Cost& cost, const Fb& fb, co
   const double growth_no_sqrt = lemma3_growth_factor(tw * lw_no_sqrt, lw_no_sqrt, gamma, s.horizon);
   const double growth_swapped = lemma3_growth_factor(tw * lw_swapped, lw_swapped, gamma, s.horizon);
   Outcome o;
-  std::vector<double> real(static_cast<std::size_t>(s.samples)), nominal(real.size());
+  std::vector<double> real(static_cast<std::size_t>(s.samples)), nominal(real.size()), gaps(real.size());
   for (int n = 0; n < s.samples; ++n) {
     const auto r = augmented_rollout(model, cost, fb, c, x0, xn0, U.data(), s.horizon, n, nullptr);
     const double gap = r.real_state - r.nominal_state;
     o.worst_ratio = std::max(o.worst_ratio, gap / (growth * d_metric));
     o.worst_ratio_no_sqrt = std::max(o.worst_ratio_no_sqrt, gap / (growth_no_sqrt * d_metric));
     o.worst_ratio_swapped = std::max(o.worst_ratio_swapped, gap / (growth_swapped * d_metric));
-    const double shared = r.nominal_open_loop - r.nominal_state;
-    real[static_cast<std::size_t>(n)] = r.real_state + shared;
-    nominal[static_cast<std::size_t>(n)] = r.nominal_state + shared;
+    // The totals the controllers weigh: S^real with the likelihood ratio of the mean u + k, the
+    // nominal open-loop cost with that of u (not rebuilt with a shared term).
+    real[static_cast<std::size_t>(n)] = r.real;
+    nominal[static_cast<std::size_t>(n)] = r.nominal_open_loop;
+    gaps[static_cast<std::size_t>(n)] = r.likelihood_ratio_gap;
   }
   const double F_real = free_energy(real.data(), s.samples, s.lambda).value;
   const double F_nom = free_energy(nominal.data(), s.samples, s.lambda).value;
-  o.free_energy_holds = F_real <= F_nom + growth * d_metric + 1e-9;
+  const double g_lr = weighted_likelihood_ratio_gap(nominal.data(), gaps.data(), s.samples, s.lambda);
+  o.free_energy_holds = F_real <= F_nom + growth * d_metric + g_lr + 1e-9 * (1 + std::abs(F_real));
   return o;
 }
 
@@ -222,19 +229,166 @@ TEST_CASE("Lemma 3 metric form under the CCM law: Manchester-3 with the committe
   CHECK(violations_no_sqrt > 0);
 }
 
-TEST_CASE("E_M^V: resampling errors cover the seed-to-seed spread of F_MC where the delta method understates it",
+namespace {
+
+// A law that records the (x_t, x*_t) it is evaluated at inside the rollouts (the 5-argument call of
+// evaluate_feedback, sampling.hpp) and forwards to `fb`. With one thread the controller's rollouts
+// run in sample order, so entry n T + t is rollout n's step t.
+template <class FB, int NX, int NU>
+struct RecordingFeedback {
+  using RolloutState = typename FB::RolloutState;
+  FB fb;
+  std::vector<std::pair<Vec<double, NX>, Vec<double, NX>>>* log = nullptr;
+  Vec<double, NU> operator()(int t, const Vec<double, NX>& x, const Vec<double, NX>& xn, const Vec<double, NU>& u,
+                             RolloutState& st) const {
+    log->emplace_back(x, xn);
+    return fb(t, x, xn, u, st);
+  }
+  Vec<double, NU> operator()(int t, const Vec<double, NX>& x, const Vec<double, NX>& xn, const Vec<double, NU>& u) const {
+    return fb(t, x, xn, u);
+  }
+};
+
+}  // namespace
+
+// Lemma 3 inside RMPPI's own rollouts, where the guarantee is used: Manchester-3 (state-dependent
+// metric) with the committed metric, RK4 at dt = 0.05, T = 30 (lambda T dt = 0.75: gamma^T = 0.47,
+// so contraction and its absence are far apart), sampling noise of standard deviation 2 (so the
+// nominal control u* = U_t + eps_t matters), the controller's own rollout costs and free energies,
+// and L^W over the box the rollouts actually visit. Checked per trial (x, x* apart, set with
+// set_nominal_state):
+//  (a) contraction in the rollouts: d_M(x_t, x*_t) <= gamma^t d_M(x_0, x*_0) (1 + 2%, the
+//      discrete-time slack measured below), and tight at t = T - 1 (ratio >= 0.8 somewhere);
+//  (b) per rollout, S_state(x_0) - S_state(x*_0) <= (L_phi^W gamma^T + L_q^W sum_{t=1}^T gamma^t) d_M;
+//  (c) the free energies: F_MC(x) - F_MC(x*) <= sum_n w*_n (state gap_n) + G_LR (Jensen, exact) and
+//      <= growth d_M + G_LR; and the likelihood-ratio gap is needed on some trial.
+// Each fails under a mutation (run by hand, docs/lemma3.md "Mutations"): gamma = 1 fails (a)'s
+// tightness, L^W / 4 fails (b), u* = U_t (the old rollout) fails (a), the real cost rebuilt with the
+// nominal's likelihood-ratio term fails (c)'s "needed".
+TEST_CASE("Lemma 3 in RMPPI's own rollouts: Manchester-3, CCM feedback, noise that matters", "[rmppi][lemma3][metric]") {
+  using Sys = Manchester3<double>;
+  using Model = DiscretizedSystem<Sys, RungeKutta4>;
+  using X = Vec<double, 3>;
+  const auto metric = ccm::to_polynomial_metric<double, 3, 8>(
+      ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/manchester3.json", ccm::signature_of<Sys>()));
+  ccm::CcmFeedbackSettings fs;
+  fs.saturate = false;
+  using Ccm = ccm::CcmFeedback<Sys, 8>;
+  const Ccm law(Sys{}, metric, {}, fs);
+  Model model;
+  model.dt = 0.05;
+  // CCMKIT_LEMMA3_MUTATION=gamma_one or lw_quarter runs this test with that mutation of its constants,
+  // to see it fail (docs/lemma3.md, "Mutations").
+  const char* mutation_env = std::getenv("CCMKIT_LEMMA3_MUTATION");
+  const std::string mutation = mutation_env ? mutation_env : "";
+  const double gamma = mutation == "gamma_one" ? 1.0 : ccm_metric_contraction_inputs(double(metric.lambda), model.dt).gamma;
+  // A linear cost q = a^T x (phi = q): its gradient is the same everywhere, so L^W = sup sqrt(a^T W a)
+  // varies only with W over the box, and the bound is tight along W a.
+  TestCost<3> cost;
+  cost.linear = true;
+  cost.a = X(1.0, -0.5, 0.25);
+  cost.terminal_weight = 1.0;
+  RmppiSettings<double, 1> s;
+  s.samples = 24;
+  s.horizon = 30;
+  s.lambda = 1.0;
+  s.beta = 0.0;
+  s.sigma = 4.0 * Mat<double, 1, 1>::Identity();  // eps_t standard deviation 2
+  s.control_lower = Vec<double, 1>::Constant(-1e6);
+  s.control_upper = Vec<double, 1>::Constant(1e6);
+  s.alpha = 1e12;
+  s.candidate_samples = 4;
+  s.threads = 1;
+  std::vector<std::pair<X, X>> log;
+  using Rec = RecordingFeedback<Ccm, 3, 1>;
+  std::mt19937_64 rng(31);
+  std::normal_distribution<double> G(0.0, 1.0);
+  std::uniform_real_distribution<double> U01(0.0, 1.0);
+  double worst_contraction = 0, tightest_final = 0, worst_gap = 0;
+  int lr_needed = 0;
+  const int trials = 6;
+  for (int trial = 0; trial < trials; ++trial) {
+    s.seed = static_cast<std::uint64_t>(40 + trial);
+    log.clear();
+    Rmppi<Model, TestCost<3>, FixedFeedback<Rec>> ctrl(model, cost, s, FixedFeedback<Rec>{Rec{law, &log}});
+    const X xn0(U01(rng) - 0.5, U01(rng) - 0.5, U01(rng) - 0.5);
+    X e0 = trial % 2 == 0 ? X(metric.W(xn0) * cost.a) : X(G(rng), G(rng), G(rng));  // along W grad q (tight) or random
+    if (!(e0.norm() > 1e-9)) e0 = X(1, 0, 0);
+    e0 *= (0.3 + 0.4 * U01(rng)) / e0.norm();
+    const X x0 = xn0 + e0;
+    ctrl.set_nominal_state(xn0);
+    const auto rep = ctrl.step(x0);
+    const int N = s.samples, T = s.horizon;
+    REQUIRE(log.size() == static_cast<std::size_t>(N * T));
+    const double d0 = geodesic_distance_upper(metric, law.solver(), xn0, x0);
+    // (a) contraction inside the rollouts, and the box the rollouts visit.
+    X lo = x0.cwiseMin(xn0), hi = x0.cwiseMax(xn0);
+    for (int n = 0; n < N; ++n)
+      for (int t = 0; t < T; ++t) {
+        const auto& [x, xn] = log[static_cast<std::size_t>(n * T + t)];
+        lo = lo.cwiseMin(x.cwiseMin(xn));
+        hi = hi.cwiseMax(x.cwiseMax(xn));
+        if (t == 0) continue;
+        const double ratio = geodesic_distance_upper(metric, law.solver(), xn, x) / (std::pow(gamma, t) * d0);
+        worst_contraction = std::max(worst_contraction, ratio);
+        if (t == T - 1) tightest_final = std::max(tightest_final, ratio);
+      }
+    // L^W over the visited box plus 10% of its size on each side (the last step is not in the log).
+    const X pad = 0.1 * (hi - lo) + X::Constant(0.05);
+    const X blo = (lo - pad).cwiseMax(metric.region_lower), bhi = (hi + pad).cwiseMin(metric.region_upper);
+    const auto lw = sampled_metric_lipschitz([&](const X&) { return cost.a; }, metric, blo, bhi, cost.a.norm(), 4000,
+                                             static_cast<std::uint64_t>(trial), 0.1);
+    const double lw_used = mutation == "lw_quarter" ? lw.value / 4 : lw.value;
+    const double growth = lemma3_growth_factor(lw_used, lw_used, gamma, T);
+    // (b) per rollout, with the controller's own costs.
+    const auto& aug = ctrl.last_augmented_costs();
+    std::vector<double> open(static_cast<std::size_t>(N)), state_gap(open.size());
+    for (int n = 0; n < N; ++n) {
+      const auto& a = aug[static_cast<std::size_t>(n)];
+      state_gap[static_cast<std::size_t>(n)] = a.real_state - a.nominal_state;
+      open[static_cast<std::size_t>(n)] = a.nominal_open_loop;
+      worst_gap = std::max(worst_gap, state_gap[static_cast<std::size_t>(n)] / (growth * d0));
+    }
+    // (c) the free energies the controller reports.
+    const FreeEnergy<double> fn = free_energy(open.data(), N, s.lambda);
+    double jensen = 0;
+    for (int n = 0; n < N; ++n)
+      jensen += unnormalised_weight(open[static_cast<std::size_t>(n)], fn.min_cost, s.lambda) / fn.normalizer *
+                state_gap[static_cast<std::size_t>(n)];
+    const double dF = rep.free_energy_real - rep.free_energy_nominal;
+    INFO("trial " << trial << ": d_M(x0, x*0) " << d0 << ", L^W " << lw.value << " on [" << blo.transpose() << "] x [" << bhi.transpose()
+                  << "], F(x) - F(x*) " << dF << ", Jensen state part " << jensen << ", G_LR " << rep.likelihood_ratio_gap);
+    REQUIRE(dF <= jensen + rep.likelihood_ratio_gap + 1e-9 * (1 + std::abs(dF)));
+    REQUIRE(dF <= growth * d0 + rep.likelihood_ratio_gap + 1e-9 * (1 + std::abs(dF)));
+    lr_needed += dF > jensen + 1e-9 * (1 + std::abs(dF)) ? 1 : 0;
+  }
+  INFO("worst d_M(t) / (gamma^t d_M(0)) " << worst_contraction << ", largest at t = T - 1 " << tightest_final
+                                          << ", worst state gap / bound " << worst_gap << ", trials needing G_LR " << lr_needed);
+  CHECK(worst_contraction <= 1.02);  // (a) the certificate holds in the rollouts (2%: discrete time, docs/lemma3.md)
+  CHECK(tightest_final >= 0.8);      // (a) ... and is tight: gamma = 1 would leave at most gamma^(T-1) = 0.48 of it
+  CHECK(worst_gap <= 1.0);           // (b)
+  CHECK(worst_gap > 0.3);            // (b) tight enough that L^W / 4 fails
+  CHECK(lr_needed > 0);              // (c) the likelihood-ratio gap is a real term
+}
+
+TEST_CASE("E_M^V: the 99% bootstrap error covers at its stated level where the sample sees the weights",
           "[rmppi][lemma3][free_energy]") {
-  // Three cost distributions over N = 256 rollouts: S / lambda = 1.5 x (noncentral chi-square, 30
-  // degrees of freedom), where one or two rollouts carry the weight (ESS about 1.5); Gaussian costs
-  // of standard deviation 2.5 lambda (log-normal weights, ESS about 12); 0.02 x the chi-square (even
-  // weights, ESS > 100). Over R independent seeds: the spread sd(F_MC), and the coverage = fraction
-  // of seeds with |F_MC - mean F_MC| <= E_M^V, E_M^V = 3 standard errors of each estimator.
-  const int N = 256, R = 200;
+  // Three cost distributions over N = 256 rollouts: 0.02 x (noncentral chi-square, 30 degrees of
+  // freedom) (even weights, ESS > 100); Gaussian costs of standard deviation 2.5 lambda (log-normal
+  // weights, ESS about 12); 1.5 x the chi-square (one or two rollouts carry the weight, ESS about
+  // 1.5). Over R = 300 independent seeds: coverage = fraction of seeds with |F_MC - mean F_MC| <=
+  // E_M^V, E_M^V = free_energy_bootstrap_error at level 0.99 (the programs' estimate).
+  // At a large ESS the stated level is checked statistically: a coverage of 99% gives 3 misses in
+  // expectation and P(misses >= 10) = 0.001, while the old estimate's 86% would give 42. At a small
+  // ESS no estimate from the sample alone reaches its level (the sample does not see the tail):
+  // the measured coverages are the ones docs/lemma3.md states, and the test holds them to their
+  // binomial 99% ranges.
+  const int N = 256, R = 300;
   const double lambda = 1.0;
   for (int kind = 0; kind < 3; ++kind) {
-    std::mt19937_64 rng(static_cast<std::uint64_t>(11 + kind));
+    std::mt19937_64 rng(static_cast<std::uint64_t>(21 + kind));
     std::normal_distribution<double> g(0.0, 1.0);
-    std::vector<double> F(R), e_delta(R), e_res(R), ess(R);
+    std::vector<double> F(R), e_boot(R), e_delta(R), ess(R);
     std::vector<double> costs(N);
     for (int r = 0; r < R; ++r) {
       for (auto& c : costs) {
@@ -247,67 +401,51 @@ TEST_CASE("E_M^V: resampling errors cover the seed-to-seed spread of F_MC where 
           const double z = g(rng) + 1;
           v += z * z;
         }
-        c = (kind == 0 ? 1.5 : 0.02) * v;
+        c = (kind == 0 ? 0.02 : 1.5) * v;
       }
       const auto f = free_energy(costs.data(), N, lambda);
       F[r] = f.value;
       ess[r] = f.effective_samples;
       e_delta[r] = 3 * f.std_error;
-      // The programs' estimate (free_energy_bound): the larger of jackknife and bootstrap.
-      e_res[r] = 3 * std::max(free_energy_jackknife_std_error(costs.data(), N, lambda),
-                              free_energy_bootstrap_std_error(costs.data(), N, lambda, 200, static_cast<std::uint64_t>(r)));
+      e_boot[r] = free_energy_bootstrap_error(costs.data(), N, lambda, 0.99, 500, static_cast<std::uint64_t>(r));
     }
     double mean = 0, mean_ess = 0;
     for (int r = 0; r < R; ++r) {
       mean += F[r] / R;
       mean_ess += ess[r] / R;
     }
-    double var = 0;
-    for (double v : F) var += (v - mean) * (v - mean) / (R - 1);
-    const double spread = std::sqrt(var);
-    const auto coverage = [&](const std::vector<double>& E) {
-      int in = 0;
-      for (int r = 0; r < R; ++r) in += std::abs(F[r] - mean) <= E[r] ? 1 : 0;
-      return double(in) / R;
+    const auto misses = [&](const std::vector<double>& E) {
+      int out = 0;
+      for (int r = 0; r < R; ++r) out += std::abs(F[r] - mean) <= E[r] ? 0 : 1;
+      return out;
     };
-    const auto median = [](std::vector<double> v) {
-      std::sort(v.begin(), v.end());
-      return v[v.size() / 2];
-    };
-    INFO("kind " << kind << " mean ESS " << mean_ess << " sd(F_MC) over seeds " << spread << "; median E_M^V: delta "
-                 << median(e_delta) << ", resampling " << median(e_res) << "; coverage: delta " << coverage(e_delta)
-                 << ", resampling " << coverage(e_res));
-    if (kind == 0) {  // few effective samples: the delta method's 3 lambda sqrt(1/ESS - 1/N) < 3 lambda
-      REQUIRE(mean_ess < 3);
-      CHECK(median(e_delta) < spread);           // the old estimate is below even one spread ...
-      CHECK(median(e_res) > 1.5 * spread);       // ... the new one well above it
-      CHECK(coverage(e_delta) < 0.6);
-      CHECK(coverage(e_res) > coverage(e_delta) + 0.3);
-      CHECK(coverage(e_res) >= 0.8);             // measured 0.875: still short of 3-sigma coverage
+    INFO("kind " << kind << " mean ESS " << mean_ess << "; misses of " << R << ": bootstrap 99% " << misses(e_boot)
+                 << ", delta 3 sigma " << misses(e_delta));
+    if (kind == 0) {
+      REQUIRE(mean_ess > 100);
+      CHECK(misses(e_boot) <= 9);  // consistent with 99%, not with 95% (15 expected) or 86%
     } else if (kind == 1) {
       REQUIRE(mean_ess > 5);
       REQUIRE(mean_ess < 30);
-      // Heavy-tailed weights: the sample misses the tail, and every estimate from it understates a
-      // little (measured: sd 0.53, median E_M^V / 3 delta 0.32, resampling 0.36; coverage 0.92 and
-      // 0.93). The resampling estimate is the larger and covers at least as often.
-      CHECK(median(e_res) > median(e_delta));
-      CHECK(coverage(e_res) >= 0.9);
-      CHECK(coverage(e_res) >= coverage(e_delta));
+      CHECK(misses(e_boot) >= 12);  // measured 90% coverage (30 misses): stated as such, not as 99%
+      CHECK(misses(e_boot) <= 50);
     } else {
-      REQUIRE(mean_ess > 100);
-      CHECK(coverage(e_delta) >= 0.95);  // at a large ESS both cover ...
-      CHECK(coverage(e_res) >= 0.95);
-      CHECK(median(e_res) < 1.3 * median(e_delta));  // ... and the resampling error is not much larger
+      REQUIRE(mean_ess < 3);
+      CHECK(misses(e_boot) >= 20);  // measured 87% coverage (39 misses)
+      CHECK(misses(e_boot) <= 62);
+      CHECK(misses(e_delta) > misses(e_boot) + 60);  // the delta method (at most 3 lambda) covers far less
     }
   }
   const double two[2] = {1.0, 2.0};
+  CHECK_THROWS_WITH(free_energy_bootstrap_error(two, 1, 1.0, 0.99), Catch::Matchers::Contains("n = 1"));
+  CHECK_THROWS_WITH(free_energy_bootstrap_error(two, 2, 1.0, 1.5), Catch::Matchers::Contains("level = 1.5"));
   CHECK_THROWS_WITH(free_energy_jackknife_std_error(two, 1, 1.0), Catch::Matchers::Contains("n = 1"));
   CHECK_THROWS_WITH(free_energy_bootstrap_std_error(two, 2, 1.0, 1), Catch::Matchers::Contains("resamples = 1"));
   // Deterministic for a seed.
-  CHECK(free_energy_bootstrap_std_error(two, 2, 1.0, 50, 3) == free_energy_bootstrap_std_error(two, 2, 1.0, 50, 3));
+  CHECK(free_energy_bootstrap_error(two, 2, 1.0, 0.9, 50, 3) == free_energy_bootstrap_error(two, 2, 1.0, 0.9, 50, 3));
 }
 
-TEST_CASE("Lemma 3 helpers: singular value, worst-case rate, analytic L^W, lemma3_bound = lemma3_terms", "[rmppi][lemma3]") {
+TEST_CASE("Lemma 3 helpers: singular value, sampled rate, analytic L^W, lemma3_bound = lemma3_terms", "[rmppi][lemma3]") {
   std::mt19937_64 rng(5);
   std::normal_distribution<double> G(0.0, 1.0);
   for (int k = 0; k < 50; ++k) {
@@ -321,9 +459,9 @@ TEST_CASE("Lemma 3 helpers: singular value, worst-case rate, analytic L^W, lemma
   const std::vector<Vec<double, 2>> xs(4, Vec<double, 2>::Zero()), us(3, Vec<double, 2>::Zero());
   for (double k : {2.0, 25.0}) {
     const std::vector<Mat<double, 2, 2>> K(3, -k * Mat<double, 2, 2>::Identity());
-    CHECK(closed_loop_worst_case_rate(lin, xs, us, K, Vec<double, 2>(0.1, 0), 0.1, 3, 1) == Approx(std::abs(1 - 0.1 * k)));
+    CHECK(closed_loop_sampled_rate(lin, xs, us, K, Vec<double, 2>(0.1, 0), 0.1, 3, 1) == Approx(std::abs(1 - 0.1 * k)));
   }
-  CHECK_THROWS_WITH(closed_loop_worst_case_rate(lin, xs, std::vector<Vec<double, 2>>{}, std::vector<Mat<double, 2, 2>>{},
+  CHECK_THROWS_WITH(closed_loop_sampled_rate(lin, xs, std::vector<Vec<double, 2>>{}, std::vector<Mat<double, 2, 2>>{},
                                                 Vec<double, 2>::Zero(), 0.0, 1, 1),
                     Catch::Matchers::Contains("expected T + 1"));
   // Quadratic cost with constant W: the vertex maximum is the supremum (dense sampling never exceeds it).
@@ -377,4 +515,23 @@ TEST_CASE("Lemma 3 helpers: singular value, worst-case rate, analytic L^W, lemma
   CHECK(b.rhs == Approx(t.rhs).epsilon(1e-14));
   CHECK(b.rhs_proof == Approx(t.rhs_proof).epsilon(1e-14));
   CHECK_THROWS_WITH(lemma3_bound(1.0, 0.0, 0.0, -1.0, 1.0, 0.0, 0.0), Catch::Matchers::Contains("mc_error"));
+  // The two-report form: E_M^V and G_LR of the next report (the step that estimates F_MC(x_1)).
+  StepReport<double, 4, 2> next = rep;
+  next.likelihood_ratio_gap = 2.5;
+  next.std_error_real = 0.4;
+  next.std_error_nominal = 0.1;
+  Lemma3Settings<double> l = s.lemma3;
+  l.mc_error_bound = -1;  // from the reports' standard errors
+  const auto t2 = lemma3_terms(l, rep, next);
+  const auto b2 = lemma3_bound(s.alpha, 12.0, 15.0, l.mc_error_sigmas * 0.4, growth, (model.step(x, u) - x).norm(),
+                               (xn - x).norm(), 0.0, 2.5);
+  CHECK(t2.likelihood_ratio_gap == 2.5);
+  CHECK(t2.rhs == Approx(b2.rhs).epsilon(1e-14));
+  CHECK(t2.rhs_proof == Approx(b2.rhs_proof).epsilon(1e-14));
+  next.likelihood_ratio_gap = std::nan("");
+  CHECK_THROWS_WITH(lemma3_terms(l, rep, next), Catch::Matchers::Contains("likelihood_ratio_gap"));
+  // The growth factor's sum runs over t = 1..T (costs after each step): closed form at gamma = 0.5, T = 3.
+  CHECK(lemma3_growth_factor(2.0, 1.0, 0.5, 3) == Approx(2.0 * 0.125 + (0.5 + 0.25 + 0.125)).epsilon(1e-15));
+  CHECK(lemma3_growth_factor(2.0, 1.0, 1.0, 3) == Approx(2.0 + 3.0).epsilon(1e-15));
+  CHECK(lemma3_growth_factor(0.0, 1.0, 2.0, 3) == Approx(2.0 + 4.0 + 8.0).epsilon(1e-15));
 }

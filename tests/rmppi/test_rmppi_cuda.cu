@@ -185,14 +185,26 @@ IlqgTrackingFeedback<Model> ilqg_provider(const Model& model, double q, double r
 // ---- comparisons ----------------------------------------------------------------------------
 
 auto compare_rmppi = [](auto& cpu, auto& gpu, Worst& w) {
-  std::vector<double> real, nom, open;
+  std::vector<double> real, nom, open, gap;
   for (const auto& a : cpu.last_augmented_costs()) {
     real.push_back(a.real);
     nom.push_back(a.nominal);
     open.push_back(a.nominal_open_loop);
+    gap.push_back(a.likelihood_ratio_gap);
   }
+  // The likelihood-ratio gaps are differences of cost sums: compared in absolute terms, relative to
+  // the costs they are part of (Lemma 3's G_LR; the same weighted_likelihood_ratio_gap on both).
+  double gap_err = 0, cost_scale = 1;
+  const auto gg = gpu.last_likelihood_ratio_gaps();
+  for (std::size_t n = 0; n < gap.size(); ++n) {
+    cost_scale = std::max(cost_scale, std::abs(real[n]));
+    gap_err = std::max(gap_err, std::abs(double(gg[n]) - gap[n]));
+  }
+  const double gpu_weighted_gap = double(gpu.last_likelihood_ratio_gap());
+  const double cpu_weighted_gap = weighted_likelihood_ratio_gap(open.data(), gap.data(), int(gap.size()), double(cpu.settings().lambda));
   w.costs = std::max({w.costs, rel_err(gpu.last_real_costs(), real), rel_err(gpu.last_nominal_costs(), nom),
-                         rel_err(gpu.last_open_loop_costs(), open)});
+                         rel_err(gpu.last_open_loop_costs(), open), gap_err / cost_scale,
+                         std::abs(gpu_weighted_gap - cpu_weighted_gap) / cost_scale});
   w.weights = std::max(w.weights, rel_err(gpu.last_weights(), cpu.last_weights()));  // nominal (mixed) weights
   const auto& p = cpu.last_propagation();
   if (!p.free_energies.empty()) {

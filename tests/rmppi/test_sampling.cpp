@@ -337,6 +337,69 @@ TEST_CASE("scalar_cast copies every field of the settings into another scalar", 
 }
 
 namespace {
+// Records the nominal control the rollout passes to the law, and returns a fixed k.
+struct NominalControlProbe {
+  std::vector<Control2>* seen = nullptr;
+  Control2 k = Control2(0.25, -0.5);
+  Control2 operator()(int, const State4&, const State4&, const Control2& u_nom) const {
+    seen->push_back(u_nom);
+    return k;
+  }
+};
+}  // namespace
+
+TEST_CASE("Algorithm 2: the feedback gets the nominal system's applied control u* = clamp(U_t + eps_t)", "[rmppi][lemma3]") {
+  // The CCM law's first variation uses u* at both ends of the geodesic: with U_t in its place the
+  // energy-rate condition is evaluated for another nominal motion (docs/lemma3.md). The real system
+  // applies clamp(u* + k).
+  const DIModel model = di_model(0.05);
+  QuadraticTrackingCost<double, 4> cost;
+  Settings<double, 2> s;
+  s.sigma = 2.0 * Mat<double, 2, 2>::Identity();
+  s.control_lower = Vec<double, 2>::Constant(-1.0);
+  s.control_upper = Vec<double, 2>::Constant(1.5);
+  const auto c = detail::make_constants(model, s);
+  std::vector<Control2> seen;
+  const NominalControlProbe fb{&seen};
+  std::mt19937_64 rng(9);
+  std::normal_distribution<double> g(0, 1);
+  const int T = 10;
+  std::vector<Control2> U(T), eps(T);
+  for (auto& u : U) u = Control2(g(rng), g(rng));
+  const State4 x0(0.1, 0.2, 0.3, 0.4), xn0(0.0, 0.1, 0.0, 0.2);
+  const auto r = augmented_rollout(model, cost, fb, c, x0, xn0, U.data(), T, 3, eps.data());
+  REQUIRE(seen.size() == static_cast<std::size_t>(T));
+  State4 x = x0, xn = xn0;
+  int clamped = 0;
+  for (int t = 0; t < T; ++t) {
+    const Control2 v = U[t] + eps[t];
+    const Control2 u_star = v.cwiseMax(s.control_lower).cwiseMin(s.control_upper);
+    clamped += (u_star - v).norm() > 0 ? 1 : 0;
+    CHECK((seen[static_cast<std::size_t>(t)] - u_star).norm() < 1e-15);
+    x = model.step(x, Control2((u_star + fb.k).cwiseMax(s.control_lower).cwiseMin(s.control_upper)));
+    xn = model.step(xn, u_star);
+  }
+  CHECK(clamped > 0);  // the box was reached, so u* differs from U_t + eps_t somewhere
+  // The rollout's state costs are those of the real and nominal systems driven by these inputs.
+  double real_state = 0, nominal_state = 0;
+  {
+    State4 a = x0, b = xn0;
+    for (int t = 0; t < T; ++t) {
+      const Control2 u_star = Control2(U[t] + eps[t]).cwiseMax(s.control_lower).cwiseMin(s.control_upper);
+      a = model.step(a, Control2((u_star + fb.k).cwiseMax(s.control_lower).cwiseMin(s.control_upper)));
+      b = model.step(b, u_star);
+      real_state += cost.running(a, t + 1);
+      nominal_state += cost.running(b, t + 1);
+    }
+    real_state += cost.terminal(a);
+    nominal_state += cost.terminal(b);
+  }
+  CHECK(r.real_state == Approx(real_state).epsilon(1e-12));
+  CHECK(r.nominal_state == Approx(nominal_state).epsilon(1e-12));
+  CHECK((x - xn).norm() > 0);
+}
+
+namespace {
 // x_{t+1} = x_t + dt u in the plane, unbounded controls: with k = -(1 - gamma)/dt (x - x*) the
 // tracking error obeys e_{t+1} = gamma e_t exactly, the exponential-tracking assumption of Lemma 3
 // with c = 1.
@@ -372,15 +435,17 @@ TEST_CASE("Lemma 3 core: F(x_0) <= F(x*_0) + (L_phi gamma^T + L_q sum gamma^t) |
           "[rmppi][lemma3]") {
   // The proof's first step (eq. real_nominal_FE) as a property over random Lipschitz costs, states,
   // rates and horizons: per rollout S(V, x_0) <= S(V, x*_0) + delta_1, hence the same for the
-  // Monte-Carlo free energies that share the likelihood-ratio term. delta_1 uses lemma3_terms'
-  // growth factor, so a wrong gamma power or geometric sum fails here. For a linear cost along e_0
-  // the per-rollout gap is exact: with q after every step (t = 1..T) it is
-  // (L_q sum_{t=1..T} gamma^t + L_phi gamma^T) ||e_0||, which is the growth factor minus L_q (1 - gamma^T) ||e_0||.
+  // Monte-Carlo free energies of the state costs; the controllers' estimates (whose likelihood-ratio
+  // terms differ) need the measured gap G_LR on top. delta_1 uses lemma3_terms' growth factor, so a
+  // wrong gamma power or geometric sum fails here. For a linear cost along e_0 the per-rollout gap
+  // is exact: with q after every step (t = 1..T) it is (L_q sum_{t=1..T} gamma^t + L_phi gamma^T) ||e_0||,
+  // which is the growth factor.
   const PlanarSingleIntegrator model;
   static_assert(RolloutModel<PlanarSingleIntegrator>);
   std::mt19937_64 rng(31);
   std::uniform_real_distribution<double> U(0.0, 1.0);
   std::normal_distribution<double> G(0.0, 1.0);
+  int lr_term_needed = 0;
   for (int trial = 0; trial < 60; ++trial) {
     const bool linear = trial % 2 == 1;
     Settings<double, 2> s;
@@ -413,8 +478,13 @@ TEST_CASE("Lemma 3 core: F(x_0) <= F(x*_0) + (L_phi gamma^T + L_q sum gamma^t) |
     const double gT = std::pow(gamma, s.horizon);
     const double exact_gap = (cost.w_q * gamma * (1 - gT) / (1 - gamma) + cost.w_phi * gT) * e0;
     std::vector<double> real(static_cast<std::size_t>(s.samples)), nominal(real.size());
+    std::vector<double> real_total(real.size()), nominal_total(real.size()), lr_gap(real.size());
     for (int n = 0; n < s.samples; ++n) {
       const auto r = augmented_rollout(model, cost, fb, c, x0, xn0, Useq.data(), s.horizon, n, nullptr);
+      real_total[static_cast<std::size_t>(n)] = r.real;
+      nominal_total[static_cast<std::size_t>(n)] = r.nominal_open_loop;
+      lr_gap[static_cast<std::size_t>(n)] = r.likelihood_ratio_gap;
+      REQUIRE(r.likelihood_ratio_gap == Approx((r.real - r.real_state) - (r.nominal_open_loop - r.nominal_state)).margin(1e-9));
       REQUIRE(r.real_state - r.nominal_state <= delta1 * (1 + 1e-12) + 1e-12);
       if (linear) REQUIRE(r.real_state - r.nominal_state == Approx(exact_gap).epsilon(1e-9));
       // ||e_t|| / ||e_0|| = gamma^t; e_t = x_t - x*_t loses digits to cancellation as gamma^t falls,
@@ -428,12 +498,23 @@ TEST_CASE("Lemma 3 core: F(x_0) <= F(x*_0) + (L_phi gamma^T + L_q sum gamma^t) |
     const double F_nom = free_energy(nominal.data(), s.samples, s.lambda).value;
     INFO("trial " << trial << " T " << s.horizon << " gamma " << gamma);
     REQUIRE(F_real <= F_nom + delta1 * (1 + 1e-12) + 1e-9);
+    // The estimates the controllers form: S^real carries the likelihood ratio of the mean u + k, the
+    // nominal open-loop cost that of u. Their difference is bounded by delta_1 plus the weighted
+    // likelihood-ratio gap (Jensen, docs/lemma3.md Step 4), and not by delta_1 alone.
+    const double F_real_total = free_energy(real_total.data(), s.samples, s.lambda).value;
+    const double F_nom_total = free_energy(nominal_total.data(), s.samples, s.lambda).value;
+    const double g_lr = weighted_likelihood_ratio_gap(nominal_total.data(), lr_gap.data(), s.samples, s.lambda);
+    REQUIRE(F_real_total <= F_nom_total + delta1 * (1 + 1e-12) + g_lr + 1e-9 * (1 + std::abs(F_real_total)));
+    lr_term_needed += F_real_total > F_nom_total + delta1 * (1 + 1e-12) + 1e-9 ? 1 : 0;
     if (linear) {
-      // every rollout has the same gap, so the free energies differ by exactly that gap
+      // every rollout has the same gap, so the free energies differ by exactly that gap, and with q
+      // after every step the growth factor is exact
       REQUIRE(F_real - F_nom == Approx(exact_gap).epsilon(1e-8));
-      REQUIRE(delta1 - exact_gap == Approx(cost.w_q * (1 - gT) * e0).epsilon(1e-9));
+      REQUIRE(delta1 == Approx(exact_gap).epsilon(1e-9));
     }
   }
+  INFO("trials where F_MC(x) - F_MC(x*) exceeded delta_1 (the likelihood-ratio gap was needed): " << lr_term_needed);
+  CHECK(lr_term_needed > 0);
 }
 
 TEST_CASE("Step phases shared by both back ends: shift, nominal trajectory, Tube-MPPI reset rule", "[rmppi][phases]") {

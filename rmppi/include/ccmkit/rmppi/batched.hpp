@@ -344,7 +344,7 @@ struct SimdRollouts {
     aug.resize(static_cast<std::size_t>(N));
     for_each_block(pool, nb, [&](int k, int b) {
       std::vector<Vec<L, NU>>& eps = noise_buffer<L, NU>(T);
-      alignas(64) S f[7][W];
+      alignas(64) S f[8][W];
       const int first = b * W, valid = std::min(W, N - first);
       block_noise(cl, first, T, eps.data());
       const AugmentedCosts<L> r =
@@ -356,6 +356,7 @@ struct SimdRollouts {
       r.nominal.store_aligned(f[4]);
       r.nominal_open_loop.store_aligned(f[5]);
       r.contraction.store_aligned(f[6]);
+      r.likelihood_ratio_gap.store_aligned(f[7]);
       for (int j = 0; j < valid; ++j) {
         AugmentedCosts<S>& a = aug[static_cast<std::size_t>(first + j)];
         a.nominal_state = f[0][j];
@@ -365,6 +366,7 @@ struct SimdRollouts {
         a.nominal = f[4][j];
         a.nominal_open_loop = f[5][j];
         a.contraction = f[6][j];
+        a.likelihood_ratio_gap = f[7][j];
       }
       acc_nom[static_cast<std::size_t>(k)].add(r.nominal, valid, eps.data(), c.lambda);
       acc_real[static_cast<std::size_t>(k)].add(r.real, valid, eps.data(), c.lambda);

@@ -520,6 +520,9 @@ template <class S, int NX, int NU>
 struct NominalPropagation {
   std::vector<Vec<S, NX>> candidates;    ///< p_0 = x*_{t-1}, p_h = x*_t (h = (R-1)/2), p_{R-1} = x_t
   std::vector<S> free_energies;          ///< F_i from candidate_samples rollouts each
+  /// The candidates' rollout costs, candidate i's in [i Nc, (i + 1) Nc): Lemma 3's Monte-Carlo error
+  /// of the chosen candidate's estimate is measured from them (docs/lemma3.md, E_M^V).
+  std::vector<S> candidate_costs;
   int chosen = 0;                        ///< a (least F_i when no candidate has F_i <= alpha)
   Vec<S, NX> x_nominal = Vec<S, NX>::Zero();  ///< p_a
   std::vector<Vec<S, NU>> sequence;      ///< U^a (shifted for a > 0)
@@ -608,6 +611,7 @@ class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>
     p.chosen = choose_nominal_candidate(p.free_energies.data(), R, this->settings_.alpha, x_nom_, x_prop, x);
     p.x_nominal = p.candidates[static_cast<std::size_t>(p.chosen)];
     p.sequence = p.chosen == 0 ? this->U_ : shifted;
+    p.candidate_costs = std::move(costs);
     return p;
   }
 
@@ -696,6 +700,9 @@ class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>
     r.x_nominal = xn;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_nom_mixed.effective_samples, f_nom.value,
                     gamma_next, r);
+    gap_.resize(N_);
+    for (std::size_t n = 0; n < N_; ++n) gap_[n] = aug_scratch_[n].likelihood_ratio_gap;
+    r.likelihood_ratio_gap = weighted_likelihood_ratio_gap(nom_open_.data(), gap_.data(), this->N(), lambda);
     detail::require_finite_result(r.u_applied, "applied control");
     detail::require_finite_result(Vec<S, 1>::Constant(r.step_distance), "Lemma 3's D_F (model step at the measured state)");
     Base::require_finite_sequence(s.U, "updated control");
@@ -721,7 +728,7 @@ class Rmppi : public SamplerCore<M, C, RmppiSettings<typename M::Scalar, M::kNU>
   State x_nom_ = State::Zero();
   bool initialised_ = false, skip_propagation_ = false;
   std::vector<AugmentedCosts<S>> aug_, aug_scratch_;
-  std::vector<S> real_, nom_, nom_open_;  // per-step temporaries (no accessor)
+  std::vector<S> real_, nom_, nom_open_, gap_;  // per-step temporaries (no accessor)
   std::vector<State> xs_nom_, xs_scratch_;
   std::vector<Control> u_start_;  // the sequence this step samples around (scratch)
   Propagation prop_, prop_scratch_;

@@ -7,7 +7,8 @@
 //  - lemma3_growth_factor / lemma3_bound: the bound from its constants and the two distances of
 //    D_F, the same formula for the Euclidean form (distances ||.||) and the metric form (geodesic
 //    distances d_M, lemma3_metric.hpp);
-//  - closed_loop_worst_case_rate: a worst-case per-step rate of a gain-scheduled (iLQG) loop;
+//  - closed_loop_sampled_rate: a sampled (lower) estimate of the worst-case per-step rate of a
+//    gain-scheduled (iLQG) loop;
 //  - free_energy_jackknife_std_error / free_energy_bootstrap_std_error: resampling estimates of the
 //    Monte-Carlo error of F_MC that do not collapse at a small effective sample size as the
 //    delta-method standard error (FreeEnergy::std_error <= lambda) does.
@@ -27,6 +28,24 @@
 #include "ccmkit/systems/config.hpp"
 
 namespace ccmkit::rmppi {
+
+/// The growth factor c (L_phi gamma^T + L_q sum_{t=1}^{T} gamma^t) of Lemma 3 (any gamma > 0;
+/// gamma > 1 is allowed: a rate without contraction makes the sum grow geometrically).
+///
+/// The sum runs over t = 1..T because ccmkit's path cost charges q after every step, S = sum_{t=1}^{T}
+/// q(x_t) + phi(x_T) (costs.hpp), and e_t obeys ||e_t|| <= c gamma^t ||e_0||. The paper writes
+/// (1 - gamma^T) / (1 - gamma) = sum_{t=0}^{T-1} gamma^t (a cost charged before each step). For
+/// gamma < 1 the paper's sum is the larger (by 1 - gamma^T), for gamma > 1 it is smaller by the factor
+/// gamma and would understate the bound: the derivation's sum is used (docs/lemma3.md).
+template <class S>
+CCMKIT_HD S lemma3_growth_factor(S lipschitz_terminal, S lipschitz_running, S gamma, int horizon, S tracking_constant = S(1)) {
+  using std::abs;
+  using std::pow;
+  const S gT = pow(gamma, S(horizon));
+  if (!(gT < S(1e300)) && gamma > S(1)) return S(INFINITY);  // an expanding rate too large to sum: no bound
+  const S geometric = abs(gamma - S(1)) < S(1e-12) ? S(horizon) : gamma * (S(1) - gT) / (S(1) - gamma);
+  return tracking_constant * (lipschitz_terminal * gT + lipschitz_running * geometric);
+}
 
 /// Lemma 3's right-hand sides (step_report.hpp, Lemma3Terms) for one step report and the inputs
 /// `l` (validated by the caller): the one implementation used for the CPU and GPU controllers.
@@ -49,13 +68,35 @@ Lemma3Terms<S> lemma3_terms(const Lemma3Settings<S>& l, const StepReport<S, NX, 
   r.mc_error_bound = l.mc_error_bound >= S(0) ? l.mc_error_bound
                                               : l.mc_error_sigmas * std::max(rep.std_error_real, rep.std_error_nominal);
   r.gamma = gamma;
-  const S gT = std::pow(gamma, S(T));
-  const S geometric = std::abs(gamma - S(1)) < S(1e-12) ? S(T) : (S(1) - gT) / (S(1) - gamma);
-  r.growth_factor = l.tracking_constant * (l.lipschitz_terminal * gT + l.lipschitz_running * geometric);
+  r.growth_factor = lemma3_growth_factor(l.lipschitz_terminal, l.lipschitz_running, gamma, T, l.tracking_constant);
   r.d_f = rep.step_distance + rep.tracking_distance;
   const S common = S(2) * r.mc_error_bound + r.growth_factor * (r.d_f + l.disturbance_bound);
   r.rhs = r.alpha_minus_free_energy_nominal + common;
   r.rhs_proof = r.alpha_minus_free_energy_real + common;
+  return r;
+}
+
+/// Lemma 3's right-hand sides for the growth from `rep` (step 0) to `next` (step 1): the terms of
+/// the one-report form with the next step's Monte-Carlo error (E_M^V bounds the estimates at step 1,
+/// unless l.mc_error_bound fixes it) and its likelihood-ratio gap G_LR added (docs/lemma3.md). Throws
+/// std::invalid_argument when next's gap is not finite (the GPU controller leaves it NaN in the
+/// report: set it from GpuRmppi::last_likelihood_ratio_gap()).
+template <class S, int NX, int NU>
+Lemma3Terms<S> lemma3_terms(const Lemma3Settings<S>& l, const StepReport<S, NX, NU>& rep, const StepReport<S, NX, NU>& next) {
+  if (!std::isfinite(double(next.likelihood_ratio_gap)))
+    throw std::invalid_argument("lemma3_terms: the next report's likelihood_ratio_gap = " +
+                                std::to_string(double(next.likelihood_ratio_gap)) +
+                                ", expected a finite value (GPU reports: set it from last_likelihood_ratio_gap())");
+  Lemma3Terms<S> r = lemma3_terms(l, rep);
+  if (!(l.mc_error_bound >= S(0))) {
+    const S e_next = l.mc_error_sigmas * std::max(next.std_error_real, next.std_error_nominal);
+    r.rhs += S(2) * (e_next - r.mc_error_bound);
+    r.rhs_proof += S(2) * (e_next - r.mc_error_bound);
+    r.mc_error_bound = e_next;
+  }
+  r.likelihood_ratio_gap = next.likelihood_ratio_gap;
+  r.rhs += r.likelihood_ratio_gap;
+  r.rhs_proof += r.likelihood_ratio_gap;
   return r;
 }
 
@@ -137,36 +178,25 @@ inline CcmContractionInputs ccm_contraction_inputs(double w_lower, double w_uppe
   return {std::exp(-lambda_ccm * dt), std::sqrt(w_upper / w_lower)};
 }
 
-/// The growth factor c (L_phi gamma^T + L_q sum_{t=0}^{T-1} gamma^t) of Lemma 3 (any gamma > 0;
-/// gamma > 1 is allowed: a rate without contraction makes the sum grow geometrically). The same
-/// formula as lemma3_terms.
-template <class S>
-CCMKIT_HD S lemma3_growth_factor(S lipschitz_terminal, S lipschitz_running, S gamma, int horizon, S tracking_constant = S(1)) {
-  using std::abs;
-  using std::pow;
-  const S gT = pow(gamma, S(horizon));
-  const S geometric = abs(gamma - S(1)) < S(1e-12) ? S(horizon) : (S(1) - gT) / (S(1) - gamma);
-  return tracking_constant * (lipschitz_terminal * gT + lipschitz_running * geometric);
-}
-
 /// One form of Lemma 3's right-hand side at one step (docs/lemma3.md).
 template <class S>
 struct Lemma3Bound {
-  S growth_factor = S(0);  ///< c (L_phi gamma^T + L_q sum_{t<T} gamma^t)
+  S growth_factor = S(0);  ///< c (L_phi gamma^T + L_q sum_{t=1}^{T} gamma^t)
   S d_f = S(0);            ///< D_F = dist(F(x_0, u), x_0) + dist(x*_0, x_0) in the form's distance
-  S rhs = S(0);            ///< (alpha - F_MC(x*_0)) + 2 E_M^V + growth (D_F + D): the statement
-  S rhs_proof = S(0);      ///< (alpha - F_MC(x_0)) + 2 E_M^V + growth (D_F + D): the proof's form
+  S rhs = S(0);            ///< (alpha - F_MC(x*_0)) + 2 E_M^V + growth (D_F + D) + G_LR: the statement
+  S rhs_proof = S(0);      ///< (alpha - F_MC(x_0)) + 2 E_M^V + growth (D_F + D) + G_LR: the proof's form
 };
 
 /// Lemma 3's right-hand sides from the free-energy estimates, the Monte-Carlo error E_M^V, the growth
 /// factor and the two distances of D_F, dist_step = dist(F(x_0, u), x_0) and dist_track =
-/// dist(x*_0, x_0), and the disturbance bound in the same distance. In the Euclidean form the
-/// distances are norms (lemma3_terms); in the metric form they are geodesic distances and the
-/// constants are measured in the metric (lemma3_metric.hpp). Throws std::invalid_argument on a
-/// negative or NaN distance, error or disturbance.
+/// dist(x*_0, x_0), the disturbance bound in the same distance, and the measured likelihood-ratio
+/// gap G_LR of the step that estimates F_MC(x_1) (StepReport::likelihood_ratio_gap of that step).
+/// In the Euclidean form the distances are norms (lemma3_terms); in the metric form they are
+/// geodesic distances and the constants are measured in the metric (lemma3_metric.hpp). Throws
+/// std::invalid_argument on a negative or NaN distance, error or disturbance, or a NaN gap.
 template <class S>
 Lemma3Bound<S> lemma3_bound(S alpha, S free_energy_nominal, S free_energy_real, S mc_error, S growth_factor, S dist_step,
-                            S dist_track, S disturbance = S(0)) {
+                            S dist_track, S disturbance = S(0), S likelihood_ratio_gap = S(0)) {
   const auto nonneg = [](S v, const char* what) {
     if (!(v >= S(0)))
       throw std::invalid_argument(std::string("lemma3_bound: ") + what + " = " + std::to_string(double(v)) + ", expected >= 0");
@@ -176,10 +206,11 @@ Lemma3Bound<S> lemma3_bound(S alpha, S free_energy_nominal, S free_energy_real, 
   nonneg(dist_track, "dist_track");
   nonneg(disturbance, "disturbance");
   if (std::isnan(double(growth_factor))) throw std::invalid_argument("lemma3_bound: growth_factor is NaN");
+  if (std::isnan(double(likelihood_ratio_gap))) throw std::invalid_argument("lemma3_bound: likelihood_ratio_gap is NaN");
   Lemma3Bound<S> b;
   b.growth_factor = growth_factor;
   b.d_f = dist_step + dist_track;
-  const S common = S(2) * mc_error + growth_factor * (b.d_f + disturbance);
+  const S common = S(2) * mc_error + growth_factor * (b.d_f + disturbance) + likelihood_ratio_gap;
   b.rhs = (alpha - free_energy_nominal) + common;
   b.rhs_proof = (alpha - free_energy_real) + common;
   return b;
@@ -222,27 +253,33 @@ CCMKIT_HD T largest_singular_value(const Mat<T, N, N>& A) {
   return sqrt(m);
 }
 
-/// A worst-case per-step rate of a gain-scheduled loop u_t = u*_t + K_t (x - x*_t) (iLQG): the
-/// largest ||A_t(x) + B_t(x) K_t||_2 of the model's one-step Jacobians (for forward Euler
-/// I + dt (A(x) + B(x) K_t)) over the nominal states x*_t, t < T, and `samples_per_step` states
-/// x*_t + e per step, e drawn uniformly from the ball of radius `radius` (seeded, deterministic)
-/// plus e = +-e0 (the current tracking error; radius = ||e0|| in the programs). It may exceed 1. It
-/// is no guarantee: the loop's true worst case is over every state the error can reach, and the
-/// controls are clamped. xs: T+1 states, us and K: T entries.
+/// A SAMPLED estimate of the worst-case per-step rate of a gain-scheduled loop
+/// u_t = u*_t + K_t (x - x*_t) (iLQG): the largest ||A_t(x) + B_t(x) K_t||_2 of the model's one-step
+/// Jacobians (for forward Euler I + dt (A(x) + B(x) K_t)) over the nominal states x*_t, t < T, the
+/// states x*_t +- e0 r_t / ||e0|| and `samples_per_step` states x*_t + e per step, e uniform in the
+/// ball of radius r_t (seeded, deterministic). The radius follows the tube the error can occupy
+/// under the rates found so far: r_0 = radius and r_{t+1} = r_t max(1, g_t) with g_t the largest rate
+/// at step t, so a loop that expands is probed where its error goes; it stops growing at
+/// 100 radius (beyond that the linearisation says nothing the bound could use).
+///
+/// It is a LOWER estimate of the true worst case (the supremum over every state the error can
+/// reach), not a bound: it is reported as a sampled rate and carries no guarantee. Clamped controls
+/// are not modelled. It may exceed 1 (then the geometric sum of Lemma 3 grows). xs: T+1 states
+/// (the trajectory the gains were computed along), us and K: T entries.
 template <class Model, class Gain>
-typename Model::Scalar closed_loop_worst_case_rate(const Model& model, const std::vector<typename Model::State>& xs,
-                                                   const std::vector<typename Model::Control>& us, const std::vector<Gain>& K,
-                                                   const typename Model::State& e0, typename Model::Scalar radius,
-                                                   int samples_per_step, std::uint64_t seed) {
+typename Model::Scalar closed_loop_sampled_rate(const Model& model, const std::vector<typename Model::State>& xs,
+                                                const std::vector<typename Model::Control>& us, const std::vector<Gain>& K,
+                                                const typename Model::State& e0, typename Model::Scalar radius,
+                                                int samples_per_step, std::uint64_t seed) {
   using S = typename Model::Scalar;
   using State = typename Model::State;
   constexpr int NX = Model::kNX;
   if (us.empty() || K.size() < us.size() || xs.size() < us.size())
-    throw std::invalid_argument("closed_loop_worst_case_rate: got " + std::to_string(xs.size()) + " states, " +
+    throw std::invalid_argument("closed_loop_sampled_rate: got " + std::to_string(xs.size()) + " states, " +
                                 std::to_string(us.size()) + " controls and " + std::to_string(K.size()) +
                                 " gains, expected T + 1, T >= 1 and T");
   if (!(radius >= S(0)) || samples_per_step < 0)
-    throw std::invalid_argument("closed_loop_worst_case_rate: radius = " + std::to_string(double(radius)) +
+    throw std::invalid_argument("closed_loop_sampled_rate: radius = " + std::to_string(double(radius)) +
                                 ", samples_per_step = " + std::to_string(samples_per_step) + ", expected >= 0 both");
   std::mt19937_64 rng(seed);
   std::normal_distribution<double> G(0.0, 1.0);
@@ -254,17 +291,24 @@ typename Model::Scalar closed_loop_worst_case_rate(const Model& model, const std
     const S g = largest_singular_value<S, NX>(Acl);
     if (g == g && g > worst) worst = g;
   };
+  const S n0 = e0.norm();
+  S r_t = radius;
   for (std::size_t t = 0; t < us.size(); ++t) {
+    const S before = worst;
+    worst = S(0);  // the largest rate at step t
+    const State e_t = n0 > S(0) ? State(e0 * (r_t / n0)) : State(State::Zero());
     at(t, State::Zero());
-    at(t, e0);
-    at(t, State(-e0));
+    at(t, e_t);
+    at(t, State(-e_t));
     for (int k = 0; k < samples_per_step; ++k) {
       State d;
       for (int i = 0; i < NX; ++i) d(i) = S(G(rng));
       const S n = d.norm();
       if (!(n > S(0))) continue;
-      at(t, State(d * (radius * S(std::pow(U(rng), 1.0 / NX)) / n)));
+      at(t, State(d * (r_t * S(std::pow(U(rng), 1.0 / NX)) / n)));
     }
+    r_t = std::min(r_t * std::max(S(1), worst), S(100) * radius);
+    worst = std::max(worst, before);
   }
   return worst;
 }
@@ -354,6 +398,47 @@ S free_energy_bootstrap_std_error(const S* costs, int n, S lambda, int resamples
   const double mean = sum / resamples;
   const double var = (sum2 - resamples * mean * mean) / (resamples - 1);
   return S(std::sqrt(var > 0 ? var : 0));
+}
+
+/// Lemma 3's E_M^V at a stated confidence level: the `level` quantile of |F*_b - F_MC| over
+/// `resamples` bootstrap resamples F*_b of the n costs (each re-baselined at its own best cost;
+/// std::mt19937_64 seeded with `seed`: deterministic), times `inflation`. A percentile of the
+/// resampled deviations instead of a multiple of a standard error: at a small effective sample size
+/// the deviations are far from Gaussian (a resample that omits the best rollout, which happens with
+/// probability (1 - 1/n)^n ~ 37%, moves F_MC by about the gap to the second best), and a multiple
+/// of the standard deviation then covers much less than its Gaussian level (docs/lemma3.md measures
+/// both). Throws std::invalid_argument unless 0 < level < 1, resamples >= 2, inflation > 0.
+template <class S>
+S free_energy_bootstrap_error(const S* costs, int n, S lambda, double level, int resamples = 1000, std::uint64_t seed = 0,
+                              double inflation = 1.0) {
+  if (!(level > 0 && level < 1) || resamples < 2 || !(inflation > 0))
+    throw std::invalid_argument("free_energy_bootstrap_error: level = " + std::to_string(level) + ", resamples = " +
+                                std::to_string(resamples) + ", inflation = " + std::to_string(inflation) +
+                                ", expected 0 < level < 1, resamples >= 2 and inflation > 0");
+  if (n < 2 || !(lambda > S(0)))
+    throw std::invalid_argument("free_energy_bootstrap_error: n = " + std::to_string(n) + ", lambda = " +
+                                std::to_string(double(lambda)) + ", expected n >= 2 and lambda > 0");
+  std::vector<double> c(static_cast<std::size_t>(n));
+  for (int i = 0; i < n; ++i) c[static_cast<std::size_t>(i)] = double(sanitized_cost(costs[i]));
+  const double l = double(lambda);
+  const auto F_of = [&](const std::vector<double>& v) {
+    double m = 1e308;
+    for (double x : v) m = std::min(m, x);
+    double eta = 0;
+    for (double x : v) eta += std::exp(-(x - m) / l);
+    return m - l * std::log(eta / double(v.size()));
+  };
+  const double F = F_of(c);
+  std::mt19937_64 rng(seed);
+  std::uniform_int_distribution<int> pick(0, n - 1);
+  std::vector<double> r(static_cast<std::size_t>(n)), dev(static_cast<std::size_t>(resamples));
+  for (int b = 0; b < resamples; ++b) {
+    for (auto& v : r) v = c[static_cast<std::size_t>(pick(rng))];
+    dev[static_cast<std::size_t>(b)] = std::abs(F_of(r) - F);
+  }
+  const std::size_t k = std::min(dev.size() - 1, static_cast<std::size_t>(std::ceil(level * double(resamples))) - 1);
+  std::nth_element(dev.begin(), dev.begin() + static_cast<std::ptrdiff_t>(k), dev.end());
+  return S(inflation * dev[k]);
 }
 
 }  // namespace ccmkit::rmppi

@@ -91,15 +91,15 @@ double metric_lipschitz_from_blocks(const Mat<S, N, N>& W, const std::vector<Gra
 struct SampledMetricLipschitz {
   double sampled_max = 0;   ///< max of sqrt(g(x)^T W(x) g(x)) over the sampled states (a LOWER estimate)
   double margin = 0;        ///< relative margin added
-  double value = 0;         ///< sampled_max (1 + margin): what the bound uses (not certified)
-  double certified = 0;     ///< sqrt(w_upper) * euclidean_bound: a certified upper bound (W <= w_upper I)
+  double value = 0;         ///< sampled_max (1 + margin): what the bound uses (checked on samples, not proved)
+  double certified = 0;     ///< sqrt(w_upper) * euclidean_bound: a proved upper bound, given W <= w_upper I
   int samples = 0;
 };
 
-/// sup_x sqrt(g(x)^T W(x) g(x)) over the box [lo, hi] (inside the metric's certified region), g the
+/// sup_x sqrt(g(x)^T W(x) g(x)) over the box [lo, hi] (inside the metric's region), g the
 /// cost's gradient (a callable State -> State), estimated from the 2^N vertices (N <= 12), the box
 /// centre and `samples` uniform states (std::mt19937_64 seeded with `seed`), times (1 + margin).
-/// `euclidean_bound` >= sup |g| on the box gives the certified upper bound sqrt(w_upper) *
+/// `euclidean_bound` >= sup |g| on the box gives the proved upper bound sqrt(w_upper) *
 /// euclidean_bound alongside. Throws std::invalid_argument when the box leaves the region, is
 /// empty, or W is not positive definite at a sampled state.
 template <class S, int NX, int MaxTerms, class Gradient>

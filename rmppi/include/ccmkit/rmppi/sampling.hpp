@@ -219,6 +219,11 @@ struct AugmentedCosts {
   S real = S(0);           ///< S^real_n = real_state + lambda (1-beta) sum 1/2 (u+k)^T S^-1 (u+k+2 eps)
   S nominal = S(0);        ///< S^nom_n = mixed_cost(S_n, S^_n, alpha) + lambda sum 1/2 u^T S^-1 (u+2 eps)
   S nominal_open_loop = S(0);  ///< S_n + lambda (1-beta) sum 1/2 u^T S^-1 (u+2 eps): F_MC(x*) as in Algorithm 3
+  /// real - real_state - (nominal_open_loop - nominal_state) = lambda (1-beta) sum_t [k^T S^-1 (u + eps)
+  /// + 1/2 k^T S^-1 k]: how much more likelihood-ratio cost the real rollout carries than the nominal
+  /// one of the same noise (Lemma 2 gives the real rollout the mean u + k). Lemma 3's Lipschitz terms
+  /// do not bound it; docs/lemma3.md carries it as its own measured term (likelihood_ratio_gap).
+  S likelihood_ratio_gap = S(0);
   S contraction = S(-1);   ///< max_t (||x_t - x*_t|| / ||x_0 - x*_0||)^(1/t); -1 if x_0 = x*_0
 };
 
@@ -249,8 +254,17 @@ CCMKIT_HD inline Control evaluate_feedback(const FB& fb, int t, const State& x, 
 }
 
 /// One rollout of Algorithm 2 with the noise eps_t = noise(t) (SampledNoise or GivenNoise): the
-/// real system with feedback k_t = fb(t, x, x*, u_t) inside, the nominal system without, both
-/// driven by the same noise.
+/// nominal system is driven by u*_t = clamp(U_t + eps_t), the real system by clamp(u*_t + k_t) with
+/// the feedback k_t = fb(t, x_t, x*_t, u*_t).
+///
+/// The feedback gets the control the NOMINAL system applies at this step, u*_t (the noise
+/// included), not the sequence's U_t: a tracking law is derived for x* moving under its own input.
+/// The CCM min-norm law's energy-rate condition contains 2 (g_1^T M(x) - g_0^T M(x*)) (f + B u*) at the
+/// two ends of the geodesic; with U_t in place of u*_t the condition misses the term
+/// 2 (g_1^T M(x) B - g_0^T M(x*) B) eps_t, which vanishes only for a constant metric, so the
+/// certificate would not hold inside the rollouts. Gain schedules (iLQG) ignore u*. The real
+/// system's input is u*_t + k_t (then clamped to the actuator box), so that the law's "u = u* + k"
+/// holds exactly wherever the box is not reached.
 template <RolloutModel M, class C, class FB, class Noise>
   requires RolloutCost<C, M> && RolloutFeedback<FB, M>
 CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout_noise(
@@ -272,9 +286,10 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout_noise(
   typename RolloutFeedbackState<FB>::type fb_state{};
   for (int t = 0; t < T; ++t) {
     const Control eps = noise(t);
-    const Control k = evaluate_feedback(fb, t, x, xn, U[t], fb_state);
-    x = model.step(x, clamp_box(Control(U[t] + eps + k), c));
-    xn = model.step(xn, clamp_box(Control(U[t] + eps), c));
+    const Control u_nominal = clamp_box(Control(U[t] + eps), c);  // what the nominal system applies
+    const Control k = evaluate_feedback(fb, t, x, xn, u_nominal, fb_state);
+    x = model.step(x, clamp_box(Control(u_nominal + k), c));
+    xn = model.step(xn, u_nominal);
     const S qx = cost.running(x, t + 1);
     r.real_state += qx;
     r.nominal_state += cost.running(xn, t + 1);
@@ -297,6 +312,7 @@ CCMKIT_HD inline AugmentedCosts<typename M::Scalar> augmented_rollout_noise(
   r.real = r.real_state + c.control_cost * lr_real;
   r.nominal = mixed_cost(r.nominal_state, r.hat, c.alpha) + c.nominal_control_cost * lr_nom;
   r.nominal_open_loop = r.nominal_state + c.control_cost * lr_nom;
+  r.likelihood_ratio_gap = c.control_cost * (lr_real - lr_nom);
   r.contraction = where(track_contraction, g, S(-1));
   return r;
 }
@@ -362,6 +378,27 @@ CCMKIT_HD inline FreeEnergy<S> free_energy_from_sums(S rho, S eta, S eta2, int n
   const S v = S(1) / f.effective_samples - S(1) / S(n);
   f.std_error = lambda * sqrt(v > S(0) ? v : S(0));
   return f;
+}
+
+template <class S>
+inline FreeEnergy<S> free_energy(const S* costs, int n, S lambda);
+
+/// Lemma 3's likelihood-ratio term (docs/lemma3.md, Step 4): sum_n w*_n gap_n with w*_n the
+/// normalised weights of the nominal open-loop costs (the weights of F_MC(x*)) and gap_n the
+/// rollouts' likelihood_ratio_gap. With d_n = S^real_n - S^nom_n for the rollouts of one noise
+/// sample, Jensen's inequality gives F_MC(x) - F_MC(x*) = -lambda log sum_n w*_n exp(-d_n / lambda)
+/// <= sum_n w*_n d_n, so F_MC(x) <= F_MC(x*) + max_n (state-cost difference) + this term, exactly
+/// for the Monte-Carlo estimates. One implementation for the CPU controllers (the step report)
+/// and the GPU controller (on demand from its downloaded costs).
+template <class S>
+inline S weighted_likelihood_ratio_gap(const S* nominal_open_loop_costs, const S* gaps, int n, S lambda) {
+  const FreeEnergy<S> f = free_energy(nominal_open_loop_costs, n, lambda);
+  S sum = S(0);
+  for (int i = 0; i < n; ++i) {
+    const S w = unnormalised_weight(nominal_open_loop_costs[i], f.min_cost, lambda) / f.normalizer;
+    if (w > S(0)) sum += w * gaps[i];
+  }
+  return sum;
 }
 
 template <class S>

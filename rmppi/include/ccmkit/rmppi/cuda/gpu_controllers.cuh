@@ -43,6 +43,7 @@
 
 #include <cmath>
 #include <cstdint>
+#include <limits>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -575,10 +576,13 @@ class GpuRmppi : public GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M
     const std::size_t n = static_cast<std::size_t>(settings.candidates * settings.candidate_samples);
     candidate_costs_.resize(n);
     contraction_.resize(static_cast<std::size_t>(settings.samples));
+    lr_gap_.resize(static_cast<std::size_t>(settings.samples));
     check(cudaMemset(candidate_costs_.data(), 0, sizeof(S) * n), "cudaMemset(candidate costs)");
     check(cudaMemset(contraction_.data(), 0, sizeof(S) * contraction_.size()), "cudaMemset(contraction)");
+    check(cudaMemset(lr_gap_.data(), 0, sizeof(S) * lr_gap_.size()), "cudaMemset(likelihood-ratio gaps)");
     this->protect(candidate_costs_.data(), sizeof(S) * n);
     this->protect(contraction_.data(), sizeof(S) * contraction_.size());
+    this->protect(lr_gap_.data(), sizeof(S) * lr_gap_.size());
   }
 
   P& provider() { return provider_; }
@@ -589,6 +593,19 @@ class GpuRmppi : public GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M
   /// The nominal system's open-loop costs with the likelihood-ratio term (same noise): F_MC(x*) as in
   /// Algorithm 3.
   std::vector<S> last_open_loop_costs() const { return this->download_costs(PassSlot::kRmppiOpenLoop); }
+  /// The augmented rollouts' likelihood-ratio gaps of the last step (AugmentedCosts::likelihood_ratio_gap).
+  std::vector<S> last_likelihood_ratio_gaps() const {
+    std::vector<S> h(lr_gap_.size());
+    check(cudaMemcpy(h.data(), lr_gap_.data(), sizeof(S) * h.size(), cudaMemcpyDeviceToHost),
+          "download likelihood-ratio gaps");
+    return h;
+  }
+  /// StepReport::likelihood_ratio_gap of the last step (the report leaves it NaN: two downloads of N
+  /// values per step would cost more than the rest of the report), by the CPU's function.
+  S last_likelihood_ratio_gap() const {
+    const std::vector<S> costs = last_open_loop_costs(), gaps = last_likelihood_ratio_gaps();
+    return weighted_likelihood_ratio_gap(costs.data(), gaps.data(), this->N(), this->settings_.lambda);
+  }
   /// Weights of S^real (they give the applied control's noise term) and of S^nom (they update U; as
   /// Rmppi::last_weights).
   std::vector<S> last_real_weights() const { return this->download_weights(PassSlot::kRmppiReal); }
@@ -641,6 +658,7 @@ class GpuRmppi : public GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M
     if (o.contraction >= S(0) && std::isfinite(double(o.contraction))) gamma_estimate_ = o.contraction;
     complete_report(this->model_, this->settings_, x, f_real, f_nom, f_mixed.effective_samples, f_nom.value,
                     gamma_estimate_, r);
+    r.likelihood_ratio_gap = std::numeric_limits<S>::quiet_NaN();  // last_likelihood_ratio_gap() on demand
     return r;
   }
 
@@ -679,7 +697,7 @@ class GpuRmppi : public GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M
         constexpr int kG = decltype(g)::value;
         augmented_group_kernel<kG><<<this->rollout_blocks(N * kG), this->gpu_.rollout_block, 0, s>>>(
             this->model_, this->cost_, view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
-            this->U_.data(), T, N, this->costs_.data(), contraction_.data());
+            this->U_.data(), T, N, this->costs_.data(), contraction_.data(), lr_gap_.data());
       };
       if (G == 4) return grouped(std::integral_constant<int, 4>{});
       if (G == 8) return grouped(std::integral_constant<int, 8>{});
@@ -687,12 +705,12 @@ class GpuRmppi : public GpuSamplerCore<M, C, RmppiSettings<typename M::Scalar, M
     }
     augmented_kernel<<<this->rollout_blocks(N), this->gpu_.rollout_block, 0, s>>>(
         this->model_, this->cost_, view, c0, this->iteration_dev_.data(), this->d_in_.data(), this->x_nom_.data(),
-        this->U_.data(), T, N, this->costs_.data(), contraction_.data());
+        this->U_.data(), T, N, this->costs_.data(), contraction_.data(), lr_gap_.data());
   }
 
   P provider_;
   bool initialised_ = false, skip_propagation_ = false;
-  DeviceBuffer<S> candidate_costs_, contraction_;
+  DeviceBuffer<S> candidate_costs_, contraction_, lr_gap_;
   S gamma_estimate_ = S(1);
 };
 

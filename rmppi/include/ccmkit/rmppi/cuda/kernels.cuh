@@ -129,12 +129,14 @@ __global__ void candidate_kernel(M model, C cost, SamplerConstants<typename M::S
 }
 
 /// Algorithm 2's augmented rollouts: real (with feedback) and nominal systems per sample.
-/// costs[n] = S^real, costs[N + n] = S^nom (mixed), costs[2N + n] = nominal open-loop total.
+/// costs[n] = S^real, costs[N + n] = S^nom (mixed), costs[2N + n] = nominal open-loop total;
+/// likelihood_ratio_gap[n] = the rollout's AugmentedCosts::likelihood_ratio_gap (Lemma 3).
 template <class M, class C, class Provider>
 __global__ void augmented_kernel(M model, C cost, Provider provider, SamplerConstants<typename M::Scalar, M::kNU> c,
                                  const std::uint32_t* iteration, const StepInput<typename M::Scalar, M::kNX>* in,
                                  const typename M::State* x_nom, const typename M::Control* U, int T, int N,
-                                 typename M::Scalar* costs, typename M::Scalar* contraction) {
+                                 typename M::Scalar* costs, typename M::Scalar* contraction,
+                                 typename M::Scalar* likelihood_ratio_gap) {
   const int n = blockIdx.x * blockDim.x + threadIdx.x;
   if (n >= N) return;
   c.key.iteration = *iteration;
@@ -143,6 +145,7 @@ __global__ void augmented_kernel(M model, C cost, Provider provider, SamplerCons
   costs[N + n] = r.nominal;
   costs[2 * N + n] = r.nominal_open_loop;
   contraction[n] = r.contraction;
+  likelihood_ratio_gap[n] = r.likelihood_ratio_gap;
 }
 
 /// The same with G lanes per sample sharing each geodesic's quadrature nodes (node_group.cuh):
@@ -152,7 +155,8 @@ template <int G, class M, class C, class Provider>
 __global__ void augmented_group_kernel(M model, C cost, Provider provider, SamplerConstants<typename M::Scalar, M::kNU> c,
                                        const std::uint32_t* iteration, const StepInput<typename M::Scalar, M::kNX>* in,
                                        const typename M::State* x_nom, const typename M::Control* U, int T, int N,
-                                       typename M::Scalar* costs, typename M::Scalar* contraction) {
+                                       typename M::Scalar* costs, typename M::Scalar* contraction,
+                                       typename M::Scalar* likelihood_ratio_gap) {
   const int i = blockIdx.x * blockDim.x + threadIdx.x;
   const int n = i / G;
   if (n >= N) return;  // whole groups leave together: N * G threads in all, groups aligned to G
@@ -166,6 +170,7 @@ __global__ void augmented_group_kernel(M model, C cost, Provider provider, Sampl
   costs[N + n] = r.nominal;
   costs[2 * N + n] = r.nominal_open_loop;
   contraction[n] = r.contraction;
+  likelihood_ratio_gap[n] = r.likelihood_ratio_gap;
 }
 
 /// Block b: free-energy statistics of costs[b * stride .. b * stride + n) into fe[b] (the formula
