@@ -78,9 +78,10 @@ struct StepSamples {
   double candidate_free_energy = std::nan("");  // its estimate F_i
   double likelihood_ratio_gap = 0;              // G_LR of the step
 };
-template <class Controller>
-StepSamples last_step_samples(const Controller& ctrl, int chosen) {
+template <class Controller, class Report>
+StepSamples last_step_samples(const Controller& ctrl, const Report& rep, int chosen) {
   StepSamples s;
+  (void)rep;
   const auto to_double = [](const auto& v, std::vector<double>& out) {
     for (auto x : v) out.push_back(double(x));
   };
@@ -94,7 +95,8 @@ StepSamples last_step_samples(const Controller& ctrl, int chosen) {
       for (std::size_t j = 0; j < Nc; ++j) s.candidate.push_back(double(costs[std::size_t(chosen) * Nc + j]));
       s.candidate_free_energy = double(ctrl.last_candidate_free_energies()[std::size_t(chosen)]);
     }
-  } else {  // rmppi::Rmppi (scalar or batched executor)
+  } else {  // rmppi::Rmppi (scalar or batched executor): the report carries G_LR
+    s.likelihood_ratio_gap = double(rep.likelihood_ratio_gap);
     for (const auto& a : ctrl.last_augmented_costs()) {
       s.real.push_back(double(a.real));
       s.nominal.push_back(double(a.nominal_open_loop));
@@ -195,7 +197,7 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     const double F = double(rep.free_energy_real), F_nom = double(rep.free_energy_nominal);
     if (!std::isfinite(F) || !std::isfinite(F_nom) || !u.allFinite() || !x_nom.allFinite()) r.finite = false;
     const int chosen = k > 0 ? rep.candidate : -1;
-    const StepSamples samples = last_step_samples(ctrl, chosen);
+    const StepSamples samples = last_step_samples(ctrl, rep, chosen);
     if (k > 0) {  // complete the bound on F_MC(x_k) - F_MC(x_{k-1})
       const double e_boot = bootstrap_mc_error(samples, settings.lambda, seed * 100003u + unsigned(k));
       const double e_delta = l3.mc_error_sigmas * std::max(double(rep.std_error_real), double(rep.std_error_nominal));
