@@ -33,7 +33,8 @@ namespace ccmkit::notebooks::bound {
 /// One form of Lemma 3's right-hand side along a run (docs/lemma3.md). Per step t the bound on
 /// F_MC(x_{t+1}) - F_MC(x_t), every one with the measured disturbance D_t = dist(x_{t+1}, F(x_t, u_t))
 /// and the likelihood-ratio gap G_LR(t+1) of the step that estimates F_MC(x_{t+1}):
-///  - `bound`: the lemma's statement, alpha - F_MC(x*_t), with the bootstrap E_M^V (99% level);
+///  - `bound`: the lemma's statement, alpha - F_MC(x*_t), with E_M^V the larger of the 99% bootstrap
+///    error and 3 delta-method standard errors;
 ///  - `bound_proof`: what the proof gives, alpha - F_MC(x_t) in its place;
 ///  - `bound_delta`: the statement with the delta-method E_M^V (3 standard errors), for comparison;
 ///  - `ordering`: 1 where Step 5's d(x_{t+1}, x*_{t+1}) <= d(x_{t+1}, x*_t) held in the form's distance;
@@ -51,8 +52,8 @@ struct CaseResult {
   // candidate's estimate was <= alpha, i.e. Algorithm 3 did not fall back; `premise_nominal`: the
   // N-sample F_MC(x*_{t+1}) < alpha), the plant's disturbance in the Euclidean norm, the effective
   // sample size, and the Monte-Carlo errors E_M^V (delta method: 3 lambda sqrt(1/ESS - 1/N) as the
-  // controllers report it; bootstrap: the 99% quantile of the resampled deviations of F_MC(x),
-  // F_MC(x*) and the chosen candidate's estimate, the largest of the three).
+  // controllers report it; bootstrap: the larger of that and the 99% quantile of the resampled
+  // deviations of F_MC(x), F_MC(x*) and the chosen candidate's estimate, the largest of the three).
   std::vector<double> growth;
   std::vector<FormSeries> forms;
   std::vector<double> likelihood_ratio_gap, premise_candidate, premise_nominal, disturbance;
@@ -199,8 +200,10 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     const int chosen = k > 0 ? rep.candidate : -1;
     const StepSamples samples = last_step_samples(ctrl, rep, chosen);
     if (k > 0) {  // complete the bound on F_MC(x_k) - F_MC(x_{k-1})
-      const double e_boot = bootstrap_mc_error(samples, settings.lambda, seed * 100003u + unsigned(k));
+      // E_M^V: the larger of the 99% bootstrap error and the delta method's 3 standard errors (each
+      // covers less than its level somewhere, the larger covers at least as often; docs/lemma3.md).
       const double e_delta = l3.mc_error_sigmas * std::max(double(rep.std_error_real), double(rep.std_error_nominal));
+      const double e_boot = std::max(e_delta, bootstrap_mc_error(samples, settings.lambda, seed * 100003u + unsigned(k)));
       r.growth.push_back(F - prev.F);
       r.likelihood_ratio_gap.push_back(samples.likelihood_ratio_gap);
       r.premise_candidate.push_back(samples.candidate_free_energy <= alpha ? 1.0 : 0.0);

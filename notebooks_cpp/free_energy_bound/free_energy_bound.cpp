@@ -462,11 +462,12 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
       "gamma^t) (D_F + D_t) + G_LR (the statement; 'as proved' has alpha - F_MC(x_t) in place of alpha - F_MC(x*_t)). "
       "D_t = dist(x_{t+1}, F(x_t, u_t)) is the plant's disturbance, measured (the statement drops it, the proof needs it). "
       "G_LR is the likelihood-ratio gap of step t + 1, measured: the real rollouts carry the control cost of the mean u + k, "
-      "the nominal ones that of u, and no Lipschitz term bounds the difference. E_M^V is the " +
+      "the nominal ones that of u, and no Lipschitz term bounds the difference. E_M^V is the larger of the " +
       format_number(100 * bound::kMcErrorLevel, 3) + "% bootstrap quantile (" + std::to_string(bound::kMcErrorResamples) +
-      " resamples) of the deviations of the three estimates the derivation compares at step t + 1: F_MC(x_{t+1}), "
-      "F_MC(x*_{t+1}) and the chosen candidate's estimate; the delta-method estimate 3 lambda sqrt(1/ESS - 1/N) is kept for "
-      "comparison. CCM Euclidean: norms, gamma = exp(-lambda dt), c = sqrt(w_upper/w_lower), Euclidean L. CCM metric: "
+      " resamples) of the deviations of the three estimates the derivation compares at step t + 1 (F_MC(x_{t+1}), "
+      "F_MC(x*_{t+1}) and the chosen candidate's estimate) and the delta method's 3 lambda sqrt(1/ESS - 1/N); its measured "
+      "coverage is 98% at a large ESS and about 94% and 87% at ESS 12 and 1.4 (docs/lemma3.md); the delta-method estimate "
+      "alone is kept for comparison. CCM Euclidean: norms, gamma = exp(-lambda dt), c = sqrt(w_upper/w_lower), Euclidean L. CCM metric: "
       "distances are geodesic distances (the solver's curve energy, capped by ||.||/sqrt(w_lower)), gamma = exp(-lambda dt), "
       "c = 1, L^W in the metric. iLQG empirical (no guarantee): gamma from the AIS rollouts each step, c = 1. iLQG sampled "
       "(no guarantee): gamma = the largest ||A_t(x) + B_t(x) K_t||_2 over the gains and trajectory the step's rollouts used, "
@@ -554,7 +555,7 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
                        format_number(quantile_of(dist, 0.5), 3), pct(mean(pc)), pct(mean(pn))});
     }
     report.heading("Measured terms: E_M^V, G_LR, D_t and the premises");
-    report.table({"case", "median ESS", "median E_M^V, delta", "median E_M^V, bootstrap", "p90 E_M^V, bootstrap",
+    report.table({"case", "median ESS", "median E_M^V, delta", "median E_M^V used", "p90 E_M^V used",
                   "median G_LR", "p90 G_LR", "median D_t (Euclidean)", "candidate passed alpha", "F_MC(x*_{t+1}) < alpha"},
                  erows);
   }

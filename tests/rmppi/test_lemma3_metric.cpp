@@ -377,7 +377,8 @@ TEST_CASE("E_M^V: the 99% bootstrap error covers at its stated level where the s
   // freedom) (even weights, ESS > 100); Gaussian costs of standard deviation 2.5 lambda (log-normal
   // weights, ESS about 12); 1.5 x the chi-square (one or two rollouts carry the weight, ESS about
   // 1.5). Over R = 300 independent seeds: coverage = fraction of seeds with |F_MC - mean F_MC| <=
-  // E_M^V, E_M^V = free_energy_bootstrap_error at level 0.99 (the programs' estimate).
+  // E_M^V, E_M^V = free_energy_bootstrap_error at level 0.99, 3 delta-method standard errors, and the
+  // larger of the two (the programs' estimate).
   // At a large ESS the stated level is checked statistically: a coverage of 99% gives 3 misses in
   // expectation and P(misses >= 10) = 0.001, while the old estimate's 86% would give 42. At a small
   // ESS no estimate from the sample alone reaches its level (the sample does not see the tail):
@@ -419,19 +420,24 @@ TEST_CASE("E_M^V: the 99% bootstrap error covers at its stated level where the s
       for (int r = 0; r < R; ++r) out += std::abs(F[r] - mean) <= E[r] ? 0 : 1;
       return out;
     };
+    std::vector<double> e_used(R);  // the programs' E_M^V: the larger of the two
+    for (int r = 0; r < R; ++r) e_used[r] = std::max(e_boot[r], e_delta[r]);
     INFO("kind " << kind << " mean ESS " << mean_ess << "; misses of " << R << ": bootstrap 99% " << misses(e_boot)
-                 << ", delta 3 sigma " << misses(e_delta));
+                 << ", delta 3 sigma " << misses(e_delta) << ", the larger " << misses(e_used));
+    CHECK(misses(e_used) <= std::min(misses(e_boot), misses(e_delta)));
     if (kind == 0) {
       REQUIRE(mean_ess > 100);
       CHECK(misses(e_boot) <= 9);  // consistent with 99%, not with 95% (15 expected) or 86%
     } else if (kind == 1) {
       REQUIRE(mean_ess > 5);
       REQUIRE(mean_ess < 30);
-      CHECK(misses(e_boot) >= 12);  // measured 90% coverage (30 misses): stated as such, not as 99%
+      CHECK(misses(e_boot) >= 12);  // measured 91% coverage (27 misses): stated as such, not as 99%
       CHECK(misses(e_boot) <= 50);
+      CHECK(misses(e_used) >= 6);   // the larger of the two: measured 94% (docs/lemma3.md)
+      CHECK(misses(e_used) <= 35);
     } else {
       REQUIRE(mean_ess < 3);
-      CHECK(misses(e_boot) >= 20);  // measured 87% coverage (39 misses)
+      CHECK(misses(e_boot) >= 20);  // measured 87% coverage (40 misses)
       CHECK(misses(e_boot) <= 62);
       CHECK(misses(e_delta) > misses(e_boot) + 60);  // the delta method (at most 3 lambda) covers far less
     }
