@@ -10,9 +10,10 @@ set_target_properties(ccmkit_python PROPERTIES OUTPUT_NAME _ccmkit
   LIBRARY_OUTPUT_DIRECTORY ${PROJECT_BINARY_DIR}/python/ccmkit INSTALL_RPATH_USE_LINK_PATH ON)
 target_link_libraries(ccmkit_python PRIVATE ccmkit::runtime ccmkit::offline nlohmann_json::nlohmann_json)
 target_compile_features(ccmkit_python PRIVATE cxx_std_20)
+target_compile_definitions(ccmkit_python PRIVATE CCMKIT_VERSION="${PROJECT_VERSION}")
 ccmkit_target_warnings(ccmkit_python)
 
-set(_ccmkit_py_sources ccmkit/__init__.py)
+set(_ccmkit_py_sources ccmkit/__init__.py ccmkit/__init__.pyi ccmkit/_ccmkit.pyi ccmkit/py.typed)
 foreach(f IN LISTS _ccmkit_py_sources)
   configure_file(${CMAKE_CURRENT_SOURCE_DIR}/${f} ${PROJECT_BINARY_DIR}/python/${f} COPYONLY)
 endforeach()

@@ -9,7 +9,7 @@ shift || true
 packages=(build-essential cmake pkg-config libeigen3-dev catch2 coinor-libipopt-dev libnlopt-dev
           libnlopt-cxx-dev libceres-dev nlohmann-json3-dev libcli11-dev gnuplot-nox libbenchmark-dev
           doxygen python3 openmpi-bin libopenmpi-dev
-          pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib clang libclang-rt-14-dev
+          pybind11-dev python3-dev python3-numpy python3-pytest python3-hypothesis python3-matplotlib clang libclang-rt-14-dev
           libxsimd-dev)
 missing=()
 for p in "${packages[@]}"; do

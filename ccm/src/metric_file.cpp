@@ -3,6 +3,7 @@
 #include "ccmkit/ccm/metric_file.hpp"
 
 #include <Eigen/Cholesky>
+#include <algorithm>
 #include <cmath>
 #include <fstream>
 #include <nlohmann/json.hpp>
@@ -10,6 +11,7 @@
 #include <sstream>
 
 #include "ccmkit/systems/atomic_file.hpp"
+#include "ccmkit/systems/builtin_systems.hpp"
 
 namespace ccmkit::ccm {
 namespace {
@@ -124,7 +126,113 @@ void check_pd_at(const MetricFileData& d, const Eigen::VectorXd& x, const std::s
   }
 }
 
+std::string vec_text(const Eigen::VectorXd& v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << "(";
+  for (int i = 0; i < v.size(); ++i) os << (i ? ", " : "") << v(i);
+  os << ")";
+  return os.str();
+}
+
+/// FNV-1a, 64 bits.
+std::string fnv1a64(const std::string& text) {
+  unsigned long long h = 0xcbf29ce484222325ull;
+  for (const unsigned char c : text) {
+    h ^= c;
+    h *= 0x100000001b3ull;
+  }
+  static const char* hex = "0123456789abcdef";
+  std::string out = "fnv1a64:";
+  for (int i = 15; i >= 0; --i) out += hex[(h >> (4 * i)) & 0xF];
+  return out;
+}
+
+json vec_json(const Eigen::VectorXd& v) {
+  json a = json::array();
+  for (int i = 0; i < v.size(); ++i) a.push_back(v(i));
+  return a;
+}
+
+json mat_json(const Eigen::MatrixXd& M) {
+  json m = json::array();
+  for (int r = 0; r < M.rows(); ++r) m.push_back(vec_json(M.row(r).transpose()));
+  return m;
+}
+
+/// to_metric_json without the digest.
+json metric_json_without_digest(const MetricFileData& d);
+
+void check_fingerprint_sizes(const SystemFingerprint& fp, int nx, int nu) {
+  const std::string p = "system.fingerprint";
+  if (fp.state_lower.size() != nx || fp.state_upper.size() != nx) fail(p + ".state_lower/state_upper", "expected nx numbers each");
+  if (fp.points.empty() || fp.points.size() > 64) fail(p + ".points", "expected 1..64 probe states");
+  if (fp.f.size() != fp.points.size() || fp.B.size() != fp.points.size())
+    fail(p, "points, f and B must have the same length");
+  for (std::size_t k = 0; k < fp.points.size(); ++k) {
+    const std::string i = "[" + std::to_string(k) + "]";
+    if (fp.points[k].size() != nx || !fp.points[k].allFinite()) fail(p + ".points" + i, "expected nx finite numbers");
+    if (fp.f[k].size() != nx || !fp.f[k].allFinite()) fail(p + ".f" + i, "expected nx finite numbers");
+    if (fp.B[k].rows() != nx || fp.B[k].cols() != nu || !fp.B[k].allFinite())
+      fail(p + ".B" + i, "expected an nx x nu matrix of finite numbers");
+  }
+}
+
 }  // namespace
+
+std::vector<Eigen::VectorXd> fingerprint_points(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper) {
+  // Fractions 0.1 + 0.8 * frac(0.5 + 0.618034 k + 0.414214 i): spread, distinct per state and point.
+  std::vector<Eigen::VectorXd> pts;
+  for (int k = 0; k < kFingerprintPoints; ++k) {
+    Eigen::VectorXd x(lower.size());
+    for (int i = 0; i < lower.size(); ++i) {
+      const double t = 0.5 + 0.6180339887 * (k + 1) + 0.4142135624 * i;
+      const double frac = 0.1 + 0.8 * (t - std::floor(t));
+      x(i) = lower(i) + (upper(i) - lower(i)) * frac;
+    }
+    pts.push_back(x);
+  }
+  return pts;
+}
+
+std::optional<SystemFingerprint> builtin_fingerprint(const std::string& name) {
+  const auto names = builtin_system_names();
+  if (std::find(names.begin(), names.end(), name) == names.end()) return std::nullopt;
+  return visit_builtin_system(name, [](auto sys) {
+    SystemFingerprint fp;
+    fp.state_lower = sys.state_lower();
+    fp.state_upper = sys.state_upper();
+    fp.points = fingerprint_points(fp.state_lower, fp.state_upper);
+    for (const auto& p : fp.points) {
+      typename decltype(sys)::State x = p;
+      fp.f.push_back(Eigen::VectorXd(sys.f(x)));
+      fp.B.push_back(Eigen::MatrixXd(sys.B(x)));
+    }
+    return fp;
+  });
+}
+
+void check_fingerprint(const SystemFingerprint& file, const SystemFingerprint& model, const std::string& model_label) {
+  const std::string p = "system.fingerprint";
+  auto close = [](const Eigen::MatrixXd& a, const Eigen::MatrixXd& b, double rel) {
+    return a.rows() == b.rows() && a.cols() == b.cols() &&
+           ((a - b).cwiseAbs().array() <= rel * (1.0 + b.cwiseAbs().array())).all();
+  };
+  if (!close(file.state_lower, model.state_lower, 1e-9) || !close(file.state_upper, model.state_upper, 1e-9))
+    fail(p, "the file's system has the state box " + vec_text(file.state_lower) + " .. " + vec_text(file.state_upper) +
+                ", " + model_label + " has " + vec_text(model.state_lower) + " .. " + vec_text(model.state_upper) +
+                ": the metric is for another model");
+  if (file.points.size() != model.points.size()) fail(p + ".points", "the probe states differ from " + model_label + "'s");
+  for (std::size_t k = 0; k < file.points.size(); ++k) {
+    if (!close(file.points[k], model.points[k], 1e-9)) fail(p + ".points", "the probe states differ from " + model_label + "'s");
+    if (!close(file.f[k], model.f[k], 1e-6))
+      fail(p + ".f", "at x = " + vec_text(file.points[k]) + " the file's system has f = " + vec_text(file.f[k]) + ", " +
+                         model_label + " has " + vec_text(model.f[k]) + ": the metric is for other dynamics");
+    if (!close(file.B[k], model.B[k], 1e-6))
+      fail(p + ".B", "at x = " + vec_text(file.points[k]) + " the file's input matrix differs from " + model_label +
+                         "'s: the metric is for other dynamics");
+  }
+}
 
 void validate_metric_data(const MetricFileData& d, const std::optional<SystemSignature>& expected) {
   if (d.system_name.empty()) fail("system.name", "empty system name");
@@ -185,6 +293,7 @@ void validate_metric_data(const MetricFileData& d, const std::optional<SystemSig
   if (c.worst_point.size() != d.nx) fail("certificate.worst_point", "expected " + std::to_string(d.nx) + " numbers");
   if (!c.worst_point.allFinite()) fail("certificate.worst_point", "contains a non-finite number");
   if (!std::isfinite(c.condition_number)) fail("certificate.condition_number", "not finite");
+  if (d.fingerprint) check_fingerprint_sizes(*d.fingerprint, d.nx, d.nu);
 
   // W positive definite at the centre and at the corners of the depends_on variables (all 2^k of
   // them for k <= 10; above that a deterministic subset of 1024 corners).
@@ -208,7 +317,7 @@ void validate_metric_data(const MetricFileData& d, const std::optional<SystemSig
   }
 }
 
-MetricFileData parse_metric_json(const json& j, const std::optional<SystemSignature>& expected) {
+MetricFileData parse_metric_json(const json& j, const std::optional<SystemSignature>& expected, MetricLoadChecks checks) {
   if (!j.is_object()) fail("(root)", "expected a JSON object");
   MetricFileData d;
   const std::string format = get_string(member(j, "format", ""), "format");
@@ -224,6 +333,32 @@ MetricFileData parse_metric_json(const json& j, const std::optional<SystemSignat
   if (nu < 1 || nu > nx) fail("system.nu", "must be in [1, nx], got " + std::to_string(nu));
   d.nx = int(nx);
   d.nu = int(nu);
+  const auto fp_it = sys.find("fingerprint");
+  if (fp_it != sys.end() && !fp_it->is_null()) {
+    const json& fj = *fp_it;
+    const std::string p = "system.fingerprint";
+    SystemFingerprint fp;
+    fp.state_lower = get_vector(member(fj, "state_lower", "system.fingerprint"), p + ".state_lower", d.nx);
+    fp.state_upper = get_vector(member(fj, "state_upper", "system.fingerprint"), p + ".state_upper", d.nx);
+    const json& pts = member(fj, "points", "system.fingerprint");
+    const json& fs = member(fj, "f", "system.fingerprint");
+    const json& Bs = member(fj, "B", "system.fingerprint");
+    if (!pts.is_array() || !fs.is_array() || !Bs.is_array() || pts.size() != fs.size() || pts.size() != Bs.size() ||
+        pts.empty() || pts.size() > 64)
+      fail(p, "points, f and B must be arrays of the same length (1..64)");
+    for (std::size_t k = 0; k < pts.size(); ++k) {
+      const std::string i = "[" + std::to_string(k) + "]";
+      fp.points.push_back(get_vector(pts[k], p + ".points" + i, d.nx));
+      fp.f.push_back(get_vector(fs[k], p + ".f" + i, d.nx));
+      const json& Bj = Bs[k];
+      if (!Bj.is_array() || int(Bj.size()) != d.nx) fail(p + ".B" + i, "expected nx rows of nu numbers");
+      Eigen::MatrixXd B(d.nx, d.nu);
+      for (int r = 0; r < d.nx; ++r)
+        B.row(r) = get_vector(Bj[std::size_t(r)], p + ".B" + i + "[" + std::to_string(r) + "]", d.nu).transpose();
+      fp.B.push_back(B);
+    }
+    d.fingerprint = fp;
+  }
 
   const json& met = member(j, "metric", "");
   const std::string type = get_string(member(met, "type", "metric"), "metric.type");
@@ -273,12 +408,29 @@ MetricFileData parse_metric_json(const json& j, const std::optional<SystemSignat
   d.certificate.date = get_string(member(cert, "date", "certificate"), "certificate.date");
   d.certificate.command = get_string(member(cert, "command", "certificate"), "certificate.command");
   d.certificate.checker = get_string(member(cert, "checker", "certificate"), "certificate.checker");
+  const auto dig_it = cert.find("digest");
+  if (dig_it != cert.end() && !dig_it->is_null()) d.certificate.digest = get_string(*dig_it, "certificate.digest");
 
   validate_metric_data(d, expected);
+  if (checks == MetricLoadChecks::Trust) return d;
+  if (!d.certificate.digest.empty()) {
+    const std::string digest = metric_digest(d);
+    if (digest != d.certificate.digest)
+      fail("certificate.digest",
+           "the file's content differs from what its certificate was computed for (digest " + d.certificate.digest +
+               ", content " + digest + "): lambda, eps, w_lower, w_upper, the region, the coefficients or the system "
+               "were edited after certification. Restore the file, re-certify it (ccmkit verify / Metric.verify, then "
+               "save), or load it with trust (Python: load_metric(..., trust=True))");
+  }
+  if (d.fingerprint) {
+    if (const auto builtin = builtin_fingerprint(d.system_name))
+      check_fingerprint(*d.fingerprint, *builtin, "the built-in '" + d.system_name + "'");
+  }
   return d;
 }
 
-MetricFileData parse_metric_string(const std::string& text, const std::optional<SystemSignature>& expected) {
+MetricFileData parse_metric_string(const std::string& text, const std::optional<SystemSignature>& expected,
+                                   MetricLoadChecks checks) {
   json j;
   try {
     j = json::parse(text);
@@ -286,38 +438,45 @@ MetricFileData parse_metric_string(const std::string& text, const std::optional<
     // parse_error, and out_of_range for a number too large for a double (found by fuzz_metric_file).
     fail("(root)", std::string("not valid JSON: ") + e.what());
   }
-  return parse_metric_json(j, expected);
+  return parse_metric_json(j, expected, checks);
 }
 
-MetricFileData load_metric_file(const std::string& path, const std::optional<SystemSignature>& expected) {
+MetricFileData load_metric_file(const std::string& path, const std::optional<SystemSignature>& expected,
+                                MetricLoadChecks checks) {
   std::ifstream in(path);
   if (!in) throw MetricFileError("(file): cannot open metric file '" + path + "'");
   std::stringstream ss;
   ss << in.rdbuf();
   try {
-    return parse_metric_string(ss.str(), expected);
+    return parse_metric_string(ss.str(), expected, checks);
   } catch (const MetricFileError& e) {
     throw MetricFileError(std::string(e.what()) + " (in '" + path + "')");
   }
 }
 
-json to_metric_json(const MetricFileData& d) {
+namespace {
+json metric_json_without_digest(const MetricFileData& d) {
   validate_metric_data(d);
-  auto vec = [](const Eigen::VectorXd& v) {
-    json a = json::array();
-    for (int i = 0; i < v.size(); ++i) a.push_back(v(i));
-    return a;
-  };
   json j;
   j["format"] = "ccmkit-metric";
   j["version"] = 1;
   j["system"] = {{"name", d.system_name}, {"nx", d.nx}, {"nu", d.nu}};
-  json coefs = json::array();
-  for (const auto& C : d.coefficients) {
-    json m = json::array();
-    for (int r = 0; r < C.rows(); ++r) m.push_back(vec(C.row(r).transpose()));
-    coefs.push_back(m);
+  const std::optional<SystemFingerprint> fp = d.fingerprint ? d.fingerprint : builtin_fingerprint(d.system_name);
+  if (fp && fp->state_lower.size() == d.nx && (fp->B.empty() || fp->B[0].cols() == d.nu)) {
+    json pts = json::array(), fs = json::array(), Bs = json::array();
+    for (std::size_t k = 0; k < fp->points.size(); ++k) {
+      pts.push_back(vec_json(fp->points[k]));
+      fs.push_back(vec_json(fp->f[k]));
+      Bs.push_back(mat_json(fp->B[k]));
+    }
+    j["system"]["fingerprint"] = {{"state_lower", vec_json(fp->state_lower)},
+                                  {"state_upper", vec_json(fp->state_upper)},
+                                  {"points", pts},
+                                  {"f", fs},
+                                  {"B", Bs}};
   }
+  json coefs = json::array();
+  for (const auto& C : d.coefficients) coefs.push_back(mat_json(C));
   j["metric"] = {{"type", "dual_polynomial"}, {"depends_on", d.depends_on}, {"exponents", d.exponents}, {"coefficients", coefs}};
   if (d.rho)
     j["rho"] = {{"depends_on", d.rho->depends_on}, {"exponents", d.rho->exponents}, {"coefficients", d.rho->coefficients}};
@@ -327,12 +486,21 @@ json to_metric_json(const MetricFileData& d) {
   j["eps"] = d.eps;
   j["w_lower"] = d.w_lower;
   j["w_upper"] = d.w_upper;
-  j["region"] = {{"lower", vec(d.region_lower)}, {"upper", vec(d.region_upper)}};
+  j["region"] = {{"lower", vec_json(d.region_lower)}, {"upper", vec_json(d.region_upper)}};
   const auto& c = d.certificate;
   j["certificate"] = {{"points_checked", c.points_checked}, {"worst_margin", c.worst_margin},
-                      {"worst_point", vec(c.worst_point)},   {"condition_number", c.condition_number},
-                      {"date", c.date},                     {"command", c.command},
+                      {"worst_point", vec_json(c.worst_point)}, {"condition_number", c.condition_number},
+                      {"date", c.date},                         {"command", c.command},
                       {"checker", c.checker}};
+  return j;
+}
+}  // namespace
+
+std::string metric_digest(const MetricFileData& d) { return fnv1a64(metric_json_without_digest(d).dump()); }
+
+json to_metric_json(const MetricFileData& d) {
+  json j = metric_json_without_digest(d);
+  j["certificate"]["digest"] = fnv1a64(j.dump());
   return j;
 }
 

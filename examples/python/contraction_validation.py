@@ -47,13 +47,13 @@ def main():
                 du = ccm.compute(x, xs[k], us[k]).k if name == "CCM" else K[k] @ (x - xs[k])
                 x = sys.step(x, us[k] + du, dt, integrator="rk4")
             ratios[name].append(np.array(d) / d[0])
-    bound = np.exp(-metric.lambda_ * t)
+    bound = np.exp(-metric.contraction_rate * t)
 
     fig, ax = plt.subplots(figsize=(6, 4))
     for name, color in (("CCM", "tab:blue"), ("iLQG", "tab:orange")):
         for i, r in enumerate(ratios[name]):
             ax.semilogy(t, r, color=color, alpha=0.5, label=name if i == 0 else None)
-    ax.semilogy(t, bound, "k--", label=r"$e^{-\lambda t}$ (certified $\lambda$ = %.2g)" % metric.lambda_)
+    ax.semilogy(t, bound, "k--", label=r"$e^{-\lambda t}$ (certified $\lambda$ = %.2g)" % metric.contraction_rate)
     ax.set_xlabel("t [s]")
     ax.set_ylabel(r"$d_t / d_0$ (Riemannian)")
     ax.legend()

@@ -40,7 +40,7 @@ def main():
     s.metric_states = [0]          # W(x) may depend on unactuated states only (Killing condition)
     s.degree = 2                   # monomials 1, x1, x1^2
     s.region_lower, s.region_upper = -box, box
-    s.lambda_ = 1.0                # fixed contraction rate [1/s] (0: bisection)
+    s.contraction_rate = 1.0                # fixed contraction rate [1/s] (0: bisection)
     s.certify.quasi_random_points = 3000 if args.quick else 100000
 
     out = ccmkit.synthesize(robot, s, progress=print)
@@ -48,7 +48,7 @@ def main():
     if not res.certified:
         raise SystemExit("not certified: " + res.message)
     metric = out["metric"]
-    print(f"certified lambda = {metric.lambda_}, W in [{metric.w_lower}, {metric.w_upper:.1f}], "
+    print(f"certified lambda = {metric.contraction_rate}, W in [{metric.w_lower}, {metric.w_upper:.1f}], "
           f"worst margin {metric.certificate['worst_margin']:.2e} on {metric.certificate['points_checked']} points")
     metric.save(args.out)
 

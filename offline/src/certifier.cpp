@@ -1,12 +1,15 @@
 #include "ccmkit/offline/certifier.hpp"
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
 #include <iostream>
 #include <limits>
 #include <stdexcept>
 #include <string>
 #include <thread>
+
+#include "ccmkit/systems/interrupt.hpp"
 
 namespace ccmkit::offline {
 namespace {
@@ -122,10 +125,15 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
   const int nthreads = std::max(1, s.threads);
   std::vector<Partial> parts(static_cast<std::size_t>(nthreads));
   const std::size_t total = pts.size();
+  std::atomic<bool> interrupted{false};  // ccmkit/systems/interrupt.hpp: polled every 256 points
   auto work = [&](int t) {
     Partial& p = parts[static_cast<std::size_t>(t)];
     p.wc.k = p.wb.k = static_cast<std::size_t>(std::max(0, s.keep_worst));
     for (std::size_t i = static_cast<std::size_t>(t); i < total; i += static_cast<std::size_t>(nthreads)) {
+      if ((p.count & 255) == 0 && (interrupted.load(std::memory_order_relaxed) || interrupt_requested())) {
+        interrupted.store(true, std::memory_order_relaxed);
+        break;
+      }
       const PointConditions c = eval(pts[i]);
       // NaN-safe: a non-finite evaluation counts as a violation.
       const double mc = std::isfinite(c.condition_max_eig) ? -eps - c.condition_max_eig : -1e300;
@@ -152,6 +160,7 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
   for (int t = 1; t < nthreads; ++t) threads.emplace_back(work, t);
   work(0);
   for (auto& th : threads) th.join();
+  if (interrupted.load()) throw Interrupted("certify");
   if (s.progress) std::cerr << "  certify: " << total << " / " << total << " points\n";
 
   CertificateResult r;

@@ -5,6 +5,7 @@
 #include <Eigen/Eigenvalues>
 #include <Eigen/QR>
 #include <cmath>
+#include <sstream>
 #include <stdexcept>
 
 #include "ccmkit/offline/synthesis.hpp"
@@ -44,6 +45,14 @@ Eigen::MatrixXd call_A(const py::object& A, const std::string& name, int nx, con
   return J;
 }
 
+/// A number for messages: 6 significant digits (std::to_string prints 1e300 with 300 digits).
+std::string format_number(double v) {
+  std::ostringstream os;
+  os.precision(6);
+  os << v;
+  return os.str();
+}
+
 void require(const Eigen::VectorXd& v, int n, const std::string& what) {
   if (v.size() != n)
     throw std::invalid_argument(what + " has " + std::to_string(v.size()) + " entries, expected " + std::to_string(n));
@@ -69,10 +78,10 @@ UserSystem make_user_system(const std::string& name, int nx, int nu, py::object 
   require(state_upper, nx, "UserSystem: state_upper");
   for (int i = 0; i < nx; ++i)
     if (!(state_lower(i) < state_upper(i)))
-      throw std::invalid_argument("UserSystem: state_lower[" + std::to_string(i) + "] = " + std::to_string(state_lower(i)) +
-                                  " is not below state_upper = " + std::to_string(state_upper(i)));
+      throw std::invalid_argument("UserSystem: state_lower[" + std::to_string(i) + "] = " + format_number(state_lower(i)) +
+                                  " is not below state_upper[" + std::to_string(i) + "] = " + format_number(state_upper(i)));
   if (!(fd_step > 0) || !std::isfinite(fd_step))
-    throw std::invalid_argument("UserSystem: fd_step = " + std::to_string(fd_step) + ", expected a finite value > 0");
+    throw std::invalid_argument("UserSystem: fd_step = " + format_number(fd_step) + ", expected a finite value > 0");
 
   UserSystem u;
   u.fd_step = fd_step;
@@ -121,6 +130,53 @@ UserSystem make_user_system(const std::string& name, int nx, int nu, py::object 
   (void)m.f(centre);
   (void)m.A(centre);
   return u;
+}
+
+ccm::SystemFingerprint fingerprint_of(const UserSystem& system, const std::vector<Eigen::VectorXd>& points) {
+  ccm::SystemFingerprint fp;
+  fp.state_lower = system.model.lower;
+  fp.state_upper = system.model.upper;
+  fp.points = points;
+  for (const auto& x : points) {
+    fp.f.push_back(system.model.f(x));
+    fp.B.push_back(system.model.B);
+  }
+  return fp;
+}
+
+ccm::SystemFingerprint fingerprint_of(const UserSystem& system, const ccm::MetricFileData&) {
+  return fingerprint_of(system, ccm::fingerprint_points(system.model.lower, system.model.upper));
+}
+
+void check_builtin_name(const UserSystem& system) {
+  const auto& m = system.model;
+  const auto builtin = ccm::builtin_fingerprint(m.name);
+  if (!builtin) return;
+  const std::string intro = "UserSystem: the name '" + m.name + "' is a built-in system's, ";
+  const std::string outro = "; choose another name (a metric file names its system, and a metric for these dynamics "
+                            "must not be taken for the built-in one's)";
+  const int nx = static_cast<int>(builtin->state_lower.size()), nu = static_cast<int>(builtin->B[0].cols());
+  if (m.nx != nx || m.nu != nu)
+    throw std::invalid_argument(intro + "which has nx = " + std::to_string(nx) + ", nu = " + std::to_string(nu) +
+                                ", but this system has nx = " + std::to_string(m.nx) + ", nu = " + std::to_string(m.nu) + outro);
+  for (std::size_t k = 0; k < builtin->points.size(); ++k) {
+    const Eigen::VectorXd& x = builtin->points[k];
+    const Eigen::VectorXd fx = m.f(x);
+    const double df = (fx - builtin->f[k]).cwiseAbs().maxCoeff(), scale = 1.0 + builtin->f[k].cwiseAbs().maxCoeff();
+    const double dB = (m.B - builtin->B[k]).cwiseAbs().maxCoeff(), scaleB = 1.0 + builtin->B[k].cwiseAbs().maxCoeff();
+    if (!(df <= 1e-6 * scale))
+      throw std::invalid_argument(intro + "but its f differs from the built-in's at a probe state (max difference " +
+                                  format_number(df) + ")" + outro);
+    if (!(dB <= 1e-6 * scaleB))
+      throw std::invalid_argument(intro + "but its B differs from the built-in's (max difference " + format_number(dB) +
+                                  ")" + outro);
+  }
+}
+
+void check_fingerprint(const ccm::MetricFileData& data, const UserSystem& system) {
+  if (!data.fingerprint) return;
+  ccm::check_fingerprint(*data.fingerprint, fingerprint_of(system, data.fingerprint->points),
+                         "UserSystem '" + system.model.name + "'");
 }
 
 offline::CertificateResult verify_metric_for(const ccm::MetricFileData& data, const UserSystem& system,

@@ -28,6 +28,19 @@ UserSystem make_user_system(const std::string& name, int nx, int nu, pybind11::o
                             pybind11::object A, const Eigen::VectorXd& control_lower,
                             const Eigen::VectorXd& control_upper, double fd_step);
 
+/// Throws std::invalid_argument when the system is named like a built-in system but its dimensions,
+/// f or B differ from that system's at the built-in fingerprint's probe states (a metric file carries
+/// only the name, so such a metric would otherwise drive the built-in controllers).
+void check_builtin_name(const UserSystem& system);
+
+/// The fingerprint of the system at the given probe states (default: ccm::fingerprint_points of its box).
+ccm::SystemFingerprint fingerprint_of(const UserSystem& system, const std::vector<Eigen::VectorXd>& points);
+/// The fingerprint written with a metric synthesised for the system.
+ccm::SystemFingerprint fingerprint_of(const UserSystem& system, const ccm::MetricFileData& data);
+
+/// Throws ccm::MetricFileError when the file has a fingerprint and it differs from the system's.
+void check_fingerprint(const ccm::MetricFileData& data, const UserSystem& system);
+
 /// Dense certificate of a metric file's data for a Python-defined system: the same margins as
 /// offline::verify_metric (C1 on B_perp, the rho-form condition when the file has rho, the bounds
 /// on W) with the conditions evaluated on the dynamic-size model. Throws ccm::MetricFileError when

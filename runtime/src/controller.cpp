@@ -3,6 +3,7 @@
 #include <stdexcept>
 
 #include "ccmkit/systems/builtin_systems.hpp"
+#include "ccmkit/runtime/defaults.hpp"
 #include "controller_impl.hpp"
 
 // Instantiated in controller_<name>.cpp.
@@ -84,6 +85,12 @@ bool gpu_device_available(std::string* reason) {
   return false;
 }
 #endif
+
+ControllerSettings default_controller_settings(const std::string& system) {
+  (void)make_system(system);  // unknown names: std::invalid_argument listing the known ones
+  ControllerSettings s;
+  return s;
+}
 
 std::unique_ptr<Controller> make_controller(Algorithm algorithm, Backend backend, const System& system,
                                             const QuadraticCost& cost, const FeedbackSpec& feedback,

@@ -51,8 +51,9 @@ TEST_CASE("metric file round trip is exact", "[ccm][metric_file]") {
   REQUIRE(e.certificate.date == d.certificate.date);
   REQUIRE(e.certificate.command == d.certificate.command);
   REQUIRE(e.certificate.checker == d.certificate.checker);
-  // rho may be null
+  // rho may be null (the digest covers rho: drop it for this edit)
   json j = valid_json();
+  j["certificate"].erase("digest");
   j["rho"] = nullptr;
   REQUIRE_FALSE(ccm::parse_metric_json(j).rho.has_value());
   j.erase("rho");
@@ -110,4 +111,61 @@ TEST_CASE("save_metric_file refuses invalid data", "[ccm][metric_file]") {
   d.coefficients[2](0, 1) += 1e-6;
   REQUIRE_THROWS_WITH(ccm::save_metric_file(d, "never_written.json"), Contains("metric.coefficients[2]"));
   REQUIRE_FALSE(std::ifstream("never_written.json").good());
+}
+
+TEST_CASE("metric file digest: written, checked on load, refused after an edit unless trusted", "[ccm][metric_file]") {
+  const json j = valid_json();
+  const std::string digest = j["certificate"]["digest"].get<std::string>();
+  REQUIRE(digest.rfind("fnv1a64:", 0) == 0);
+  REQUIRE(digest.size() == 8 + 16);
+  const auto d = ccm::parse_metric_json(j);
+  REQUIRE(d.certificate.digest == digest);
+  REQUIRE(ccm::metric_digest(d) == digest);  // recomputed from the parsed data: exact round trip
+  for (const char* field : {"lambda", "eps", "w_lower", "w_upper"}) {
+    json e = j;
+    e[field] = e[field].get<double>() * 1.5;  // still a valid file
+    INFO(field);
+    REQUIRE_THROWS_WITH(ccm::parse_metric_json(e), Contains("certificate.digest") && Contains("edited after certification"));
+    REQUIRE(ccm::parse_metric_json(e, std::nullopt, ccm::MetricLoadChecks::Trust).certificate.digest == digest);
+  }
+  json c = j;
+  c["metric"]["coefficients"][0][0][0] = c["metric"]["coefficients"][0][0][0].get<double>() + 1e-3;
+  REQUIRE_THROWS_WITH(ccm::parse_metric_json(c), Contains("certificate.digest"));
+  // A file without digest (earlier writers) loads as before.
+  json old = j;
+  old["certificate"].erase("digest");
+  old["system"].erase("fingerprint");
+  old["lambda"] = 5.0;
+  REQUIRE(ccm::parse_metric_json(old).certificate.digest.empty());
+}
+
+TEST_CASE("metric file fingerprint: built-in model checked, other dynamics refused", "[ccm][metric_file]") {
+  json j = valid_json();
+  REQUIRE(j["system"].contains("fingerprint"));
+  const auto fp = ccm::builtin_fingerprint("manchester3");
+  REQUIRE(fp.has_value());
+  REQUIRE(fp->points.size() == std::size_t(ccm::kFingerprintPoints));
+  // Independent truth: the Manchester model's f at the first probe state.
+  const Manchester3<double> m3;
+  const Eigen::Vector3d x = fp->points[0];
+  REQUIRE((fp->f[0] - Eigen::VectorXd(m3.f(x))).norm() == 0.0);
+  for (const auto& p : fp->points) {
+    REQUIRE((p.array() > m3.state_lower().array()).all());
+    REQUIRE((p.array() < m3.state_upper().array()).all());
+  }
+  REQUIRE_FALSE(ccm::builtin_fingerprint("no_such_system").has_value());
+  j["certificate"].erase("digest");
+  json f = j;
+  f["system"]["fingerprint"]["f"][2][1] = f["system"]["fingerprint"]["f"][2][1].get<double>() + 0.1;
+  REQUIRE_THROWS_WITH(ccm::parse_metric_json(f), Contains("system.fingerprint.f") && Contains("other dynamics"));
+  json b = j;
+  b["system"]["fingerprint"]["state_upper"][0] = 11.0;
+  REQUIRE_THROWS_WITH(ccm::parse_metric_json(b), Contains("state box"));
+  json B = j;
+  B["system"]["fingerprint"]["B"][0][2][0] = 2.0;
+  REQUIRE_THROWS_WITH(ccm::parse_metric_json(B), Contains("system.fingerprint.B"));
+  json bad = j;
+  bad["system"]["fingerprint"]["points"] = json::array();
+  REQUIRE_THROWS_WITH(ccm::parse_metric_json(bad), Contains("system.fingerprint"));
+  REQUIRE_NOTHROW(ccm::parse_metric_json(f, std::nullopt, ccm::MetricLoadChecks::Trust));
 }

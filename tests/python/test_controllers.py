@@ -95,7 +95,7 @@ def test_controller_errors(manchester_metric, di_metric):
         ccmkit.make_controller("rmppi", "cpu", "manchester3", feedback="ccm")
     with pytest.raises(ValueError, match="expected 'manchester3'"):
         ccmkit.make_controller("rmppi", "cpu", "manchester3", feedback="ccm", metric=di_metric)
-    with pytest.raises(ValueError, match="cost: Q is 2 x 2, expected 3 x 3"):
+    with pytest.raises(ValueError, match="make_controller: Q is 2 x 2, expected 3 x 3"):
         ccmkit.make_controller("rmppi", "cpu", "manchester3", Q=np.eye(2))
     with pytest.raises(ValueError, match="cost: Q has smallest eigenvalue"):
         ccmkit.make_controller("rmppi", "cpu", "manchester3", Q=-np.eye(3))
@@ -107,7 +107,7 @@ def test_controller_errors(manchester_metric, di_metric):
         ccmkit.make_controller("rmppi", "cpu", "manchester3", settings=settings(sigma=np.eye(2)))
     with pytest.raises(ValueError, match="dt = 0"):
         ccmkit.make_controller("rmppi", "cpu", "manchester3", settings=settings(dt=0.0))
-    with pytest.raises(TypeError, match="Python-defined systems"):
+    with pytest.raises(TypeError, match="system must be a built-in system name"):
         ccmkit.make_controller("rmppi", "cpu", 3.5)
     c = ccmkit.make_controller("tube_mppi", "cpu", "manchester3", feedback="ccm", metric=manchester_metric,
                                settings=settings())
@@ -115,7 +115,7 @@ def test_controller_errors(manchester_metric, di_metric):
         c.step(np.zeros(4))
     with pytest.raises(ValueError, match="not finite"):
         c.step(np.array([0.0, np.nan, 0.0]))
-    with pytest.raises(ValueError, match="U \\(horizon x nu\\) is 3 x 1, expected 15 x 1"):
+    with pytest.raises(ValueError, match="set_control_sequence: U is 3 x 1, expected 15 x 1"):
         c.set_control_sequence(np.zeros((3, 1)))
     with pytest.raises(ValueError, match="reference has 2 columns"):
         c.set_reference(np.zeros((5, 2)))

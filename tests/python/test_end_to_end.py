@@ -38,7 +38,7 @@ def run(metric, feedback_on, steps=60):
         d0 = np.sqrt(law.geodesic_energy(xn, x))
         if d0 > 1e-6:
             d1 = np.sqrt(law.geodesic_energy(xn_next, x_fb))
-            ratios.append(d1 / (np.exp(-metric.lambda_ * st.dt) * d0))
+            ratios.append(d1 / (np.exp(-metric.contraction_rate * st.dt) * d0))
             distances.append(d0)
         x = plant.step(x, r.u_applied, st.dt)
         assert np.all(np.isfinite(x)) and np.all(np.abs(r.u_applied) <= 35)
@@ -46,7 +46,7 @@ def run(metric, feedback_on, steps=60):
 
 
 def test_rmppi_with_ccm_feedback_contracts_on_every_step(flex_metric):
-    assert flex_metric.certificate["worst_margin"] >= 0 and flex_metric.lambda_ == 1.0
+    assert flex_metric.certificate["worst_margin"] >= 0 and flex_metric.contraction_rate == 1.0
     ratios, distances = run(flex_metric, feedback_on=True)
     assert len(ratios) >= 40  # the bound was checked on most steps (not skipped as d = 0)
     assert np.all(ratios <= 1 + SLACK), ratios.max()

@@ -48,7 +48,7 @@ def test_ilqg_errors():
 def test_ccm_feedback_min_norm_law_properties(manchester_metric):
     fb = ccmkit.CcmFeedback("manchester3", manchester_metric)
     assert fb.capacity == min(c for c in ccmkit.ccm_capacities if c >= len(manchester_metric.exponents))
-    assert fb.lambda_ == pytest.approx(manchester_metric.lambda_)
+    assert fb.contraction_rate == pytest.approx(manchester_metric.contraction_rate)
     rng = np.random.default_rng(3)
     for _ in range(10):
         x, xn = rng.uniform(-2, 2, 3), rng.uniform(-2, 2, 3)
@@ -92,6 +92,8 @@ def test_metric_beyond_every_capacity_names_the_limit(manchester_metric):
     eye = np.eye(3).tolist()
     zero = np.zeros((3, 3)).tolist()
     d[key]["coefficients"] = [eye if i == 0 else zero for i in range(n)]
-    big = ccmkit.parse_metric(json.dumps(d))
+    with pytest.raises(ValueError, match="certificate.digest"):  # an edited file
+        ccmkit.parse_metric(json.dumps(d))
+    big = ccmkit.parse_metric(json.dumps(d), trust=True)
     with pytest.raises(ValueError, match=f"{n} monomials, more than the largest compiled capacity 84"):
         ccmkit.CcmFeedback("manchester3", big)

@@ -11,7 +11,7 @@ from conftest import METRICS
 def test_load_and_read_fields(manchester_metric):
     m = manchester_metric
     assert m.system_name == "manchester3" and (m.nx, m.nu) == (3, 1)
-    assert m.lambda_ > 0 and m.w_upper > m.w_lower > 0
+    assert m.contraction_rate > 0 and m.w_upper > m.w_lower > 0
     assert len(m.coefficients) == len(m.exponents)
     assert m.certificate["checker"] == "ccmkit-dense-check v1"
     x = np.array([1.0, -2.0, 0.5])
@@ -35,9 +35,11 @@ def test_verify_passes_for_committed_metrics_and_fails_for_a_broken_one(tmp_path
     c = di_metric.verify(points=2000)
     assert c["passed"] and c["worst_margin"] >= 0 and c["points_checked"] >= 2000
     # Claim a much faster rate than certified: the dense check must fail on C1.
-    text = di_metric.to_json().replace(f'"lambda": {json.dumps(di_metric.lambda_)}', '"lambda": 50.0')
-    broken = ccmkit.parse_metric(text)
-    assert broken.lambda_ == 50.0
+    text = di_metric.to_json().replace(f'"lambda": {json.dumps(di_metric.contraction_rate)}', '"lambda": 50.0')
+    with pytest.raises(ValueError, match="certificate.digest"):  # refused unless trusted
+        ccmkit.parse_metric(text)
+    broken = ccmkit.parse_metric(text, trust=True)
+    assert broken.contraction_rate == 50.0
     c = broken.verify(points=2000)
     assert not c["passed"] and c["worst_condition_margin"] < 0
 
@@ -79,7 +81,7 @@ def test_geodesic_energy_and_curve(manchester_metric, di_metric):
     np.testing.assert_allclose(g["gamma"][-1], b3, atol=1e-10)
     fb = ccmkit.CcmFeedback("manchester3", manchester_metric, geodesic_degree=4, geodesic_nodes=10)
     assert fb.geodesic_energy(a3, b3) == pytest.approx(g["energy"], rel=1e-8)
-    with pytest.raises(ValueError, match="expected nx = 3"):
+    with pytest.raises(ValueError, match="x_from has 2 entries, expected 3"):
         manchester_metric.geodesic(np.zeros(2), b3)
     with pytest.raises(ValueError, match="finite"):
         manchester_metric.geodesic(np.array([np.inf, 0, 0]), b3)

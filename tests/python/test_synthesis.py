@@ -8,14 +8,14 @@ from conftest import FLEX_B, FLEX_BOX, flex_f, flex_user_system, small_synthesis
 
 def test_builtin_system_synthesis_with_progress():
     s = ccmkit.default_synthesis_settings("double_integrator")
-    s.lambda_ = 0.5
+    s.contraction_rate = 0.5
     s.certify.quasi_random_points = 2000
     lines = []
     out = ccmkit.synthesize("double_integrator", s, progress=lines.append)
     assert out["result"].certified
     assert any(line.startswith("[synthesize]") for line in lines)
     m = out["metric"]
-    assert m.system_name == "double_integrator" and m.lambda_ == pytest.approx(0.5)
+    assert m.system_name == "double_integrator" and m.contraction_rate == pytest.approx(0.5)
     assert out["file_certificate"]["passed"] and m.certificate["points_checked"] > 0
 
 
@@ -31,7 +31,7 @@ def test_python_system_metric_is_certified_by_the_compiled_model_too(flex_metric
     assert user["worst_condition_margin"] == pytest.approx(compiled["worst_condition_margin"], rel=1e-7, abs=1e-9)
     p = tmp_path / "flex.json"
     m.save(str(p))
-    assert ccmkit.load_metric(str(p), system=flex_user_system()).lambda_ == m.lambda_
+    assert ccmkit.load_metric(str(p), system=flex_user_system()).contraction_rate == m.contraction_rate
 
 
 def test_finite_difference_jacobian_gives_the_same_certificate(flex_metric):
@@ -53,11 +53,11 @@ def test_infeasible_rate_is_reported_not_raised():
 
 
 def test_user_system_errors():
-    with pytest.raises(ValueError, match="B is 4 x 2, expected nx x nu = 4 x 1"):
+    with pytest.raises(ValueError, match="B is 4 x 2, expected 4 x 1"):
         ccmkit.UserSystem("s", 4, 1, flex_f, np.zeros((4, 2)), -FLEX_BOX, FLEX_BOX)
     with pytest.raises(ValueError, match="full column rank"):
         ccmkit.UserSystem("s", 4, 1, flex_f, np.zeros((4, 1)), -FLEX_BOX, FLEX_BOX)
-    with pytest.raises(ValueError, match="f is not callable"):
+    with pytest.raises(TypeError, match="f must be a callable"):
         ccmkit.UserSystem("s", 4, 1, 3.0, FLEX_B, -FLEX_BOX, FLEX_BOX)
     with pytest.raises(ValueError, match=r"f\(x\) returned 3 values, expected nx = 4"):
         ccmkit.UserSystem("s", 4, 1, lambda x: np.zeros(3), FLEX_B, -FLEX_BOX, FLEX_BOX)

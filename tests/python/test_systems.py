@@ -68,5 +68,5 @@ def test_bad_arguments_raise_with_the_message():
         s.step(np.zeros(6), np.zeros(2), 0.1, integrator="euler2")
     with pytest.raises(TypeError):
         s.f("not an array")
-    with pytest.raises(TypeError):
+    with pytest.raises(ValueError, match="x has 3 dimensions, expected a 1-D array of 6 floats"):  # a shape error
         s.f(np.zeros((2, 3, 4)))

@@ -5,6 +5,19 @@
 // file written by save_metric_file always loads.
 //
 // Units: raw state coordinates. W(x) = sum_i coefficients[i] * prod_a x_{depends_on[a]}^exponents[i][a].
+//
+// Refusing misuse (both fields optional, so files of earlier writers still load):
+// - system.fingerprint: the model's identity beyond its name (dimensions, state box, f and B at a
+//   few probe states). The writer adds it for built-in systems (and the Python bindings for a
+//   UserSystem); the reader compares a built-in system's file with the compiled model and throws
+//   MetricFileError naming the first difference, so a metric for other dynamics under a built-in
+//   name is refused.
+// - certificate.digest: "fnv1a64:<16 hex digits>" over the file's canonical JSON without the digest
+//   (nlohmann's dump() of to_metric_json; doubles round-trip exactly). The writer sets it; the reader
+//   recomputes it and throws when they differ, so an edited lambda, eps, w_lower, w_upper, region or
+//   coefficient is refused instead of silently claiming a certificate it does not have. It guards
+//   against edits and mix-ups, not against an adversary (anyone can recompute it).
+// MetricLoadChecks::Trust skips both comparisons (the explicit "I know" of a caller).
 
 #include <nlohmann/json_fwd.hpp>
 #include <Eigen/Core>
@@ -38,6 +51,34 @@ struct MetricCertificate {
   std::string date;     // ISO 8601, UTC
   std::string command;  // command line that produced the metric
   std::string checker;  // e.g. "ccmkit-dense-check v1"
+  std::string digest;   // "fnv1a64:..." as read (empty: the file has none); the writer recomputes it
+};
+
+/// The identity of a model beyond its name (see the header comment).
+struct SystemFingerprint {
+  Eigen::VectorXd state_lower, state_upper;  // the model's state box
+  std::vector<Eigen::VectorXd> points;       // probe states inside the box
+  std::vector<Eigen::VectorXd> f;            // f(points[k]), nx each
+  std::vector<Eigen::MatrixXd> B;            // B(points[k]), nx x nu each
+};
+
+/// The probe states of a fingerprint: kFingerprintPoints deterministic, well-spread points strictly
+/// inside [lower, upper] (no corner, no centre, where special structure might hide differences).
+inline constexpr int kFingerprintPoints = 4;
+std::vector<Eigen::VectorXd> fingerprint_points(const Eigen::VectorXd& lower, const Eigen::VectorXd& upper);
+
+/// The fingerprint of a built-in system, or nullopt when `name` is not one.
+std::optional<SystemFingerprint> builtin_fingerprint(const std::string& name);
+
+/// Throws MetricFileError (field system.fingerprint) when the file's fingerprint `file` differs from
+/// the model's `model` (same probe points; relative tolerance 1e-6 on f and B, exact sizes and boxes
+/// to 1e-9), naming the first difference; `model_label` says which model (e.g. "built-in 'pvtol'").
+void check_fingerprint(const SystemFingerprint& file, const SystemFingerprint& model, const std::string& model_label);
+
+/// How much load_metric_file / parse_metric_* check beyond the format.
+enum class MetricLoadChecks {
+  Digest,  // the certificate's digest and, for a built-in system's file, the fingerprint (default)
+  Trust,   // neither: the caller vouches for the file (format checks still run)
 };
 
 /// Host-side contents of a metric file (dynamic sizes).
@@ -56,6 +97,7 @@ struct MetricFileData {
   Eigen::VectorXd region_lower;
   Eigen::VectorXd region_upper;
   MetricCertificate certificate;
+  std::optional<SystemFingerprint> fingerprint;  // system.fingerprint (nullopt: the file has none)
 };
 
 /// The system a file must be for (name and dimensions).
@@ -73,12 +115,19 @@ SystemSignature signature_of() {
 /// positive definite at the region's centre and corners) and, when given, is for `expected`.
 void validate_metric_data(const MetricFileData& data, const std::optional<SystemSignature>& expected = std::nullopt);
 
-MetricFileData parse_metric_json(const nlohmann::json& j, const std::optional<SystemSignature>& expected = std::nullopt);
+MetricFileData parse_metric_json(const nlohmann::json& j, const std::optional<SystemSignature>& expected = std::nullopt,
+                                 MetricLoadChecks checks = MetricLoadChecks::Digest);
 MetricFileData parse_metric_string(const std::string& text,
-                                   const std::optional<SystemSignature>& expected = std::nullopt);
-MetricFileData load_metric_file(const std::string& path, const std::optional<SystemSignature>& expected = std::nullopt);
+                                   const std::optional<SystemSignature>& expected = std::nullopt,
+                                   MetricLoadChecks checks = MetricLoadChecks::Digest);
+MetricFileData load_metric_file(const std::string& path, const std::optional<SystemSignature>& expected = std::nullopt,
+                                MetricLoadChecks checks = MetricLoadChecks::Digest);
 
+/// The file's JSON: data.fingerprint when set, else a built-in system's fingerprint, and the
+/// certificate's digest (data.certificate.digest is ignored and recomputed).
 nlohmann::json to_metric_json(const MetricFileData& data);
+/// The digest to_metric_json writes for `data` ("fnv1a64:" and 16 lower-case hex digits).
+std::string metric_digest(const MetricFileData& data);
 /// Validates, then writes pretty-printed JSON (doubles with full round-trip precision).
 void save_metric_file(const MetricFileData& data, const std::string& path);
 
