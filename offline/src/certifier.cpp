@@ -106,8 +106,10 @@ std::vector<Eigen::VectorXd> dense_points(const Eigen::VectorXd& lower, const Ei
     }
   }
   // Halton points (skipping the first few, which cluster at the origin of [0,1)^n).
-  for (long i = 0; i < s.quasi_random_points; ++i)
+  for (long i = 0; i < s.quasi_random_points; ++i) {
+    if ((i & 65535) == 65535) throw_if_interrupted("certify");  // the calling thread: may throw
     pts.push_back(lower + (upper - lower).cwiseProduct(halton_point(i + 20, n)));
+  }
   if (s.vertices) {
     for (long v = 0; v < (1L << n); ++v) {
       Eigen::VectorXd x(n);

@@ -151,6 +151,120 @@ for _cls, _old, _new in [(ControllerSettings, "lambda_", "temperature"), (Metric
                          (SynthesisResult, "lambda_", "contraction_rate"), (CcmFeedback, "lambda_", "contraction_rate")]:
     _deprecated_alias(_cls, _old, _new)
 
+# ---- argument types: pybind11's "incompatible function arguments" names no argument ----------------
+# The compiled functions convert arrays, systems and metrics themselves (TypeError naming the
+# argument); for the plain float / int / bool / str parameters pybind11 only prints the whole
+# signature. These wrappers re-raise that TypeError naming the first argument whose type does not
+# fit (from the signature pybind11 puts on the first docstring line), or re-raise it unchanged.
+
+import functools as _functools
+import numbers as _numbers
+import re as _re
+
+_PLAIN_TYPES = {"float": _numbers.Real, "int": _numbers.Integral, "bool": (bool,), "str": (str,)}
+
+
+def _signature(doc):
+    """[(name, type)] from 'name(a: T, b: T = d) -> R' (None when not of that form)."""
+    m = _re.match(r"^[\w.]*\((.*)\)\s*->", (doc or "").lstrip().split("\n", 1)[0])
+    if not m:
+        return None
+    out, depth, cur = [], 0, ""
+    for ch in m.group(1) + ",":
+        if ch in "[(<{":
+            depth += 1
+        elif ch in "])>}":
+            depth -= 1
+        if ch == "," and depth == 0:
+            if cur.strip() and cur.strip() != "*":
+                name, _, rest = cur.strip().partition(":")
+                out.append((name.strip(), rest.split("=")[0].strip()))
+            cur = ""
+        else:
+            cur += ch
+    return out
+
+
+def _diagnose(where, doc, args, kwargs):
+    params = _signature(doc)
+    if params is None:
+        return None
+    bound = dict(zip([n for n, _ in params], args))  # args include self for methods
+    bound.update(kwargs)
+    for name, typ in params:
+        if name not in bound or typ not in _PLAIN_TYPES:
+            continue
+        v = bound[name]
+        if typ == "bool":
+            ok = isinstance(v, bool) or type(v).__name__ == "bool_"
+        else:
+            ok = isinstance(v, _PLAIN_TYPES[typ]) and not (typ != "bool" and isinstance(v, bool) and typ == "str")
+        if not ok:
+            arg = where.rsplit(".", 1)[-1] if name == "arg0" else name
+            head = where.rsplit(".", 1)[0] if name == "arg0" else where
+            return f"{head}: {arg} must be {typ}, got {type(v).__name__}"
+    rest = [(n, typ) for n, typ in params if n != "self"]
+    if len(rest) == 1 and rest[0][0] in bound:  # a setter or a one-argument function: that argument
+        n, typ = rest[0]
+        arg = where.rsplit(".", 1)[-1] if n == "arg0" else n
+        head = where.rsplit(".", 1)[0] if n == "arg0" else where
+        friendly = "an array of floats" if typ.startswith("numpy.ndarray") else typ
+        v = bound[n]
+        if typ in _PLAIN_TYPES and isinstance(v, _PLAIN_TYPES[typ]):
+            return f"{head}: {arg} = {v!r} is out of range (for example a negative seed or a count beyond 2^31)"
+        return f"{head}: {arg} must be {friendly}, got {type(v).__name__}"
+    return None
+
+
+def _named_type_errors(fn, where):
+    params = _signature(fn.__doc__) or []
+    names = [n for n, _ in params]
+    # pybind11's bool conversion takes None for False: refuse it (a None is never meant as False).
+    bools = [(i, n) for i, (n, typ) in enumerate(params) if typ == "bool"]
+
+    @_functools.wraps(fn)
+    def wrapper(*args, **kwargs):
+        for i, n in bools:
+            if (i < len(args) and args[i] is None) or (n in kwargs and kwargs[n] is None):
+                arg = where.rsplit(".", 1)[-1] if n == "arg0" else n
+                head = where.rsplit(".", 1)[0] if n == "arg0" else where
+                raise TypeError(f"{head}: {arg} must be bool, got NoneType")
+        try:
+            return fn(*args, **kwargs)
+        except TypeError as e:
+            if "incompatible function arguments" not in str(e) and "incompatible constructor arguments" not in str(e):
+                raise
+            msg = _diagnose(where, fn.__doc__, args, kwargs)
+            if msg is None:
+                raise
+            raise TypeError(msg) from None
+    return wrapper
+
+
+def _wrap_module_and_classes():
+    g = globals()
+    for name, obj in list(vars(_ccmkit).items()):
+        if name.startswith("_"):
+            continue
+        if callable(obj) and not isinstance(obj, type) and type(obj).__name__ == "builtin_function_or_method":
+            g[name] = _named_type_errors(obj, name)
+        elif isinstance(obj, type):
+            for attr, member in list(vars(obj).items()):
+                if attr.startswith("__") and attr != "__init__":
+                    continue
+                if isinstance(member, property):
+                    if member.fset is not None and type(member.fset).__name__ in ("builtin_function_or_method",
+                                                                                   "instancemethod"):
+                        setattr(obj, attr, property(member.fget, _named_type_errors(member.fset, f"{name}.{attr}"),
+                                                    member.fdel, member.__doc__))
+                    continue
+                fn = getattr(obj, attr)
+                if type(fn).__name__ in ("builtin_function_or_method", "instancemethod"):
+                    setattr(obj, attr, _named_type_errors(fn, f"{name}.{attr}" if attr != "__init__" else name))
+
+
+_wrap_module_and_classes()
+
 _SETTINGS_CLASSES = (ControllerSettings, SynthesisSettings, CertifySettings, IlqgSettings)
 for _cls in _SETTINGS_CLASSES:
     _install_settings_protocol(_cls)

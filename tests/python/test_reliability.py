@@ -158,31 +158,51 @@ def test_many_threads_under_a_memory_limit_fail_cleanly():
 INTERRUPT = """
     import os, signal, threading, time, ccmkit, numpy as np
     from conftest import METRICS
-    def interrupt_soon(delay):
-        threading.Timer(delay, lambda: os.kill(os.getpid(), signal.SIGINT)).start()
-    t0 = time.monotonic()
+    sent = []
+    def interrupt():
+        sent.append(time.monotonic())
+        os.kill(os.getpid(), signal.SIGINT)
+    {setup}
+    threading.Timer(0.5, interrupt).start()
     try:
-        interrupt_soon(0.5)
         {call}
-        print('FINISHED', time.monotonic() - t0)
+        print('FINISHED')
     except KeyboardInterrupt:
-        print('INTERRUPTED', time.monotonic() - t0)
+        print('INTERRUPTED', time.monotonic() - sent[0])
 """
 
 
-@pytest.mark.parametrize("call", [
-    # 5 to 20 s each without interruption (about 300 MB of stored points or noise)
-    "ccmkit.load_metric(str(METRICS / 'pvtol.json')).verify(points=3_000_000, threads=2)",
-    "ccmkit.make_controller('rmppi', 'cpu', 'pvtol', settings=ccmkit.ControllerSettings(samples=20000, horizon=1000, "
-    "threads=2)).step(np.zeros(6))",
-    "ccmkit.make_controller('mppi', 'cpu', 'manchester3', settings=ccmkit.ControllerSettings(samples=10000, "
-    "horizon=4000)).step(np.zeros(3))",
+@pytest.mark.parametrize("setup,call", [
+    # 5 to 20 s each without interruption on an idle machine (about 300 MB of points or noise)
+    ("m = ccmkit.load_metric(str(METRICS / 'pvtol.json'))", "m.verify(points=3_000_000, threads=2)"),
+    ("c = ccmkit.make_controller('rmppi', 'cpu', 'pvtol', settings=ccmkit.ControllerSettings(samples=20000, "
+     "horizon=1000, threads=2))", "c.step(np.zeros(6))"),
+    ("c = ccmkit.make_controller('mppi', 'cpu', 'manchester3', settings=ccmkit.ControllerSettings(samples=10000, "
+     "horizon=4000))", "c.step(np.zeros(3))"),
 ], ids=["verify", "rmppi_step_2_threads", "mppi_step_1_thread"])
-def test_sigint_interrupts_a_long_call(call):
-    r = run_python(INTERRUPT.format(call=call), timeout=120)
+def test_sigint_interrupts_a_long_call(setup, call):
+    r = run_python(INTERRUPT.format(setup=setup, call=call), timeout=120)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("INTERRUPTED"), r.stdout + r.stderr
-    assert float(r.stdout.split()[1]) < 3.0  # signal at 0.5 s, honoured within milliseconds
+    # From the signal to KeyboardInterrupt: the library polls every few milliseconds (2 s of slack
+    # for a loaded CI machine).
+    assert float(r.stdout.split()[1]) < 2.0
+
+
+@pytest.mark.parametrize("system", ["flex_user_system()", "'manchester3'"])
+def test_sigint_interrupts_a_synthesis(system):
+    # A UserSystem: the signal is raised inside its Python f (milliseconds). A built-in system:
+    # synthesis polls at its progress lines and dense checks, so the latency is at most one NLP
+    # solve (about 1.5 s on Manchester-3; about 50 s for PVTOL's first solve: Ipopt's iterations
+    # do not poll, see docs/reliability.md).
+    r = run_python(INTERRUPT.format(setup=f"from conftest import flex_user_system, small_synthesis_settings\n"
+                                          f"    system = {system}\n"
+                                          f"    s = small_synthesis_settings() if system != 'manchester3' else "
+                                          f"ccmkit.default_synthesis_settings('manchester3')",
+                                    call="ccmkit.synthesize(system, s)"), timeout=300)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.startswith("INTERRUPTED"), r.stdout + r.stderr
+    assert float(r.stdout.split()[1]) < (2.0 if "user" in system else 15.0)
 
 
 def test_the_process_is_usable_after_an_interrupt():
