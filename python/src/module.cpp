@@ -9,6 +9,7 @@
 
 #include <nlohmann/json.hpp>
 #include <atomic>
+#include <regex>
 #include <chrono>
 #include <cmath>
 #include <sstream>
@@ -225,6 +226,34 @@ ccm::MetricFileData as_metric(const py::handle& obj, const std::string& where, c
   type_fail(where, arg, "a ccmkit.Metric (from load_metric or synthesize) or the path of a metric file", obj);
 }
 
+/// The result of a model evaluation, refused when not finite (an overflow at an extreme x), so that
+/// every call either returns finite numbers or raises.
+template <class M>
+M finite_result(M value, const std::string& where) {
+  if (!value.allFinite())
+    throw std::invalid_argument(where + ": the result is not finite at this x (overflow or a singularity of the "
+                                "model; the state is far outside the system's box)");
+  return value;
+}
+
+/// Long decimal expansions in library messages (std::to_string of 1e300) shortened to 6
+/// significant digits.
+std::string shorten_numbers(const std::string& msg) {
+  static const std::regex long_number(R"(-?\d{16,}(\.\d+)?)");
+  std::string out;
+  auto begin = std::sregex_iterator(msg.begin(), msg.end(), long_number);
+  std::size_t last = 0;
+  for (auto it = begin; it != std::sregex_iterator(); ++it) {
+    out += msg.substr(last, static_cast<std::size_t>(it->position()) - last);
+    std::ostringstream os;
+    os.precision(6);
+    os << std::strtod(it->str().c_str(), nullptr);
+    out += os.str();
+    last = static_cast<std::size_t>(it->position() + it->length());
+  }
+  return out + msg.substr(last);
+}
+
 /// A non-negative count that fits the library's integer type.
 template <class Int>
 Int count_arg(const py::handle& obj, const std::string& where, const std::string& arg, long long lo, long long hi) {
@@ -417,9 +446,17 @@ PYBIND11_MODULE(_ccmkit, m) {
         PyErr_SetString(PyExc_KeyboardInterrupt, e.what());
       }
     } catch (const std::invalid_argument& e) {
-      PyErr_SetString(PyExc_ValueError, e.what());
+      PyErr_SetString(PyExc_ValueError, shorten_numbers(e.what()).c_str());
     } catch (const std::out_of_range& e) {
-      PyErr_SetString(PyExc_ValueError, e.what());
+      PyErr_SetString(PyExc_ValueError, shorten_numbers(e.what()).c_str());
+    } catch (const std::bad_alloc&) {
+      throw;  // pybind11's MemoryError
+    } catch (const py::builtin_exception&) {
+      throw;  // pybind11's own (type_error, value_error, ...)
+    } catch (const py::error_already_set&) {
+      throw;  // a Python exception (from a callback) passes through unchanged
+    } catch (const std::exception& e) {
+      PyErr_SetString(PyExc_RuntimeError, shorten_numbers(e.what()).c_str());
     }
   });
   m.attr("__version__") = CCMKIT_VERSION;
@@ -466,20 +503,20 @@ PYBIND11_MODULE(_ccmkit, m) {
       .def_property_readonly("control_upper", [](const runtime::System& s) { return s.info().control_upper; },
                              "upper control limits (nu,)")
       .def(
-          "f", [](const runtime::System& s, const py::object& x) { return s.f(vector_arg(x, "System.f", "x", s.nx())); },
+          "f", [](const runtime::System& s, const py::object& x) { return finite_result(s.f(vector_arg(x, "System.f", "x", s.nx())), "System.f"); },
           py::arg("x"), "Drift f(x), (nx,): xdot with u = 0, state units per second")
       .def(
-          "B", [](const runtime::System& s, const py::object& x) { return s.B(vector_arg(x, "System.B", "x", s.nx())); },
+          "B", [](const runtime::System& s, const py::object& x) { return finite_result(s.B(vector_arg(x, "System.B", "x", s.nx())), "System.B"); },
           py::arg("x"), "Input matrix B(x), (nx, nu)")
       .def(
-          "A", [](const runtime::System& s, const py::object& x) { return s.A(vector_arg(x, "System.A", "x", s.nx())); },
+          "A", [](const runtime::System& s, const py::object& x) { return finite_result(s.A(vector_arg(x, "System.A", "x", s.nx())), "System.A"); },
           py::arg("x"), "Jacobian A(x) = df/dx, (nx, nx)")
       .def("B_perp", &runtime::System::B_perp,
            "Annihilator of B, (nx, nx - nu): B_perp^T B = 0, orthonormal columns")
       .def(
           "dynamics",
           [](const runtime::System& s, const py::object& x, const py::object& u) {
-            return s.dynamics(vector_arg(x, "System.dynamics", "x", s.nx()), vector_arg(u, "System.dynamics", "u", s.nu()));
+            return finite_result(s.dynamics(vector_arg(x, "System.dynamics", "x", s.nx()), vector_arg(u, "System.dynamics", "u", s.nu())), "System.dynamics");
           },
           py::arg("x"), py::arg("u"), "xdot = f(x) + B(x) u, (nx,)")
       .def(
@@ -490,8 +527,9 @@ PYBIND11_MODULE(_ccmkit, m) {
               os << "System.step: dt = " << dt << ", expected a finite value > 0 [s]";
               throw std::invalid_argument(os.str());
             }
-            return s.step(vector_arg(x, "System.step", "x", s.nx()), vector_arg(u, "System.step", "u", s.nu()), dt,
-                          runtime::parse_integrator(integ));
+            return finite_result(s.step(vector_arg(x, "System.step", "x", s.nx()), vector_arg(u, "System.step", "u", s.nu()),
+                                        dt, runtime::parse_integrator(integ)),
+                                 "System.step");
           },
           py::arg("x"), py::arg("u"), py::arg("dt"), py::arg("integrator") = "euler",
           "x after dt seconds with u held constant (integrator 'euler' or 'rk4'), (nx,)")
@@ -607,7 +645,7 @@ PYBIND11_MODULE(_ccmkit, m) {
                              "the file's certificate block (dict: points_checked, worst_margin, worst_point, "
                              "condition_number, date, command, checker, digest)")
       .def(
-          "W", [](const ccm::MetricFileData& d, const py::object& x) { return metric_W(d, vector_arg(x, "Metric.W", "x", d.nx)); },
+          "W", [](const ccm::MetricFileData& d, const py::object& x) { return finite_result(metric_W(d, vector_arg(x, "Metric.W", "x", d.nx)), "Metric.W"); },
           py::arg("x"), "W(x), (nx, nx), at a state x (raw coordinates)")
       .def(
           "save",

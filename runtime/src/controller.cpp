@@ -89,6 +89,19 @@ bool gpu_device_available(std::string* reason) {
 ControllerSettings default_controller_settings(const std::string& system) {
   (void)make_system(system);  // unknown names: std::invalid_argument listing the known ones
   ControllerSettings s;
+  // alpha: with the old 1000 (far above the free energies of these tasks, 10..300) every candidate
+  // passed Algorithm 3's test, the measured state (the nearest) was chosen and the nominal reset on
+  // 99 % of the steps, so the tracking feedback never acted. 10 keeps the nominal on most steps of
+  // a disturbed run (docs/benchmarks.md, "Python: default controller settings per system").
+  s.alpha = 10.0;
+  if (system == "double_integrator") {
+    s.dt = 0.05;  // horizon 1.5 s: with 0.6 s the regulation from mid-box did not settle in 6 s
+  } else if (system == "flexible_link") {
+    s.sigma = Eigen::MatrixXd::Identity(1, 1) * 49.0;  // std 7 N m = 0.2 of the torque range (1: falls)
+  } else if (system == "pvtol") {
+    // Hover thrust, not zero, appended when the sequence shifts (zero thrust drops the vehicle).
+    s.shift_fill = Eigen::VectorXd(Pvtol<double>{}.hover_control());
+  }
   return s;
 }
 

@@ -3,6 +3,7 @@ interruption with SIGINT, metric-file digests and fingerprints (issue 34)."""
 import json
 import os
 import pathlib
+import re
 import subprocess
 import sys
 import textwrap
@@ -101,6 +102,19 @@ def test_messages_print_numbers_short():
     with pytest.raises(ValueError) as e:
         ccmkit.UserSystem("u", 4, 1, flex_f, FLEX_B, np.full(4, 1e300), np.full(4, 1e300))
     assert len(str(e.value)) < 200 and "1e+300" in str(e.value)
+
+
+def test_extreme_states_give_finite_results_or_errors_with_short_numbers():
+    huge = np.full(3, 1e300)
+    for call in (lambda: ccmkit.System("manchester3").f(huge), lambda: ccmkit.System("manchester3").step(
+            huge, np.zeros(1), 0.01), lambda: ccmkit.load_metric(METRICS / "manchester3.json").W(huge)):
+        with pytest.raises(ValueError, match="not finite"):
+            call()
+    c = ccmkit.make_controller("rmppi", "cpu", "manchester3",
+                               settings=ccmkit.ControllerSettings(samples=8, horizon=4, candidate_samples=4))
+    with pytest.raises(RuntimeError) as e:
+        c.step(huge)
+    assert "1e+300" in str(e.value) and not re.search(r"\d{20}", str(e.value))
 
 
 def test_geodesic_names_the_python_arguments_and_the_supported_dimensions(manchester_metric):
