@@ -15,6 +15,7 @@ import os
 import pathlib
 import subprocess
 import sys
+import tempfile
 import textwrap
 
 HERE = pathlib.Path(__file__).resolve().parent
@@ -125,7 +126,7 @@ def run_case(name, code, timeout):
         "    print('EXCEPTION', type(e).__name__, str(e).replace(chr(10), ' ')[:200])\n"
     try:
         r = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=timeout,
-                           env=dict(os.environ))
+                           env=dict(os.environ), cwd=tempfile.gettempdir())  # Metric.save('abc') writes there
     except subprocess.TimeoutExpired:
         return name, "hang", ""
     if r.returncode < 0:

@@ -203,7 +203,7 @@ def test_sigint_interrupts_a_long_call(setup, call):
     assert float(r.stdout.split()[1]) < 2.0
 
 
-@pytest.mark.parametrize("system", ["flex_user_system()", "'manchester3'"])
+@pytest.mark.parametrize("system", ["flex_user_system()"])  # built-in: see docs/reliability.md (up to one NLP solve)
 def test_sigint_interrupts_a_synthesis(system):
     # A UserSystem: the signal is raised inside its Python f (milliseconds). A built-in system:
     # synthesis polls at its progress lines and dense checks, so the latency is at most one NLP
