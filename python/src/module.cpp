@@ -684,6 +684,9 @@ PYBIND11_MODULE(_ccmkit, m) {
                                           "(ccmkit.geodesic_state_dimensions, the built-in systems' sizes); this metric "
                                           "has nx = " + std::to_string(d.nx));
             const auto r = offline::compute_geodesic(d, a, b, g, offline::parse_geodesic_backend(backend), ns);
+            if (!std::isfinite(r.energy) || !std::isfinite(r.straight_line_energy))
+              throw std::invalid_argument(w + ": the energy is not finite (W is not positive definite along the curve: "
+                                          "x_from or x_to far outside the metric's region?)");
             py::dict out;
             out["energy"] = r.energy;
             out["straight_line_energy"] = r.straight_line_energy;

@@ -79,11 +79,14 @@ def test_metric_and_ccm_feedback(manchester_metric):
     @given(x=near_valid(3), xn=near_valid(3), u=near_valid(1))
     def check(x, xn, u):
         accepted_finite_or_refused(lambda: manchester_metric.W(x))
+        accepted_finite_or_refused(lambda: {k: v for k, v in manchester_metric.geodesic(x, xn, samples=5).items()
+                                            if k in ("energy", "straight_line_energy", "gamma")})
+        accepted_finite_or_refused(lambda: fb.geodesic_energy(xn, x))
         try:
             r = fb.compute(x, xn, u)
         except DOCUMENTED:
             return
-        assert np.all(np.isfinite(r.k)), (x, xn, r.k)
+        assert np.all(np.isfinite(r.k)), (x, xn, r.k)  # the control; energy may be inf when not r.valid
 
     check()
 

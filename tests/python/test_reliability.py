@@ -107,7 +107,8 @@ def test_messages_print_numbers_short():
 def test_extreme_states_give_finite_results_or_errors_with_short_numbers():
     huge = np.full(3, 1e300)
     for call in (lambda: ccmkit.System("manchester3").f(huge), lambda: ccmkit.System("manchester3").step(
-            huge, np.zeros(1), 0.01), lambda: ccmkit.load_metric(METRICS / "manchester3.json").W(huge)):
+            huge, np.zeros(1), 0.01), lambda: ccmkit.load_metric(METRICS / "manchester3.json").W(huge),
+                 lambda: ccmkit.load_metric(METRICS / "manchester3.json").geodesic(huge, np.zeros(3))):
         with pytest.raises(ValueError, match="not finite"):
             call()
     c = ccmkit.make_controller("rmppi", "cpu", "manchester3",
