@@ -216,6 +216,55 @@ def _diagnose(where, doc, args, kwargs):
     return None
 
 
+class _Default:
+    """A default value pybind11 prints but Python cannot rebuild (e.g. a settings object)."""
+
+    def __init__(self, text):
+        self.text = text
+
+    def __repr__(self):
+        return self.text
+
+
+def _inspect_signature(doc):
+    """An inspect.Signature from pybind11's signature line (pybind11 functions have none)."""
+    import ast
+    import inspect
+    m = _re.match(r"^[\w.]*\((.*)\)\s*->\s*(.*)$", (doc or "").lstrip().split("\n", 1)[0])
+    if not m:
+        return None
+    params, kind, depth, cur = [], inspect.Parameter.POSITIONAL_OR_KEYWORD, 0, ""
+    for ch in m.group(1) + ",":
+        if ch in "[(<{":
+            depth += 1
+        elif ch in "])>}":
+            depth -= 1
+        if ch == "," and depth == 0:
+            item = cur.strip()
+            cur = ""
+            if not item:
+                continue
+            if item == "*":
+                kind = inspect.Parameter.KEYWORD_ONLY
+                continue
+            head, eq, default = item.partition(" = ")
+            name, _, annotation = head.partition(":")
+            value = inspect.Parameter.empty
+            if eq:
+                try:
+                    value = ast.literal_eval(default.strip())
+                except (ValueError, SyntaxError):
+                    value = _Default(default.strip())
+            params.append(inspect.Parameter(name.strip(), kind, default=value, annotation=annotation.strip() or
+                                            inspect.Parameter.empty))
+        else:
+            cur += ch
+    try:
+        return inspect.Signature(params, return_annotation=m.group(2).strip())
+    except ValueError:
+        return None
+
+
 def _named_type_errors(fn, where):
     params = _signature(fn.__doc__) or []
     names = [n for n, _ in params]
@@ -238,6 +287,9 @@ def _named_type_errors(fn, where):
             if msg is None:
                 raise
             raise TypeError(msg) from None
+    signature = _inspect_signature(fn.__doc__)
+    if signature is not None:
+        wrapper.__signature__ = signature  # inspect.signature / help() show the parameters
     return wrapper
 
 

@@ -46,6 +46,14 @@ def test_help_shows_units():
     assert "[s]" in text and "[1/s]" in text
 
 
+def test_inspect_signature_works():
+    sig = inspect.signature(ccmkit.make_controller)
+    assert list(sig.parameters)[:3] == ["algorithm", "backend", "system"]
+    assert sig.parameters["backend"].default == "cpu"
+    assert list(inspect.signature(ccmkit.Metric.verify).parameters) == ["self", "system", "points", "threads"]
+    assert inspect.signature(ccmkit.load_metric).parameters["trust"].kind == inspect.Parameter.KEYWORD_ONLY
+
+
 def test_version():
     assert re.fullmatch(r"\d+\.\d+\.\d+", ccmkit.__version__)
 
