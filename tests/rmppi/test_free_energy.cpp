@@ -1,7 +1,12 @@
 // The free-energy estimator against the closed form of a linear-Gaussian problem, and MPPI's
-// first control against the LQR control of the equivalent deterministic problem.
+// first control against the LQR control of the equivalent deterministic problem. Also (issue 34) the
+// ThreadPool's thread bound and interruption, kept here to avoid a new translation unit.
+#include <algorithm>
+#include <atomic>
 #include <catch2/catch.hpp>
 
+#include "ccmkit/rmppi/thread_pool.hpp"
+#include "ccmkit/systems/interrupt.hpp"
 #include "rmppi_test_helpers.hpp"
 
 using namespace ccmkit;
@@ -124,4 +129,55 @@ TEST_CASE("MPPI on a linear-quadratic problem approaches the LQR control as samp
   CHECK(e_mid < e_small);
   CHECK(e_large < e_mid);
   CHECK(e_large < 0.03 * u_lqr.norm());
+}
+
+// ---- ThreadPool: thread bound and interruption (issue 34; here to avoid a new translation unit) ----
+
+namespace {
+std::atomic<int> g_polls_before_stop{-1};  // < 0: never stop
+bool test_interrupt_hook() {
+  const int left = g_polls_before_stop.load();
+  if (left < 0) return false;
+  if (left == 0) return true;
+  g_polls_before_stop.store(left - 1);
+  return false;
+}
+struct HookGuard {
+  explicit HookGuard(int polls) {
+    g_polls_before_stop.store(polls);
+    ccmkit::set_interrupt_hook(&test_interrupt_hook);
+  }
+  ~HookGuard() { ccmkit::set_interrupt_hook(nullptr); }
+};
+}  // namespace
+
+TEST_CASE("ThreadPool: thread count bounded, interruption stops parallel_for and the pool stays usable", "[rmppi][thread_pool]") {
+  using ccmkit::rmppi::ThreadPool;
+  REQUIRE_THROWS_WITH(ThreadPool(0), Catch::Contains("threads = 0, expected 1..256"));
+  REQUIRE_THROWS_WITH(ThreadPool(ThreadPool::kMaxThreads + 1), Catch::Contains("expected 1..256"));
+  for (int threads : {1, 3}) {
+    ThreadPool pool(threads);
+    std::vector<int> hits(1000, 0);
+    auto count = [&](int b, int e) {
+      for (int i = b; i < e; ++i) ++hits[static_cast<std::size_t>(i)];
+    };
+    {
+      // With a hook that never stops: pieces of kInterruptPiece, every item exactly once.
+      HookGuard hook(-1);
+      pool.parallel_for(1000, count);
+      for (int h : hits) REQUIRE(h == 1);
+    }
+    {
+      // A hook that stops after a few polls: Interrupted, not every item done.
+      HookGuard hook(3);
+      REQUIRE_THROWS_AS(pool.parallel_for(1000, count), ccmkit::Interrupted);
+      int done = 0;
+      for (int h : hits) done += h - 1;
+      REQUIRE(done < 1000);
+    }
+    // Without a hook the pool works as before.
+    std::fill(hits.begin(), hits.end(), 0);
+    pool.parallel_for(1000, count);
+    for (int h : hits) REQUIRE(h == 1);
+  }
 }
