@@ -120,13 +120,18 @@ def cases():
     return out
 
 
+# Absolute PYTHONPATH entries: the cases run in a temporary directory.
+ENV = dict(os.environ, PYTHONPATH=os.pathsep.join(os.path.abspath(p) for p in os.environ.get("PYTHONPATH", "").split(
+    os.pathsep) if p))
+
+
 def run_case(name, code, timeout):
     program = PRELUDE + "\ntry:\n" + textwrap.indent(code.strip(), "    ") + "\n    print('RETURNED')\n" + \
         "except (TypeError, ValueError, RuntimeError, KeyboardInterrupt) as e:\n" + \
         "    print('EXCEPTION', type(e).__name__, str(e).replace(chr(10), ' ')[:200])\n"
     try:
         r = subprocess.run([sys.executable, "-c", program], capture_output=True, text=True, timeout=timeout,
-                           env=dict(os.environ), cwd=tempfile.gettempdir())  # Metric.save('abc') writes there
+                           env=ENV, cwd=tempfile.gettempdir())  # Metric.save('abc') writes there
     except subprocess.TimeoutExpired:
         return name, "hang", ""
     if r.returncode < 0:
