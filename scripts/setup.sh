@@ -10,7 +10,7 @@ packages=(build-essential cmake pkg-config libeigen3-dev catch2 coinor-libipopt-
           libnlopt-cxx-dev libceres-dev nlohmann-json3-dev libcli11-dev gnuplot-nox libbenchmark-dev
           doxygen python3 openmpi-bin libopenmpi-dev
           pybind11-dev python3-dev python3-numpy python3-pytest python3-matplotlib clang libclang-rt-14-dev
-          libxsimd-dev)
+          libxsimd-dev libdsdp-dev libsdpa-dev)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -3,6 +3,7 @@
 // formulation). Not installed; the public entry point is synthesis.hpp.
 
 #include <Eigen/Core>
+#include <iosfwd>
 #include <string>
 #include <utility>
 #include <vector>
@@ -35,6 +36,9 @@ struct NlpData {
   int max_iterations = 500;
   double tolerance = 1e-7;
   int print_level = 0;
+  // Linear equalities E [c; rho] = 0 (the Killing condition C2 at samples, sdp back end only):
+  // rows x (n_coef + n_rho); empty = none.
+  Eigen::MatrixXd equalities;
 };
 
 struct NlpResult {
@@ -51,6 +55,17 @@ constexpr int tri_size(int p) { return p * (p + 1) / 2; }
 constexpr int tri_index(int r, int c) { return r * (r + 1) / 2 + c; }
 
 NlpResult solve_ccm_nlp(const NlpData& data);
+
+/// The same sampled conditions as linear matrix inequalities in [c; rho; w_upper] (no slacks),
+/// minimising w_upper, solved by DSDP's interior point (ccm_sdp.cpp). `iterations` are DSDP's.
+NlpResult solve_ccm_sdp(const NlpData& data);
+/// The same LMI problem solved by SDPA (primal-dual interior point).
+NlpResult solve_ccm_sdpa(const NlpData& data);
+
+/// Writes the LMI problem of solve_ccm_sdp in SDPA sparse format (variables [t; w_upper] after
+/// eliminating the equalities), so that the stand-alone solvers (sdpa, csdp, dsdp5) can be timed
+/// on exactly the same problem.
+void write_sdpa_sparse(const NlpData& data, std::ostream& os);
 
 }  // namespace ccmkit::offline::detail
 

@@ -6,6 +6,8 @@
 #include <limits>
 #include <stdexcept>
 #include <string>
+#include <mutex>
+#include <nlopt.h>
 #include <thread>
 
 namespace ccmkit::offline {
@@ -49,9 +51,50 @@ struct Partial {
   double hi = std::numeric_limits<double>::infinity();
   double wmin = std::numeric_limits<double>::infinity();
   double wmax = -std::numeric_limits<double>::infinity();
+  double kill = 0.0;
   WorstList wc, wb;
   long count = 0;
 };
+
+// margin(x) of the header, NaN-safe (a non-finite evaluation counts as a violation).
+struct Margins {
+  double cond, lower, upper, killing, total;
+};
+Margins point_margins(const PointConditions& c, double eps, double w_lower, double w_upper, double killing_tolerance) {
+  Margins m{};
+  m.cond = std::isfinite(c.condition_max_eig) ? -eps - c.condition_max_eig : -1e300;
+  m.lower = std::isfinite(c.w_min_eig) ? c.w_min_eig - w_lower : -1e300;
+  m.upper = std::isfinite(c.w_max_eig) ? w_upper - c.w_max_eig : -1e300;
+  // C2 only where it was evaluated (killing_max_abs >= 0; NaN counts as a violation).
+  const bool killing_checked = !(c.killing_max_abs < 0.0);
+  m.killing = !killing_checked ? std::numeric_limits<double>::infinity()
+              : std::isfinite(c.killing_max_abs) ? killing_tolerance * std::max(1.0, c.w_max_eig) - c.killing_max_abs
+                                                 : -1e300;
+  m.total = std::min({m.cond, m.lower, m.upper, m.killing});
+  return m;
+}
+
+struct LocalSearchData {
+  const PointEvaluator* eval = nullptr;
+  double eps = 0.0, w_lower = 0.0, w_upper = 0.0, killing_tolerance = 0.0;
+  long evaluations = 0;
+  double best = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd best_x;
+};
+
+double local_objective(unsigned n, const double* x, double* grad, void* data) {
+  auto* d = static_cast<LocalSearchData*>(data);
+  if (grad != nullptr)
+    for (unsigned i = 0; i < n; ++i) grad[i] = 0.0;  // BOBYQA is derivative-free; never asked
+  const Eigen::VectorXd xv = Eigen::Map<const Eigen::VectorXd>(x, static_cast<Eigen::Index>(n));
+  const double m = point_margins((*d->eval)(xv), d->eps, d->w_lower, d->w_upper, d->killing_tolerance).total;
+  ++d->evaluations;
+  if (m < d->best) {
+    d->best = m;
+    d->best_x = xv;
+  }
+  return std::max(m, -1e30);  // keep NLopt's arithmetic finite
+}
 
 }  // namespace
 
@@ -128,10 +171,10 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
     for (std::size_t i = static_cast<std::size_t>(t); i < total; i += static_cast<std::size_t>(nthreads)) {
       const PointConditions c = eval(pts[i]);
       // NaN-safe: a non-finite evaluation counts as a violation.
-      const double mc = std::isfinite(c.condition_max_eig) ? -eps - c.condition_max_eig : -1e300;
-      const double ml = std::isfinite(c.w_min_eig) ? c.w_min_eig - w_lower : -1e300;
-      const double mu = std::isfinite(c.w_max_eig) ? w_upper - c.w_max_eig : -1e300;
-      const double m = std::min({mc, ml, mu});
+      const Margins mm = point_margins(c, eps, w_lower, w_upper, s.killing_tolerance);
+      const double mc = mm.cond, ml = mm.lower, mu = mm.upper, mk = mm.killing, m = mm.total;
+      if (!(c.killing_max_abs < 0.0))
+        p.kill = std::max(p.kill, std::isfinite(c.killing_max_abs) ? c.killing_max_abs : 1e300);
       if (m < p.worst) {
         p.worst = m;
         p.worst_point = pts[i];
@@ -141,7 +184,7 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
       p.hi = std::min(p.hi, mu);
       p.wmin = std::min(p.wmin, c.w_min_eig);
       p.wmax = std::max(p.wmax, c.w_max_eig);
-      p.wc.offer(mc, pts[i]);
+      p.wc.offer(std::min(mc, mk), pts[i]);
       p.wb.offer(std::min(ml, mu), pts[i]);
       ++p.count;
       if (s.progress && t == 0 && (p.count % 20000) == 0)
@@ -170,6 +213,7 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
     r.worst_upper_margin = std::min(r.worst_upper_margin, p.hi);
     r.w_min = std::min(r.w_min, p.wmin);
     r.w_max = std::max(r.w_max, p.wmax);
+    r.worst_killing_violation = std::max(r.worst_killing_violation, p.kill);
     r.worst_condition.insert(r.worst_condition.end(), p.wc.heap.begin(), p.wc.heap.end());
     r.worst_bounds.insert(r.worst_bounds.end(), p.wb.heap.begin(), p.wb.heap.end());
   }
@@ -179,6 +223,67 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
   const auto k = static_cast<std::size_t>(std::max(0, s.keep_worst));
   if (r.worst_condition.size() > k) r.worst_condition.resize(k);
   if (r.worst_bounds.size() > k) r.worst_bounds.resize(k);
+
+  if (s.local_search_starts > 0) {
+    // Starts: the worst condition and bound points, alternately, without duplicates.
+    std::vector<Eigen::VectorXd> starts;
+    for (std::size_t i = 0; static_cast<int>(starts.size()) < s.local_search_starts &&
+                            (i < r.worst_condition.size() || i < r.worst_bounds.size());
+         ++i)
+      for (const auto* list : {&r.worst_condition, &r.worst_bounds})
+        if (i < list->size() && static_cast<int>(starts.size()) < s.local_search_starts) {
+          const Eigen::VectorXd& x = (*list)[i].x;
+          bool dup = false;
+          for (const auto& y : starts) dup = dup || (x - y).cwiseAbs().maxCoeff() == 0.0;
+          if (!dup) starts.push_back(x);
+        }
+    const unsigned n = static_cast<unsigned>(lower.size());
+    std::vector<LocalSearchData> results(starts.size());
+    std::mutex next_mutex;
+    std::size_t next = 0;
+    auto local_work = [&] {
+      for (;;) {
+        std::size_t i;
+        {
+          std::lock_guard<std::mutex> lock(next_mutex);
+          if (next >= starts.size()) return;
+          i = next++;
+        }
+        LocalSearchData& d = results[i];
+        d.eval = &eval;
+        d.eps = eps;
+        d.w_lower = w_lower;
+        d.w_upper = w_upper;
+        d.killing_tolerance = s.killing_tolerance;
+        nlopt_opt opt = nlopt_create(NLOPT_LN_BOBYQA, n);
+        nlopt_set_lower_bounds(opt, lower.data());
+        nlopt_set_upper_bounds(opt, upper.data());
+        nlopt_set_min_objective(opt, local_objective, &d);
+        nlopt_set_maxeval(opt, std::max(10, s.local_search_evaluations));
+        const Eigen::VectorXd step = 0.05 * (upper - lower);
+        nlopt_set_initial_step(opt, step.data());
+        std::vector<double> x(starts[i].data(), starts[i].data() + n);
+        double f = 0.0;
+        nlopt_optimize(opt, x.data(), &f);  // any return code: the best point evaluated is what counts
+        nlopt_destroy(opt);
+      }
+    };
+    std::vector<std::thread> workers;
+    for (int t = 1; t < nthreads; ++t) workers.emplace_back(local_work);
+    local_work();
+    for (auto& th : workers) th.join();
+    for (const auto& d : results) {
+      r.local_evaluations += d.evaluations;
+      if (d.best < r.local_worst_margin) {
+        r.local_worst_margin = d.best;
+        r.local_worst_point = d.best_x;
+      }
+    }
+    if (r.local_worst_margin < r.worst_margin) {
+      r.worst_margin = r.local_worst_margin;
+      r.worst_point = r.local_worst_point;
+    }
+  }
   return r;
 }
 

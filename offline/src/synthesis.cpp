@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <fstream>
 #include <iostream>
 #include <sstream>
 #include <random>
@@ -56,6 +57,7 @@ Eigen::MatrixXd condition_map(const SystemModel& model, const MonomialBasis& bas
   Eigen::MatrixXd G(tri_size(msz), n_coef + n_rho);
   const Eigen::VectorXd f = model.f(x);
   const Eigen::MatrixXd A = model.A(x);
+  const Eigen::MatrixXd Bp = model.annihilator(x);
   Eigen::VectorXd mono;
   Eigen::MatrixXd grad;
   basis.values_and_gradients(x, mono, grad);
@@ -73,18 +75,65 @@ Eigen::MatrixXd condition_map(const SystemModel& model, const MonomialBasis& bas
         if (rho_form)
           pack_neg(full, col);
         else
-          pack_neg(model.B_perp.transpose() * full * model.B_perp, col);
+          pack_neg(Bp.transpose() * full * Bp, col);
       }
   if (rho_form) {
     Eigen::VectorXd rm;
     rho_basis->values(x, rm);
-    const Eigen::MatrixXd BBt = model.B * model.B.transpose();
+    const Eigen::MatrixXd Bx = model.input_matrix(x);
+    const Eigen::MatrixXd BBt = Bx * Bx.transpose();
     for (int j = 0; j < n_rho; ++j) pack_neg(-rm(j) * BBt, n_coef + j);
   }
   // Exact zeros keep the Jacobian sparse; round-off-level entries are dropped too.
   const double tiny = 1e-14 * std::max(1.0, G.cwiseAbs().maxCoeff());
   G = G.unaryExpr([tiny](double v) { return std::abs(v) < tiny ? 0.0 : v; });
   return G;
+}
+
+// The Killing condition C2 at x as a linear map of [c; rho]: for every column b_j of B, the packed
+// K_j = B_perp^T (d_{b_j} W - (db_j/dx) W - W (db_j/dx)^T) B_perp, stacked (nu * tm rows).
+Eigen::MatrixXd killing_map(const SystemModel& model, const MonomialBasis& basis, int n_rho, const Eigen::VectorXd& x) {
+  const int n = model.nx;
+  const int tn = tri_size(n);
+  const int msz = model.nx - model.nu;
+  const int tm = tri_size(msz);
+  const Eigen::MatrixXd Bx = model.input_matrix(x);
+  const Eigen::MatrixXd Bp = model.annihilator(x);
+  const std::vector<Eigen::MatrixXd> Db = model.input_column_jacobians(x);
+  Eigen::VectorXd mono;
+  Eigen::MatrixXd grad;
+  basis.values_and_gradients(x, mono, grad);
+  Eigen::MatrixXd K = Eigen::MatrixXd::Zero(model.nu * tm, basis.size() * tn + n_rho);
+  for (int j = 0; j < model.nu; ++j) {
+    const Eigen::VectorXd dbm = grad * Bx.col(j);
+    const Eigen::MatrixXd& D = Db[static_cast<std::size_t>(j)];
+    for (int i = 0; i < basis.size(); ++i)
+      for (int a = 0; a < n; ++a)
+        for (int b = 0; b <= a; ++b) {
+          const Eigen::MatrixXd E = sym_unit(n, a, b);
+          const Eigen::MatrixXd k = Bp.transpose() * (dbm(i) * E - mono(i) * (D * E + E * D.transpose())) * Bp;
+          for (int r = 0; r < msz; ++r)
+            for (int s = 0; s <= r; ++s) K(j * tm + tri_index(r, s), i * tn + tri_index(a, b)) = k(r, s);
+        }
+  }
+  return K;
+}
+
+// Largest |entry| of the Killing matrices K_j(x) of a metric (0 when C2 holds exactly).
+double killing_violation(const SystemModel& model, const DualMetric& metric, const Eigen::VectorXd& x) {
+  const Eigen::MatrixXd Bx = model.input_matrix(x);
+  const Eigen::MatrixXd Bp = model.annihilator(x);
+  const std::vector<Eigen::MatrixXd> Db = model.input_column_jacobians(x);
+  const Eigen::MatrixXd W = metric.W(x);
+  const std::vector<Eigen::MatrixXd> dW = metric.W_partials(x);
+  double worst = 0.0;
+  for (int j = 0; j < model.nu; ++j) {
+    Eigen::MatrixXd dbW = Eigen::MatrixXd::Zero(model.nx, model.nx);
+    for (int k = 0; k < model.nx; ++k) dbW += dW[static_cast<std::size_t>(k)] * Bx(k, j);
+    const Eigen::MatrixXd& D = Db[static_cast<std::size_t>(j)];
+    worst = std::max(worst, (Bp.transpose() * (dbW - D * W - W * D.transpose()) * Bp).cwiseAbs().maxCoeff());
+  }
+  return worst;
 }
 
 DualMetric metric_from_vector(const MonomialBasis& basis, const MonomialBasis* rho_basis, const Eigen::VectorXd& z,
@@ -164,15 +213,23 @@ void validate(const SystemModel& model, const SynthesisSettings& s) {
       throw std::invalid_argument("synthesize: region dimension " + std::to_string(i) + " is [" +
                                   std::to_string(s.region_lower(i)) + ", " + std::to_string(s.region_upper(i)) +
                                   "], expected finite lower < upper");
+  if (s.solver != "sdp" && s.solver != "sdpa" && s.solver != "dsdp" && s.solver != "ipopt")
+    throw std::invalid_argument("synthesize: solver '" + s.solver + "', expected 'sdp' (= 'sdpa'), 'sdpa', 'dsdp' or 'ipopt'");
   const auto act = model.actuated_states();
   for (int v : s.metric_states) {
     if (v < 0 || v >= n)
       throw std::invalid_argument("synthesize: metric state " + std::to_string(v) + " out of range 0.." +
                                   std::to_string(n - 1));
-    if (std::find(act.begin(), act.end(), v) != act.end())
+    if (s.solver == "ipopt" && std::find(act.begin(), act.end(), v) != act.end())
       throw std::invalid_argument("synthesize: metric state " + std::to_string(v) +
-                                  " is actuated; W must not depend on it (Killing condition by structure)");
+                                  " is actuated; with solver 'ipopt' W must not depend on it (the Killing condition "
+                                  "holds by structure only then; solver 'sdp' imposes it as linear constraints)");
   }
+  if (s.solver == "ipopt" && !model.constant_input())
+    throw std::invalid_argument("synthesize: system '" + model.name +
+                                "' has a state-dependent B; solver 'ipopt' needs a constant B (use solver 'sdp')");
+  if (!(s.time_limit_s >= 0.0))
+    throw std::invalid_argument("synthesize: time_limit_s = " + std::to_string(s.time_limit_s) + ", expected >= 0");
   if (s.degree > 0 && s.metric_states.empty())
     throw std::invalid_argument("synthesize: degree " + std::to_string(s.degree) + " needs at least one metric state");
   if (s.lambda < 0.0 || !std::isfinite(s.lambda))
@@ -217,20 +274,29 @@ std::vector<int> relevant_states(const SystemModel& model, const std::vector<int
 }
 
 PointEvaluator make_point_evaluator(const SystemModel& model, const DualMetric& metric, double lambda, bool rho_form) {
-  return [model, metric, lambda, rho_form](const Eigen::VectorXd& x) {
+  // C2 is evaluated only where it can fail: W depends on an actuated state, or B is not constant.
+  const auto act = model.actuated_states();
+  bool check_killing = !model.constant_input();
+  for (int v : metric.basis.vars())
+    if (std::find(act.begin(), act.end(), v) != act.end()) check_killing = true;
+  return [model, metric, lambda, rho_form, check_killing](const Eigen::VectorXd& x) {
     Eigen::MatrixXd W, dW;
     metric.W_and_directional_derivative(x, model.f(x), W, dW);
     const Eigen::MatrixXd A = model.A(x);
     Eigen::MatrixXd C = -dW + A * W + W * A.transpose() + 2.0 * lambda * W;
-    if (rho_form)
-      C -= metric.rho(x) * model.B * model.B.transpose();
-    else
-      C = model.B_perp.transpose() * C * model.B_perp;
+    if (rho_form) {
+      const Eigen::MatrixXd Bx = model.input_matrix(x);
+      C -= metric.rho(x) * Bx * Bx.transpose();
+    } else {
+      const Eigen::MatrixXd Bp = model.annihilator(x);
+      C = Bp.transpose() * C * Bp;
+    }
     PointConditions pc;
     pc.condition_max_eig = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(C, Eigen::EigenvaluesOnly).eigenvalues().maxCoeff();
     const Eigen::VectorXd we = Eigen::SelfAdjointEigenSolver<Eigen::MatrixXd>(W, Eigen::EigenvaluesOnly).eigenvalues();
     pc.w_min_eig = we.minCoeff();
     pc.w_max_eig = we.maxCoeff();
+    if (check_killing) pc.killing_max_abs = killing_violation(model, metric, x);
     return pc;
   };
 }
@@ -260,10 +326,13 @@ std::vector<double> raw_rho_coefficients(const DualMetric& metric) {
 SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s) {
   validate(model, s);
   const auto t0 = std::chrono::steady_clock::now();
+  auto elapsed = [&] { return std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count(); };
   const int n = model.nx;
   const int tn = tri_size(n);
   const Eigen::VectorXd& lo = s.region_lower;
   const Eigen::VectorXd& hi = s.region_upper;
+  const bool sdp = s.solver != "ipopt";
+  const bool use_dsdp = s.solver == "dsdp";
 
   std::vector<double> scale;
   for (int v : s.metric_states) scale.push_back(std::max({std::abs(lo(v)), std::abs(hi(v)), 1e-12}));
@@ -274,12 +343,47 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
   const int n_coef = basis.size() * tn;
   const int n_rho = s.rho_form ? rho_basis_storage.size() : 0;
 
-  const std::vector<int> rel = relevant_states(model, s.metric_states, lo, hi);
+  std::vector<int> rel = relevant_states(model, s.metric_states, lo, hi);
+  // With B(x), B_perp(x) brings in the states B depends on.
+  if (!model.constant_input())
+    for (int j = 0; j < n; ++j)
+      if (std::find(rel.begin(), rel.end(), j) == rel.end()) {
+        Eigen::VectorXd a = 0.5 * (lo + hi), b = a;
+        a(j) = lo(j);
+        b(j) = hi(j);
+        if ((model.input_matrix(a) - model.input_matrix(b)).cwiseAbs().maxCoeff() > 0.0) rel.push_back(j);
+      }
+  std::sort(rel.begin(), rel.end());
   std::vector<Eigen::VectorXd> c1_samples = tensor_grid(lo, hi, rel, s.initial_grid);
   std::vector<Eigen::VectorXd> bound_samples = tensor_grid(lo, hi, s.metric_states, s.bound_grid);
   CertifySettings cert = s.certify;
   cert.grid_dims = rel;
   if (cert.grid_dims.empty()) cert.grid_budget = 1;
+
+  // The Killing condition C2 as linear equalities, where it does not hold by structure: at
+  // Halton points of the box (enough of them that a polynomial identity is pinned down).
+  Eigen::MatrixXd killing_rows;
+  {
+    const auto act = model.actuated_states();
+    bool need = !model.constant_input();
+    for (int v : s.metric_states)
+      if (std::find(act.begin(), act.end(), v) != act.end()) need = true;
+    if (need) {
+      const int tm = tri_size(n - model.nu);
+      const int per_point = model.nu * tm;
+      const int count = s.killing_samples > 0 ? s.killing_samples : std::max(20, 3 * (n_coef + per_point - 1) / per_point);
+      killing_rows.resize(static_cast<Eigen::Index>(count) * per_point, n_coef + n_rho);
+      for (int k = 0; k < count; ++k) {
+        const Eigen::VectorXd x = lo + (hi - lo).cwiseProduct(halton_point(k + 7, n));
+        killing_rows.middleRows(static_cast<Eigen::Index>(k) * per_point, per_point) = killing_map(model, basis, n_rho, x);
+      }
+      if (s.verbosity >= 1)
+        progress_line(s, [&](std::ostream& os) {
+          os << "[synthesize] Killing condition C2 imposed at " << count << " points (" << killing_rows.rows()
+             << " linear equalities on " << n_coef + n_rho << " coefficients)";
+        });
+    }
+  }
 
   // Initial guess: W = 2 w_lower I (constant monomial first in the basis).
   Eigen::VectorXd coefs = Eigen::VectorXd::Zero(n_coef + n_rho);
@@ -291,11 +395,17 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
   best.region_upper = hi;
   best.eps = s.eps;
   best.w_lower = s.w_lower;
-  int solves = 0;
+  int solves = 0, iterations = 0;
+  bool out_of_time = false;
 
   // Exchange loop at one lambda. Returns true when the dense check passes; fills `out`.
   auto attempt = [&](double lambda, Eigen::VectorXd& warm, SynthesisResult& out) -> bool {
     for (int round = 0; round < s.max_exchange_rounds; ++round) {
+      if (s.time_limit_s > 0.0 && elapsed() > s.time_limit_s) {
+        out_of_time = true;
+        out.message = "time limit of " + std::to_string(s.time_limit_s) + " s reached at lambda " + std::to_string(lambda);
+        return false;
+      }
       detail::NlpData d;
       d.nx = n;
       d.m = s.rho_form ? n : n - model.nu;
@@ -309,6 +419,7 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       d.slack_diagonal_min = s.slack_diagonal_min;
       d.max_iterations = s.ipopt_max_iterations;
       d.print_level = s.verbosity >= 2 ? 5 : 0;
+      d.equalities = killing_rows;
       for (const auto& x : c1_samples) d.cond_maps.push_back(condition_map(model, basis, rho_basis, lambda, x));
       for (const auto& x : bound_samples) {
         Eigen::VectorXd mono;
@@ -316,17 +427,28 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
         d.bound_monomials.push_back(mono);
       }
       d.initial_coefficients = warm;
-      const detail::NlpResult r = detail::solve_ccm_nlp(d);
+      if (sdp && !s.sdp_dump_path.empty()) {
+        std::ofstream dump(s.sdp_dump_path);
+        detail::write_sdpa_sparse(d, dump);
+      }
+      const double ts = elapsed();
+      const detail::NlpResult r = !sdp      ? detail::solve_ccm_nlp(d)
+                                  : use_dsdp ? detail::solve_ccm_sdp(d)
+                                             : detail::solve_ccm_sdpa(d);
       ++solves;
+      iterations += r.iterations;
       if (s.verbosity >= 1)
         progress_line(s, [&](std::ostream& os) {
           os << "[synthesize] lambda " << lambda << " round " << round << ": " << c1_samples.size() << " C1 + "
-             << bound_samples.size() << " bound samples, Ipopt " << r.status << " (" << r.iterations << " it), w_upper "
-             << r.w_upper;
+             << bound_samples.size() << " bound samples, " << r.status << " ("
+             << r.iterations << " it, " << elapsed() - ts << " s), w_upper " << r.w_upper;
         });
       if (!r.success) {
-        out.message = "NLP at lambda " + std::to_string(lambda) + ": " + r.status + " (constraint violation " +
-                      std::to_string(r.max_constraint_violation) + ")";
+        out.message = (sdp ? "LMIs at lambda " : "NLP at lambda ") + std::to_string(lambda) + ": " + r.status +
+                      " (constraint violation " + std::to_string(r.max_constraint_violation) +
+                      "): no W of this degree with condition number <= " + std::to_string(s.condition_cap) +
+                      " satisfies the sampled conditions on this box; try a smaller lambda, a larger --condition-cap, "
+                      "a higher degree or a smaller region";
         return false;
       }
       warm = r.coefficients;
@@ -337,13 +459,17 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
         progress_line(s, [&](std::ostream& os) {
           os << "[synthesize]   dense check of " << c.points_checked << " points: C1 margin " << c.worst_condition_margin
              << ", W in [" << c.w_min << ", " << c.w_max << "]";
+          if (c.worst_killing_violation > 0.0) os << ", C2 violation " << c.worst_killing_violation;
         });
       if (c.passed()) {
         out.certified = true;
         out.metric = metric;
         out.lambda = lambda;
+        // Both bounds are outcomes measured on the dense set (rounded outwards by 1e-6 relative):
+        // W >= w_lower * nlp_w_lower_factor at the samples, so the true lower bound is above w_lower.
         out.w_upper = c.w_max * (1.0 + 1e-6);
-        out.certificate = certify_region(ev, lo, hi, s.eps, s.w_lower, out.w_upper, cert);
+        out.w_lower = std::max(s.w_lower, c.w_min * (1.0 - 1e-6));
+        out.certificate = certify_region(ev, lo, hi, s.eps, out.w_lower, out.w_upper, cert);
         return true;
       }
       const std::size_t before_c1 = c1_samples.size(), before_b = bound_samples.size();
@@ -364,17 +490,22 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
     r.region_lower = lo;
     r.region_upper = hi;
     r.eps = s.eps;
-    r.w_lower = s.w_lower;
+    if (!r.certified) r.w_lower = s.w_lower;
     r.nlp_solves = solves;
+    r.solver_iterations = iterations;
+    r.solver = s.solver == "sdp" ? "sdpa" : s.solver;
     r.c1_samples = static_cast<int>(c1_samples.size());
     r.bound_samples = static_cast<int>(bound_samples.size());
-    r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    r.seconds = elapsed();
     return r;
+  };
+  auto report_certified = [&](const SynthesisResult& r) {
+    if (s.on_certified) s.on_certified(finish(r));
   };
 
   if (s.lambda > 0.0) {
     SynthesisResult r;
-    attempt(s.lambda, coefs, r);
+    if (attempt(s.lambda, coefs, r)) report_certified(r);
     return finish(r);
   }
   double lam_lo = s.lambda_min, lam_hi = s.lambda_max;
@@ -385,9 +516,10 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       return finish(r);
     }
     best = r;
+    report_certified(best);
   }
   Eigen::VectorXd best_coefs = coefs;
-  for (int step = 0; step < s.bisection_steps; ++step) {
+  for (int step = 0; step < s.bisection_steps && !out_of_time; ++step) {
     const double mid = 0.5 * (lam_lo + lam_hi);
     SynthesisResult r;
     Eigen::VectorXd warm = best_coefs;  // warm start from the last certified metric
@@ -395,12 +527,14 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       lam_lo = mid;
       best = r;
       best_coefs = warm;
+      report_certified(best);
     } else {
       lam_hi = mid;
     }
     if (s.verbosity >= 1)
       progress_line(s, [&](std::ostream& os) {
-        os << "[synthesize] bisection: certified lambda " << lam_lo << ", bracket [" << lam_lo << ", " << lam_hi << "]";
+        os << "[synthesize] bisection: certified lambda " << lam_lo << ", bracket [" << lam_lo << ", " << lam_hi << "]"
+           << (out_of_time ? " (time limit reached, keeping the best certified metric)" : "");
       });
   }
   return finish(best);

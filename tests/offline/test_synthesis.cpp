@@ -1,5 +1,6 @@
-// Synthesis end to end: double integrator against the published metrics (docs/models.md sec. 1), small Manchester-3 passing verify,
-// committed metrics re-verifying, bad settings.
+// Synthesis end to end: double integrator against the published metrics and the closed-form optimum
+// (docs/models.md sec. 1) on both back ends, small Manchester-3 passing verify on both back ends,
+// the Killing condition (C2) imposed and certified, committed metrics re-verifying, bad settings.
 #include <catch2/catch.hpp>
 #include <Eigen/Dense>
 #include <cmath>
@@ -14,8 +15,11 @@ using namespace ccmkit::offline;
 namespace ccm = ccmkit::ccm;
 
 TEST_CASE("Double integrator: constant metric with b + lambda a < 0 and W > 0", "[offline][synthesis]") {
+  const std::string solver = GENERATE(std::string("sdp"), std::string("ipopt"));
+  INFO("solver " << solver);
   const SystemModel model = system_model_by_name("double_integrator");
   SynthesisSettings s = default_synthesis_settings("double_integrator");
+  s.solver = solver;
   s.lambda = 0.8;
   s.verbosity = 0;
   s.certify.quasi_random_points = 2000;
@@ -54,8 +58,11 @@ TEST_CASE("Double integrator: constant metric with b + lambda a < 0 and W > 0", 
 }
 
 TEST_CASE("Small Manchester-3 synthesis passes verify (ccm conditions) and round-trips the file", "[offline][synthesis]") {
+  const std::string solver = GENERATE(std::string("sdp"), std::string("ipopt"));
+  INFO("solver " << solver);
   const SystemModel model = system_model_by_name("manchester3");
   SynthesisSettings s = default_synthesis_settings("manchester3");
+  s.solver = solver;
   s.lambda = 0.5;
   s.region_lower = Eigen::VectorXd::Constant(3, -1.5);
   s.region_upper = Eigen::VectorXd::Constant(3, 1.5);
@@ -114,7 +121,11 @@ TEST_CASE("Synthesis rejects bad settings with a message naming the value", "[of
   expect_throw(t, "degree = 9");
   t = s;
   t.metric_states = {0, 2};
+  t.solver = "ipopt";  // the sdp back end imposes C2 instead
   expect_throw(t, "metric state 2 is actuated");
+  t = s;
+  t.solver = "mosek";
+  expect_throw(t, "solver 'mosek'");
   t = s;
   t.region_lower = Eigen::VectorXd::Zero(2);
   expect_throw(t, "expected nx = 3");
@@ -166,4 +177,102 @@ TEST_CASE("rho-form synthesis (integral law) passes ccm's rho-form check", "[off
   // Removing rho must break the rho-form condition (C - rho B B^T <= 0 needs rho > 0 somewhere).
   for (auto& v : data.rho->coefficients) v = 0.0;
   CHECK_FALSE(verify_metric(data, CertifySettings{}).passed());
+}
+
+// Independent 1-D computation of the smallest condition number of W = [[a I, b I], [b I, c I]]
+// (a 2x2 eigenvalue ratio) subject to W >= w_l I and 2 (b + lambda a) <= -e (C1 with margin e):
+// for each a on a fine grid the best b is the binding one (b = -lambda a - e/2) and the best c is
+// found by golden-section search of the ratio (unimodal in c). No SDP, no closed form.
+static double di_min_condition(double lambda, double e, double w_l) {
+  auto cond = [&](double a, double c) {
+    const double b = -lambda * a - 0.5 * e;
+    const double tr = a + c, det = a * c - b * b;
+    if (det <= 0.0) return 1e300;
+    const double disc = std::sqrt(std::max(0.0, 0.25 * tr * tr - det));
+    const double lmin = 0.5 * tr - disc, lmax = 0.5 * tr + disc;
+    if (lmin < w_l) return 1e300;  // scaled below: W >= w_l I is imposed by a scan over a
+    return lmax / w_l;
+  };
+  double best = 1e300;
+  for (int ia = 0; ia <= 4000; ++ia) {
+    const double a = w_l * (1.0 + 4.0 * ia / 4000.0);
+    double lo = a, hi = 200.0 * a;  // c >= a is necessary for lambda > 0 (b^2 < a c)
+    for (int it = 0; it < 200; ++it) {
+      const double m1 = lo + 0.381966 * (hi - lo), m2 = hi - 0.381966 * (hi - lo);
+      // cond is +inf where lmin < w_l; minimise max-eigenvalue among feasible c: treat inf as large.
+      if (cond(a, m1) <= cond(a, m2)) hi = m2; else lo = m1;
+    }
+    best = std::min(best, cond(a, 0.5 * (lo + hi)));
+  }
+  return best;
+}
+
+TEST_CASE("LMI path reproduces the double integrator's optimum (closed form and an independent 1-D search)",
+          "[offline][synthesis][sdp]") {
+  const SystemModel model = system_model_by_name("double_integrator");
+  for (double lambda : {0.8, 1.5, 3.5}) {
+    INFO("lambda " << lambda);
+    SynthesisSettings s = default_synthesis_settings("double_integrator");
+    s.solver = "sdp";
+    s.lambda = lambda;
+    s.eps = 1e-6;
+    s.nlp_eps_factor = 2.0;          // C1 <= -2e-6 I at the samples
+    s.nlp_w_lower_factor = 1.0 + 1e-6;
+    s.verbosity = 0;
+    s.certify.quasi_random_points = 2000;
+    const SynthesisResult r = synthesize(model, s);
+    REQUIRE(r.certified);
+    const double kappa = r.w_upper / r.w_lower;
+    const double kappa_star = std::pow(std::sqrt(1.0 + lambda * lambda) + lambda, 2);  // eps = 0
+    const double kappa_1d = di_min_condition(lambda, 2e-6, 1.0 + 1e-6);
+    CHECK(kappa_1d == Approx(kappa_star).epsilon(1e-4));
+    // The SDP reaches the optimum to the interior point's tolerance (Ipopt with its slack bound: 4 %).
+    CHECK(kappa >= kappa_star * (1.0 - 1e-6));
+    CHECK(kappa == Approx(kappa_1d).epsilon(2e-4));
+  }
+}
+
+TEST_CASE("Killing condition: imposed where W depends on actuated states, and a violating metric is refused",
+          "[offline][synthesis][killing]") {
+  const SystemModel model = system_model_by_name("double_integrator");
+  // x = (p1, p2, v1, v2), B = [0; I]: v1, v2 are actuated. C2 says B_perp^T (d_b W) B_perp = 0, i.e.
+  // the position block of W must not depend on v; the other blocks may (the structure allows it).
+  SynthesisSettings s = default_synthesis_settings("double_integrator");
+  s.solver = "sdp";
+  s.metric_states = {2};  // v1: actuated
+  s.degree = 2;
+  s.lambda = 0.8;
+  s.region_lower = Eigen::VectorXd::Constant(4, -2.0);
+  s.region_upper = Eigen::VectorXd::Constant(4, 2.0);
+  s.verbosity = 0;
+  s.certify.quasi_random_points = 5000;
+  const SynthesisResult r = synthesize(model, s);
+  REQUIRE(r.certified);
+  CHECK(r.certificate.worst_killing_violation >= 0.0);
+  CHECK(r.certificate.worst_killing_violation <= 1e-7 * r.w_upper);
+  // The position block (rows/cols 0, 1) of every non-constant coefficient vanishes.
+  for (std::size_t i = 1; i < r.metric.coefficients.size(); ++i)
+    CHECK(r.metric.coefficients[i].topLeftCorner(2, 2).cwiseAbs().maxCoeff() < 1e-8);
+
+  // A metric whose velocity block depends on v1 passes C2; one whose position block does is refused.
+  DualMetric ok;
+  ok.basis = MonomialBasis(4, {2}, 2, {2.0});
+  Eigen::MatrixXd W0 = Eigen::MatrixXd::Zero(4, 4);
+  W0 << 1.674, 0, -1.359, 0, 0, 1.674, 0, -1.359, -1.359, 0, 3.855, 0, 0, -1.359, 0, 3.855;
+  ok.coefficients.assign(static_cast<std::size_t>(ok.basis.size()), Eigen::MatrixXd::Zero(4, 4));
+  ok.coefficients[0] = W0;
+  ok.coefficients[2](2, 2) = 0.05;  // + 0.05 (v1/2)^2 in the (v1, v1) entry
+  DualMetric bad = ok;
+  bad.coefficients[2](0, 0) = 0.05;  // + 0.05 (v1/2)^2 in the (p1, p1) entry: d_{b_1} W_11 = 0.05 v1 / 2
+  CertifySettings cs;
+  cs.quasi_random_points = 5000;
+  const Eigen::VectorXd lo = s.region_lower, hi = s.region_upper;
+  const CertificateResult cok = certify_region(make_point_evaluator(model, ok, 0.8, false), lo, hi, 0.01, 1.0, 20.0, cs);
+  const CertificateResult cbad = certify_region(make_point_evaluator(model, bad, 0.8, false), lo, hi, 0.01, 1.0, 20.0, cs);
+  CHECK(cok.passed());
+  CHECK(cok.worst_killing_violation < 1e-12);
+  CHECK_FALSE(cbad.passed());
+  // Largest |d_{b_1} W_11| on |v1| <= 2: 0.05 * 2 v1 / 4 = 0.05 at the box edge.
+  CHECK(cbad.worst_killing_violation == Approx(0.05).epsilon(1e-6));
+  CHECK(cbad.worst_condition_margin > 0.0);  // C1 itself holds: the refusal is C2's
 }

@@ -44,6 +44,8 @@ struct SynthOptions {
   int threads = 2;
   int ipopt_max_iterations = -1;
   bool quiet = false, ipopt_verbose = false;
+  std::string solver = "sdp", dump_sdp;
+  double time_limit = 0.0;
 };
 
 std::string join_args(const std::vector<std::string>& args) {
@@ -82,32 +84,54 @@ int run_synthesize(const SynthOptions& o, const std::string& command, std::ostre
   s.certify.threads = o.threads;
   s.verbosity = o.quiet ? 0 : (o.ipopt_verbose ? 2 : 1);
   if (o.ipopt_max_iterations >= 0) s.ipopt_max_iterations = o.ipopt_max_iterations;
+  s.solver = o.solver;
+  s.time_limit_s = o.time_limit;
+  s.sdp_dump_path = o.dump_sdp;
   // Fail fast on an unwritable output (missing or read-only directory) before hours of synthesis.
   { ccmkit::AtomicOutputFile probe(o.output); }
 
-  const SynthesisResult r = synthesize(model, s);
-  if (!r.certified) {
-    err << "ccmkit synthesize: no certified metric: " << r.message << "\n";
-    return kExitInfeasible;
-  }
-  ccm::MetricFileData data = to_metric_file_data(r, model);
+  // Every newly certified best metric is re-checked with ccm's conditions and written at once
+  // (temporary file + rename), so an interrupted run (time limit, Ctrl-C) keeps the best so far.
   CertifySettings cs = s.certify;
   cs.grid_dims.clear();
-  cs.progress = !o.quiet;
-  const CertificateResult c = certify_file_data(data, cs, command);
-  if (!c.passed()) {
-    err << "ccmkit synthesize: the independent re-check of the file data failed (worst margin " << c.worst_margin
-              << "); nothing written\n";
+  cs.progress = false;
+  int written = 0;
+  double written_lambda = 0.0, written_condition = 0.0, written_margin = 0.0;
+  long written_points = 0;
+  std::string last_failure;
+  s.on_certified = [&](const SynthesisResult& r) {
+    ccm::MetricFileData data = to_metric_file_data(r, model);
+    const CertificateResult c = certify_file_data(data, cs, command);
+    if (!c.passed()) {
+      last_failure = "the independent re-check of the file data at lambda " + std::to_string(r.lambda) +
+                     " failed (worst margin " + std::to_string(c.worst_margin) + ")";
+      if (!o.quiet) err << "[synthesize] " << last_failure << "; not written\n";
+      return;
+    }
+    ccm::save_metric_file(data, o.output);
+    ++written;
+    written_lambda = data.lambda;
+    written_condition = data.certificate.condition_number;
+    written_margin = c.worst_margin;
+    written_points = c.points_checked;
+    if (!o.quiet)
+      err << "[synthesize] wrote certified lambda " << data.lambda << ", condition " << written_condition << " to "
+          << o.output << "\n";
+  };
+
+  const SynthesisResult r = synthesize(model, s);
+  if (written == 0) {
+    err << "ccmkit synthesize: no certified metric: " << (r.certified ? last_failure : r.message) << "\n";
     return kExitInfeasible;
   }
-  ccm::save_metric_file(data, o.output);
-  out << "certified lambda " << data.lambda << ", condition number " << data.certificate.condition_number
-            << ", worst margin " << c.worst_margin << " over " << c.points_checked << " points, "
-            << r.nlp_solves << " NLP solves, " << r.seconds << " s; wrote " << o.output << "\n";
+  out << "certified lambda " << written_lambda << ", condition number " << written_condition << ", worst margin "
+      << written_margin << " over " << written_points << " points, " << r.nlp_solves << " " << r.solver << " solves ("
+      << r.solver_iterations << " iterations), " << r.seconds << " s; wrote " << o.output << "\n";
   return kExitOk;
 }
 
-int run_verify(const std::string& path, const std::string& system, long points, int threads, bool quiet, std::ostream& out) {
+int run_verify(const std::string& path, const std::string& system, long points, int threads, bool quiet, int local_starts,
+               std::ostream& out) {
   std::optional<ccm::SystemSignature> expected;
   if (!system.empty()) {
     const SystemModel m = system_model_by_name(system);
@@ -118,6 +142,7 @@ int run_verify(const std::string& path, const std::string& system, long points, 
   cs.quasi_random_points = points;
   cs.threads = threads;
   cs.progress = !quiet;
+  cs.local_search_starts = local_starts;
   const CertificateResult c = verify_metric(data, cs);
   out << "system " << data.system_name << ", lambda " << data.lambda << ", eps " << data.eps << ", W in ["
             << data.w_lower << ", " << data.w_upper << "] (condition " << data.w_upper / data.w_lower << ")\n";
@@ -125,6 +150,12 @@ int run_verify(const std::string& path, const std::string& system, long points, 
   for (Eigen::Index i = 0; i < c.worst_point.size(); ++i) out << (i ? ", " : "") << c.worst_point(i);
   out << ")\n  C1 margin " << c.worst_condition_margin << ", lower-bound margin " << c.worst_lower_margin
             << ", upper-bound margin " << c.worst_upper_margin << "\n";
+  if (local_starts > 0) {
+    out << "local search (BOBYQA from the " << local_starts << " worst points, " << c.local_evaluations
+        << " evaluations): lowest margin " << c.local_worst_margin << " at (";
+    for (Eigen::Index i = 0; i < c.local_worst_point.size(); ++i) out << (i ? ", " : "") << c.local_worst_point(i);
+    out << ")\n";
+  }
   out << (c.passed() ? "PASS" : "FAIL") << "\n";
   return c.passed() ? kExitOk : kExitNotCertified;
 }
@@ -166,13 +197,19 @@ int run_geodesic(const GeoOptions& o, std::ostream& out, std::ostream& err) {
 namespace ccmkit::offline::cli {
 
 int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostream& err) {
-  CLI::App app{"ccmkit: control contraction metric synthesis (Ipopt), dense verification and geodesics.\n"
+  CLI::App app{"ccmkit: control contraction metric synthesis (DSDP or Ipopt), dense verification and geodesics.\n"
                "Exit codes: 0 ok, 1 internal error, 2 bad input, 3 infeasible (synthesize), "
                "4 not certified (verify), 5 no convergence (geodesic), 6 cannot write an output file."};
   app.require_subcommand(1);
 
   SynthOptions so;
-  auto* syn = app.add_subcommand("synthesize", "Find and certify a CCM (dual metric W) with Ipopt; writes a metric file");
+  auto* syn = app.add_subcommand("synthesize", "Find and certify a CCM (dual metric W) with an SDP solver (DSDP) or Ipopt; writes a metric file");
+  syn->add_option("--solver", so.solver,
+                  "sdp (= sdpa, default) or dsdp: sampled LMIs with that SDP solver; ipopt: NLP with Cholesky slacks")
+      ->check(CLI::IsMember({"sdp", "sdpa", "dsdp", "ipopt"}));
+  syn->add_option("--time-limit", so.time_limit, "Seconds after which no new solve starts (the best certified metric is kept)")
+      ->check(CLI::NonNegativeNumber);
+  syn->add_option("--dump-sdp", so.dump_sdp, "Write each LMI problem to this file (SDPA sparse format; the last stays)");
   syn->add_option("--system", so.system, "System: " + ccmkit::builtin_system_names_joined())->required();
   syn->add_option("-o,--output", so.output, "Metric file to write (JSON, format ccmkit-metric v1)")->required();
   auto* ms = syn->add_option("--metric-states", so.metric_states, "0-based states W depends on (comma separated; unactuated only)")
@@ -196,7 +233,7 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   syn->add_option("--threads", so.threads, "Threads of the dense check")->check(CLI::Range(1, 64));
   syn->add_flag("-q,--quiet", so.quiet, "No progress output");
   syn->add_flag("--ipopt-verbose", so.ipopt_verbose, "Show Ipopt's iteration log");
-  syn->add_option("--ipopt-max-iterations", so.ipopt_max_iterations, "Ipopt iteration limit per NLP solve (default 400)")
+  syn->add_option("--ipopt-max-iterations", so.ipopt_max_iterations, "Iteration limit per solve, Ipopt or DSDP (default 400)")
       ->check(CLI::Range(1, 100000));
 
   std::string vpath, vsystem;
@@ -209,6 +246,10 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   ver->add_option("--points", vpoints, "Halton points");
   ver->add_option("--threads", vthreads, "Threads")->check(CLI::Range(1, 64));
   ver->add_flag("-q,--quiet", vquiet, "No progress output");
+  int vlocal = 0;
+  ver->add_option("--local-search", vlocal,
+                  "Also minimise the margin locally (NLopt BOBYQA) from this many worst points; reports where")
+      ->check(CLI::Range(0, 10000));
 
 
   GeoOptions go;
@@ -235,7 +276,7 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   const std::string command = join_args(args);
   try {
     if (syn->parsed()) return run_synthesize(so, command, out, err);
-    if (ver->parsed()) return run_verify(vpath, vsystem, vpoints, vthreads, vquiet, out);
+    if (ver->parsed()) return run_verify(vpath, vsystem, vpoints, vthreads, vquiet, vlocal, out);
     if (geo->parsed()) return run_geodesic(go, out, err);
   } catch (const ccmkit::OutputFileError& e) {
     err << "ccmkit: output error: " << e.what() << "\n";

@@ -3,13 +3,21 @@
 // bounds w_lower I <= W <= w_upper I are checked at a tensor grid, at >= 1e5 Halton points and at
 // every vertex of the box. Margin convention (also the "worst_margin" of the metric file):
 //
-//   margin(x) = min( -eps - lambda_max(C1(x)),  lambda_min(W(x)) - w_lower,  w_upper - lambda_max(W(x)) )
+//   margin(x) = min( -eps - lambda_max(C1(x)),  lambda_min(W(x)) - w_lower,  w_upper - lambda_max(W(x)),
+//                    tol_K * max(1, lambda_max(W(x))) - max_j |K_j(x)|_max )
 //
-// so margin >= 0 at every checked point means C1 holds with margin eps and the bounds hold there.
+// so margin >= 0 at every checked point means C1 holds with margin eps, the bounds hold there and
+// the Killing matrices K_j = B_perp^T (d_{b_j} W - (db_j/dx) W - W (db_j/dx)^T) B_perp (C2) vanish
+// to the relative tolerance tol_K (they are evaluated only where C2 does not hold by structure).
 // This is a sampled certificate (as in the published practice), not a proof between the points.
+// Where a dense grid is out of reach (10 states), local_search_starts > 0 adds a local
+// maximisation of the violation: from the worst points found, NLopt's bound-constrained BOBYQA
+// minimises margin(x) over the box; the lowest margin it reaches (and where) is reported
+// separately and folded into worst_margin.
 
 #include <Eigen/Core>
 #include <functional>
+#include <limits>
 #include <vector>
 
 namespace ccmkit::offline {
@@ -21,6 +29,7 @@ struct PointConditions {
   double condition_max_eig = 0.0;
   double w_min_eig = 0.0;
   double w_max_eig = 0.0;
+  double killing_max_abs = -1.0;  // max_j of the largest |entry| of K_j(x) (C2); < 0: not evaluated (C2 holds by structure)
 };
 /// Must be callable concurrently from several threads.
 using PointEvaluator = std::function<PointConditions(const Eigen::VectorXd& x)>;
@@ -33,6 +42,9 @@ struct CertifySettings {
   int keep_worst = 64;                // how many worst points of each kind to return
   bool progress = false;              // progress lines on stderr
   std::vector<int> grid_dims;         // dimensions of the tensor grid; empty = all (others at the centre)
+  double killing_tolerance = 1e-7;    // tol_K: C2 passes where max |K_j| <= tol_K * max(1, lambda_max(W))
+  int local_search_starts = 0;        // > 0: local minimisation of margin(x) from this many worst points
+  int local_search_evaluations = 300; // evaluation budget of each local search
 };
 
 struct ScoredPoint {
@@ -47,10 +59,15 @@ struct CertificateResult {
   double worst_condition_margin = 0.0;  // min of -eps - lambda_max(C1)
   double worst_lower_margin = 0.0;      // min of lambda_min(W) - w_lower
   double worst_upper_margin = 0.0;      // min of w_upper - lambda_max(W)
+  double worst_killing_violation = 0.0; // max of max_j |K_j| (C2)
   double w_min = 0.0;                   // min over points of lambda_min(W)
   double w_max = 0.0;                   // max over points of lambda_max(W)
   std::vector<ScoredPoint> worst_condition;  // most negative condition margins, ascending
   std::vector<ScoredPoint> worst_bounds;     // most negative min(lower, upper) bound margins, ascending
+  // Local search (local_search_starts > 0): evaluations spent, lowest margin reached and where.
+  long local_evaluations = 0;
+  double local_worst_margin = std::numeric_limits<double>::infinity();
+  Eigen::VectorXd local_worst_point;
   bool passed() const { return worst_margin >= 0.0; }
 };
 

@@ -1,11 +1,14 @@
 #pragma once
-// Offline CCM synthesis: Ipopt NLP on a sample set + dense certification + exchange loop + outer
-// bisection over lambda. See src/ccm_nlp.cpp for the NLP and docs/models.md sec. 2 for the conditions.
+// Offline CCM synthesis: the sampled conditions solved as LMIs (SDPA or DSDP, src/ccm_sdp.cpp; the default)
+// or as an Ipopt NLP (src/ccm_nlp.cpp) on a sample set + dense certification + exchange loop +
+// outer bisection over lambda. docs/models.md sec. 2 states the conditions.
 //
 // Conventions: lambda is the contraction rate [1/s] in C1 (the "2 lambda W" term), eps the margin
 // (C1 matrix <= -eps I), w_lower fixed (default 1, C1 is homogeneous in W) and w_upper minimised,
-// so w_upper / w_lower is the condition-number bound. The Killing condition (C2) holds by
-// structure: the metric may depend only on unactuated states (checked, B is constant).
+// so w_upper / w_lower is the condition-number bound. The Killing condition (C2): when W depends
+// only on unactuated states it holds by structure (B constant); otherwise (sdp back end only) it
+// is imposed as linear equalities on W's coefficients at sample points and checked by the
+// certificate.
 
 #include <Eigen/Core>
 #include <functional>
@@ -18,8 +21,11 @@
 
 namespace ccmkit::offline {
 
+struct SynthesisResult;
+
 struct SynthesisSettings {
-  std::vector<int> metric_states;   // states W depends on (must be unactuated); required unless degree = 0
+  std::string solver = "sdp";       // "sdp" (= "sdpa") or "dsdp": sampled LMIs with that SDP solver; "ipopt": NLP with Cholesky slacks
+  std::vector<int> metric_states;   // states W depends on (actuated ones only with solver "sdp": C2 imposed); required unless degree = 0
   int degree = 2;                   // total degree of W's monomials, 0..8
   bool rho_form = false;            // also find rho(x) for the rho-form condition (integral law)
   int rho_degree = 2;               // total degree of rho's monomials (rho_form only)
@@ -43,12 +49,18 @@ struct SynthesisSettings {
   int bound_grid = 7;               // W-bound samples: this many per metric state
   int max_exchange_rounds = 12;     // NLP solves per lambda
   int violators_per_round = 40;     // worst dense violators (of each kind) added after a failed check
-  int ipopt_max_iterations = 400;
+  int ipopt_max_iterations = 400;  // also DSDP's iteration limit per solve
+  int killing_samples = 0;          // points where C2 is imposed (sdp, W on actuated states); 0 = automatic
+  double time_limit_s = 0.0;        // > 0: no new solve starts after this many seconds (best certified result kept)
+  std::string sdp_dump_path;        // non-empty: each LMI problem is written there (SDPA sparse format, last one stays)
   CertifySettings certify;          // the dense check used inside the exchange loop
   int verbosity = 1;                // 0 silent, 1 progress on stderr, 2 also Ipopt output
   // Receives each progress line (verbosity >= 1, no trailing newline) instead of stderr; called
   // from the thread that runs synthesize.
   std::function<void(const std::string& line)> progress;
+  // Called with every newly certified best result (larger lambda), e.g. to write it atomically so
+  // that an interrupted run keeps the best certified metric so far.
+  std::function<void(const SynthesisResult& best)> on_certified;
 };
 
 struct SynthesisResult {
@@ -61,7 +73,9 @@ struct SynthesisResult {
   double w_upper = 0.0;         // max eigenvalue of W on the dense set (rounded up)
   Eigen::VectorXd region_lower, region_upper;
   CertificateResult certificate;  // dense check of the returned metric with these bounds
-  int nlp_solves = 0;
+  int nlp_solves = 0;           // solves of either back end
+  int solver_iterations = 0;    // interior-point iterations summed over the solves
+  std::string solver;
   int c1_samples = 0;
   int bound_samples = 0;
   double seconds = 0.0;

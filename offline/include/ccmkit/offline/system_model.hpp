@@ -20,13 +20,24 @@ struct SystemModel {
   int nu = 0;
   std::function<Eigen::VectorXd(const Eigen::VectorXd&)> f;  // drift
   std::function<Eigen::MatrixXd(const Eigen::VectorXd&)> A;  // df/dx
-  Eigen::MatrixXd B;       // nx x nu, constant
-  Eigen::MatrixXd B_perp;  // nx x (nx - nu), B_perp^T B = 0, orthonormal columns
+  Eigen::MatrixXd B;       // nx x nu: the input matrix when constant (B_of_x empty), else B at the box centre
+  Eigen::MatrixXd B_perp;  // nx x (nx - nu), B_perp^T B = 0, orthonormal columns (constant B only)
   Eigen::VectorXd lower;   // the model's own state box
   Eigen::VectorXd upper;
+  // State-dependent input matrix B(x) (nx x nu); empty for a constant B. Its Jacobian is taken by
+  // central differences (step 1e-6 relative), B_perp(x) from a QR factorisation of B(x).
+  std::function<Eigen::MatrixXd(const Eigen::VectorXd&)> B_of_x;
 
-  /// States along which B acts (row of B non-zero). A dual metric independent of these states
-  /// satisfies the Killing condition (C2) by structure, since B is constant.
+  bool constant_input() const { return !B_of_x; }
+  Eigen::MatrixXd input_matrix(const Eigen::VectorXd& x) const;
+  /// Orthonormal annihilator of B(x): B_perp(x)^T B(x) = 0 (the constant B_perp when B is constant).
+  Eigen::MatrixXd annihilator(const Eigen::VectorXd& x) const;
+  /// d b_j / dx for every column j of B (nu matrices nx x nx; zeros when B is constant).
+  std::vector<Eigen::MatrixXd> input_column_jacobians(const Eigen::VectorXd& x) const;
+
+  /// States along which B acts (row of B non-zero somewhere: for B(x), at the centre). A dual
+  /// metric independent of these states satisfies the Killing condition (C2) by structure when B
+  /// is constant.
   std::vector<int> actuated_states() const;
 };
 
