@@ -373,8 +373,8 @@ NlpResult solve_ccm_nlp(const NlpData& data) {
   switch (st) {
     case Ipopt::Solve_Succeeded: res.status = "Solve_Succeeded"; break;
     case Ipopt::Solved_To_Acceptable_Level: res.status = "Solved_To_Acceptable_Level"; break;
-    case Ipopt::Infeasible_Problem_Detected: res.status = "Infeasible_Problem_Detected"; res.success = false; break;
-    case Ipopt::Maximum_Iterations_Exceeded: res.status = "Maximum_Iterations_Exceeded"; res.success = false; break;
+    case Ipopt::Infeasible_Problem_Detected: res.status = "Infeasible_Problem_Detected"; res.success = false; res.infeasible = true; break;
+    case Ipopt::Maximum_Iterations_Exceeded: res.status = "Maximum_Iterations_Exceeded"; res.success = false; res.iteration_limit = true; break;
     case Ipopt::Restoration_Failed: res.status = "Restoration_Failed"; res.success = false; break;
     default: res.status = "Ipopt status " + std::to_string(static_cast<int>(st)); res.success = false; break;
   }

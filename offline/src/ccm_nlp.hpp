@@ -43,6 +43,8 @@ struct NlpData {
 
 struct NlpResult {
   bool success = false;     // Ipopt reported an (acceptable) optimum and the constraints hold
+  bool infeasible = false;  // the solver proved (or reported) the constraints infeasible
+  bool iteration_limit = false;
   std::string status;       // Ipopt's return status, as text
   int iterations = 0;
   double w_upper = 0.0;

@@ -196,8 +196,17 @@ NlpResult solve_ccm_sdpa(const NlpData& d) {
   res.w_upper = y(P.n_t);
   const double worst = worst_block_eigenvalue(P, y);
   res.max_constraint_violation = std::max(0.0, -worst);
-  const bool infeasible = phase == SDPA::pINF_dFEAS || phase == SDPA::pdINF || phase == SDPA::dUNBD;
-  res.status = std::string("SDPA ") + phase_name + (infeasible ? ": the LMIs are infeasible" : "");
+  // SDPA's primal is our LMI problem: it is infeasible when SDPA reports pINF_dFEAS, pdINF or an
+  // unbounded dual (dUNBD). Decided on the phase text (getPhaseValue's enum disagreed with the
+  // text in this Debian build).
+  std::string phase_text(phase_name);
+  phase_text.erase(phase_text.find_last_not_of(' ') + 1);
+  (void)phase;
+  const bool infeasible = phase_text == "pINF_dFEAS" || phase_text == "pdINF" || phase_text == "dUNBD";
+  res.infeasible = infeasible;
+  res.iteration_limit = !infeasible && res.iterations >= d.max_iterations;
+  res.status = "SDPA " + phase_text + (infeasible ? ": the LMIs are infeasible" : "") +
+               (res.iteration_limit ? ": iteration limit reached" : "");
   res.success = !infeasible && y.allFinite() && worst >= -1e-7;
   return res;
 }
@@ -270,6 +279,9 @@ NlpResult solve_ccm_sdp(const NlpData& d) {
       default: res.status = "DSDP: feasibility unknown"; break;
     }
     if (reason != DSDP_CONVERGED) res.status += " (stop reason " + std::to_string(static_cast<int>(reason)) + ")";
+    res.infeasible = type == DSDP_INFEASIBLE || type == DSDP_UNBOUNDED;
+    res.iteration_limit = reason == DSDP_MAX_IT;
+    if (res.iteration_limit) res.status += ": iteration limit reached";
     if (solve_info != 0) res.status += " (DSDPSolve code " + std::to_string(solve_info) + ")";
     res.success = feasible && type != DSDP_INFEASIBLE && type != DSDP_UNBOUNDED;
   } catch (...) {

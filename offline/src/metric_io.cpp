@@ -69,7 +69,7 @@ CertificateResult verify_metric(const ccm::MetricFileData& data, const CertifySe
     s.grid_dims = relevant_states(model, data.depends_on, data.region_lower, data.region_upper);
     if (s.grid_dims.empty()) s.grid_budget = 1;
   }
-  return visit_builtin_system(n, [&](auto sys) { return verify_for(sys, data, s); });
+  return visit_offline_system(n, [&](auto sys) { return verify_for(sys, data, s); });
 }
 
 std::string utc_now_iso8601() {

@@ -74,6 +74,21 @@ void synthesis_preset(const KinematicCar<double>&, SynthesisSettings& s) {
   s.degree = 0;
 }
 
+void synthesis_preset(const Quadrotor10<double>&, SynthesisSettings& s) {
+  // A depends on (tau, roll, pitch) only; W is polynomial in them. They are actuated, so the
+  // Killing condition is imposed as equalities (solver sdp): it leaves the (p, v) block of W
+  // constant and lets the blocks that touch (tau, angles) vary (the structure of the published
+  // quadrotor metrics, whose W also depends on thrust and tilt).
+  s.metric_states = {6, 7, 8};
+  s.degree = 2;
+  s.condition_cap = 1000.0;
+  s.lambda_min = 0.5;
+  s.lambda_max = 2.0;
+  s.bisection_steps = 3;
+  s.initial_grid = 4;
+  s.bound_grid = 4;
+}
+
 }  // namespace
 
 SynthesisSettings default_synthesis_settings(const std::string& name) {
@@ -81,7 +96,7 @@ SynthesisSettings default_synthesis_settings(const std::string& name) {
   SynthesisSettings s;
   s.region_lower = model.lower;
   s.region_upper = model.upper;
-  visit_builtin_system(name, [&](const auto& sys) { synthesis_preset(sys, s); });
+  visit_offline_system(name, [&](const auto& sys) { synthesis_preset(sys, s); });
   return s;
 }
 

@@ -179,24 +179,78 @@ void add_violators(const std::vector<ScoredPoint>& worst, int count, double sep,
   }
 }
 
+// Tensor grid over `dims` with per_dim points each, except the dimensions in `endpoints_only`
+// (2 points: the box ends). Other states at the box centre.
 std::vector<Eigen::VectorXd> tensor_grid(const Eigen::VectorXd& lo, const Eigen::VectorXd& hi,
-                                         const std::vector<int>& dims, int per_dim) {
+                                         const std::vector<int>& dims, int per_dim,
+                                         const std::vector<int>& endpoints_only = {}) {
   const Eigen::VectorXd centre = 0.5 * (lo + hi);
-  std::vector<Eigen::VectorXd> pts;
+  std::vector<int> count;
   long total = 1;
-  for (std::size_t i = 0; i < dims.size(); ++i) total *= per_dim;
+  for (int d : dims) {
+    const bool ends = std::find(endpoints_only.begin(), endpoints_only.end(), d) != endpoints_only.end();
+    count.push_back(ends ? 2 : per_dim);
+    total *= count.back();
+  }
+  std::vector<Eigen::VectorXd> pts;
   for (long idx = 0; idx < total; ++idx) {
     Eigen::VectorXd x = centre;
     long rem = idx;
-    for (int d : dims) {
-      const long k = rem % per_dim;
-      rem /= per_dim;
-      x(d) = per_dim == 1 ? centre(d)
-                          : lo(d) + (hi(d) - lo(d)) * static_cast<double>(k) / static_cast<double>(per_dim - 1);
+    for (std::size_t i = 0; i < dims.size(); ++i) {
+      const int d = dims[i], g = count[i];
+      const long k = rem % g;
+      rem /= g;
+      x(d) = g == 1 ? centre(d) : lo(d) + (hi(d) - lo(d)) * static_cast<double>(k) / static_cast<double>(g - 1);
     }
     pts.push_back(x);
   }
   return pts;
+}
+
+// States in which the condition map is affine (for the other states fixed), tested at random
+// points: the condition matrix is then affine in that state, its largest eigenvalue convex in it,
+// so its maximum over the state's interval is at an end. Such states need only their two ends as
+// samples (e.g. PVTOL's vz and phidot, in which C1 is multi-affine). Metric states never qualify.
+std::vector<int> affine_states(const SystemModel& model, const MonomialBasis& basis, const MonomialBasis* rho_basis,
+                               const std::vector<int>& rel, const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  std::mt19937 rng(4242);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  std::vector<int> out;
+  for (int j : rel) {
+    if (basis.depends_on(j) || (rho_basis != nullptr && rho_basis->depends_on(j))) continue;
+    bool affine = true;
+    for (int t = 0; t < 6 && affine; ++t) {
+      Eigen::VectorXd x(model.nx);
+      for (int i = 0; i < model.nx; ++i) x(i) = lo(i) + (hi(i) - lo(i)) * u01(rng);
+      const double lam = 0.5 + u01(rng);
+      Eigen::VectorXd a = x, b = x, m = x;
+      a(j) = lo(j);
+      b(j) = hi(j);
+      m(j) = lo(j) + (hi(j) - lo(j)) * (0.2 + 0.6 * u01(rng));
+      const double w = (m(j) - lo(j)) / (hi(j) - lo(j));
+      const Eigen::MatrixXd Ga = condition_map(model, basis, rho_basis, lam, a);
+      const Eigen::MatrixXd Gb = condition_map(model, basis, rho_basis, lam, b);
+      const Eigen::MatrixXd Gm = condition_map(model, basis, rho_basis, lam, m);
+      const double scale = 1.0 + std::max(Ga.cwiseAbs().maxCoeff(), Gb.cwiseAbs().maxCoeff());
+      affine = (Gm - ((1.0 - w) * Ga + w * Gb)).cwiseAbs().maxCoeff() <= 1e-9 * scale;
+    }
+    if (affine) out.push_back(j);
+  }
+  return out;
+}
+
+// Copies of x with the `ends` states at every combination of their box ends.
+std::vector<ScoredPoint> corner_copies(const std::vector<ScoredPoint>& pts, const std::vector<int>& ends,
+                                       const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  if (ends.empty()) return pts;
+  std::vector<ScoredPoint> out;
+  for (const auto& p : pts)
+    for (long c = 0; c < (1L << ends.size()); ++c) {
+      ScoredPoint q = p;
+      for (std::size_t i = 0; i < ends.size(); ++i) q.x(ends[i]) = ((c >> i) & 1) ? hi(ends[i]) : lo(ends[i]);
+      out.push_back(q);
+    }
+  return out;
 }
 
 void validate(const SystemModel& model, const SynthesisSettings& s) {
@@ -354,7 +408,14 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
         if ((model.input_matrix(a) - model.input_matrix(b)).cwiseAbs().maxCoeff() > 0.0) rel.push_back(j);
       }
   std::sort(rel.begin(), rel.end());
-  std::vector<Eigen::VectorXd> c1_samples = tensor_grid(lo, hi, rel, s.initial_grid);
+  const std::vector<int> ends = affine_states(model, basis, rho_basis, rel, lo, hi);
+  std::vector<Eigen::VectorXd> c1_samples = tensor_grid(lo, hi, rel, s.initial_grid, ends);
+  if (s.verbosity >= 1 && !ends.empty())
+    progress_line(s, [&](std::ostream& os) {
+      os << "[synthesize] the conditions are affine in state(s)";
+      for (int j : ends) os << " " << j;
+      os << ": sampled at their box ends only";
+    });
   std::vector<Eigen::VectorXd> bound_samples = tensor_grid(lo, hi, s.metric_states, s.bound_grid);
   CertifySettings cert = s.certify;
   cert.grid_dims = rel;
@@ -444,11 +505,17 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
              << r.iterations << " it, " << elapsed() - ts << " s), w_upper " << r.w_upper;
         });
       if (!r.success) {
-        out.message = (sdp ? "LMIs at lambda " : "NLP at lambda ") + std::to_string(lambda) + ": " + r.status +
-                      " (constraint violation " + std::to_string(r.max_constraint_violation) +
-                      "): no W of this degree with condition number <= " + std::to_string(s.condition_cap) +
-                      " satisfies the sampled conditions on this box; try a smaller lambda, a larger --condition-cap, "
-                      "a higher degree or a smaller region";
+        std::ostringstream lam;
+        lam << lambda;
+        out.message = std::string(sdp ? "LMIs" : "NLP") + " at lambda " + lam.str() + ": " + r.status +
+                      " (constraint violation " + std::to_string(r.max_constraint_violation) + ")";
+        if (r.infeasible)
+          out.message += ": infeasible, no W of degree " + std::to_string(s.degree) + " with condition number <= " +
+                         std::to_string(s.condition_cap) + " satisfies the sampled conditions on this box at lambda " +
+                         lam.str() + "; try a smaller lambda, a larger --condition-cap, a higher degree or a smaller region";
+        else if (r.iteration_limit)
+          out.message += ": the solver's iteration limit (" + std::to_string(s.ipopt_max_iterations) +
+                         ") was reached; raise --ipopt-max-iterations";
         return false;
       }
       warm = r.coefficients;
@@ -473,7 +540,8 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
         return true;
       }
       const std::size_t before_c1 = c1_samples.size(), before_b = bound_samples.size();
-      add_violators(c.worst_condition, s.violators_per_round, 0.02, lo, hi, rel, c1_samples);
+      // A violator's affine states are moved to their ends (where the maximum over them lies).
+      add_violators(corner_copies(c.worst_condition, ends, lo, hi), s.violators_per_round, 0.02, lo, hi, rel, c1_samples);
       add_violators(c.worst_bounds, s.violators_per_round, 0.02, lo, hi, s.metric_states, bound_samples);
       if (c1_samples.size() == before_c1 && bound_samples.size() == before_b) {
         out.message = "dense check fails at " + vec_str(c.worst_point) + " (margin " + std::to_string(c.worst_margin) +

@@ -39,11 +39,25 @@ std::vector<Eigen::MatrixXd> SystemModel::input_column_jacobians(const Eigen::Ve
   return out;
 }
 
-std::vector<std::string> known_system_names() { return builtin_system_names(); }
+std::vector<std::string> known_system_names() {
+  std::vector<std::string> names = builtin_system_names();
+  names.emplace_back(Quadrotor10<double>::name());
+  return names;
+}
+
+std::string known_system_names_joined() {
+  std::string out;
+  for (const auto& n : known_system_names()) out += (out.empty() ? "" : ", ") + n;
+  return out;
+}
 
 SystemModel system_model_by_name(const std::string& name) {
   // Throws "unknown system '<name>', expected one of: ..." for names not in the registry.
-  return visit_builtin_system(name, [](auto sys) { return make_system_model(sys); });
+  try {
+    return visit_offline_system(name, [](auto sys) { return make_system_model(sys); });
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("unknown system '" + name + "', expected one of: " + known_system_names_joined());
+  }
 }
 
 }  // namespace ccmkit::offline

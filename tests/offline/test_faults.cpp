@@ -75,13 +75,32 @@ TEST_CASE("fault: a geodesic that does not converge gives exit 5 and writes noth
 TEST_CASE("fault: Ipopt out of iterations gives exit 3 and no metric file", "[offline][faults]") {
   const fs::path dir = fresh_dir("ipopt");
   const fs::path out = dir / "m.json";
-  const Result r = cli({"synthesize", "--system", "double_integrator", "--lambda", "0.8", "--ipopt-max-iterations", "1",
-                        "--points", "1000", "-q", "-o", out.string()});
+  const Result r = cli({"synthesize", "--system", "double_integrator", "--lambda", "0.8", "--solver", "ipopt",
+                        "--ipopt-max-iterations", "1", "--points", "1000", "-q", "-o", out.string()});
   CHECK(r.code == kExitInfeasible);
   CHECK_THAT(r.err, Catch::Contains("Maximum_Iterations_Exceeded"));
   CHECK_FALSE(fs::exists(out));
   // No temporary file left behind either.
   CHECK(fs::is_empty(dir));
+  fs::remove_all(dir);
+}
+
+TEST_CASE("fault: infeasible LMIs give exit 3, a message naming lambda and the remedies, and no file",
+          "[offline][faults][sdp]") {
+  const fs::path dir = fresh_dir("sdp_infeasible");
+  const fs::path out = dir / "m.json";
+  // Double integrator: the smallest condition number at lambda 3.5 is about 51 (docs/models.md), so a cap of 20 is infeasible.
+  const Result r = cli({"synthesize", "--system", "double_integrator", "--lambda", "3.5", "--condition-cap", "20",
+                        "--points", "1000", "-q", "-o", out.string()});
+  CHECK(r.code == kExitInfeasible);
+  CHECK_THAT(r.err, Catch::Contains("infeasible") && Catch::Contains("lambda 3.5") && Catch::Contains("condition-cap"));
+  CHECK_FALSE(fs::exists(out));
+  CHECK(fs::is_empty(dir));
+  // An SDP iteration limit is reported as such, not as infeasibility.
+  const Result it = cli({"synthesize", "--system", "manchester3", "--lambda", "0.5", "--ipopt-max-iterations", "2",
+                         "--points", "1000", "-q", "-o", out.string()});
+  CHECK(it.code == kExitInfeasible);
+  CHECK_THAT(it.err, Catch::Contains("iteration"));
   fs::remove_all(dir);
 }
 

@@ -263,7 +263,9 @@ TEST_CASE("Killing condition: imposed where W depends on actuated states, and a 
   ok.coefficients[0] = W0;
   ok.coefficients[2](2, 2) = 0.05;  // + 0.05 (v1/2)^2 in the (v1, v1) entry
   DualMetric bad = ok;
-  bad.coefficients[2](0, 0) = 0.05;  // + 0.05 (v1/2)^2 in the (p1, p1) entry: d_{b_1} W_11 = 0.05 v1 / 2
+  // + 0.002 (v1/2)^2 in the (p1, p1) entry: d_{b_1} W_11 = 0.002 v1 / 2; small enough that C1
+  // (whose position block sees W_11 through 2 lambda W) still holds with margin.
+  bad.coefficients[2](0, 0) = 0.002;
   CertifySettings cs;
   cs.quasi_random_points = 5000;
   const Eigen::VectorXd lo = s.region_lower, hi = s.region_upper;
@@ -272,7 +274,7 @@ TEST_CASE("Killing condition: imposed where W depends on actuated states, and a 
   CHECK(cok.passed());
   CHECK(cok.worst_killing_violation < 1e-12);
   CHECK_FALSE(cbad.passed());
-  // Largest |d_{b_1} W_11| on |v1| <= 2: 0.05 * 2 v1 / 4 = 0.05 at the box edge.
-  CHECK(cbad.worst_killing_violation == Approx(0.05).epsilon(1e-6));
+  // Largest |d_{b_1} W_11| on |v1| <= 2: 0.002 * 2 v1 / 4 = 0.002 at the box edge.
+  CHECK(cbad.worst_killing_violation == Approx(0.002).epsilon(1e-6));
   CHECK(cbad.worst_condition_margin > 0.0);  // C1 itself holds: the refusal is C2's
 }

@@ -46,6 +46,7 @@ struct SynthOptions {
   bool quiet = false, ipopt_verbose = false;
   std::string solver = "sdp", dump_sdp;
   double time_limit = 0.0;
+  double sample_eps_factor = -1, sample_w_lower_factor = -1;
 };
 
 std::string join_args(const std::vector<std::string>& args) {
@@ -87,6 +88,8 @@ int run_synthesize(const SynthOptions& o, const std::string& command, std::ostre
   s.solver = o.solver;
   s.time_limit_s = o.time_limit;
   s.sdp_dump_path = o.dump_sdp;
+  if (o.sample_eps_factor > 0) s.nlp_eps_factor = o.sample_eps_factor;
+  if (o.sample_w_lower_factor > 0) s.nlp_w_lower_factor = o.sample_w_lower_factor;
   // Fail fast on an unwritable output (missing or read-only directory) before hours of synthesis.
   { ccmkit::AtomicOutputFile probe(o.output); }
 
@@ -209,8 +212,14 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
       ->check(CLI::IsMember({"sdp", "sdpa", "dsdp", "ipopt"}));
   syn->add_option("--time-limit", so.time_limit, "Seconds after which no new solve starts (the best certified metric is kept)")
       ->check(CLI::NonNegativeNumber);
+  syn->add_option("--sample-eps-factor", so.sample_eps_factor,
+                  "The solve imposes eps times this at the samples (room between samples; default 3)")
+      ->check(CLI::Range(1.0, 100.0));
+  syn->add_option("--sample-w-lower-factor", so.sample_w_lower_factor,
+                  "The solve imposes W >= w_lower times this at the samples (default 1.02)")
+      ->check(CLI::Range(1.0, 10.0));
   syn->add_option("--dump-sdp", so.dump_sdp, "Write each LMI problem to this file (SDPA sparse format; the last stays)");
-  syn->add_option("--system", so.system, "System: " + ccmkit::builtin_system_names_joined())->required();
+  syn->add_option("--system", so.system, "System: " + known_system_names_joined())->required();
   syn->add_option("-o,--output", so.output, "Metric file to write (JSON, format ccmkit-metric v1)")->required();
   auto* ms = syn->add_option("--metric-states", so.metric_states, "0-based states W depends on (comma separated; unactuated only)")
                  ->delimiter(',');

@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "ccmkit/systems/builtin_systems.hpp"  // the registry behind system_model_by_name
+#include "ccmkit/systems/quadrotor10.hpp"
 #include "ccmkit/systems/system.hpp"
 
 namespace ccmkit::offline {
@@ -63,8 +64,20 @@ SystemModel make_system_model(const Sys& sys) {
   return m;
 }
 
-/// Names accepted by system_model_by_name: the registry of ccmkit/systems/builtin_systems.hpp.
+/// Systems the offline tools know beyond the runtime registry (synthesis and certification only:
+/// no controllers are instantiated for them): "quadrotor10" (ccmkit/systems/quadrotor10.hpp).
+/// visit_offline_system(name, f) calls f(Sys{}) like visit_builtin_system, for those too.
+template <class F>
+auto visit_offline_system(const std::string& name, F&& f) {
+  if (name == Quadrotor10<double>::name()) return f(Quadrotor10<double>{});
+  return visit_builtin_system(name, f);
+}
+
+/// Names accepted by system_model_by_name: the registry of ccmkit/systems/builtin_systems.hpp and
+/// the offline-only systems above.
 std::vector<std::string> known_system_names();
+/// known_system_names() joined by ", " (for --help).
+std::string known_system_names_joined();
 
 /// The model of that name with default parameters; throws std::invalid_argument naming the
 /// unknown name and listing the known ones.
