@@ -279,6 +279,18 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
         r.local_worst_point = d.best_x;
       }
     }
+    // Violations found by the local search join the worst lists (the exchange loop adds them as samples).
+    bool added = false;
+    for (const auto& d : results)
+      if (d.best < 0.0 && d.best_x.size() == lower.size()) {
+        r.worst_condition.push_back({d.best, d.best_x});
+        r.worst_bounds.push_back({d.best, d.best_x});
+        added = true;
+      }
+    if (added) {
+      std::sort(r.worst_condition.begin(), r.worst_condition.end(), asc);
+      std::sort(r.worst_bounds.begin(), r.worst_bounds.end(), asc);
+    }
     if (r.local_worst_margin < r.worst_margin) {
       r.worst_margin = r.local_worst_margin;
       r.worst_point = r.local_worst_point;

@@ -418,6 +418,7 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
     });
   std::vector<Eigen::VectorXd> bound_samples = tensor_grid(lo, hi, s.metric_states, s.bound_grid);
   CertifySettings cert = s.certify;
+  cert.local_search_starts = std::max(cert.local_search_starts, s.local_search_starts);
   cert.grid_dims = rel;
   if (cert.grid_dims.empty()) cert.grid_budget = 1;
 

@@ -125,3 +125,33 @@ TEST_CASE("Offline C1 evaluation agrees with ccm's check_ccm_at on random points
     CHECK(theirs.w_min == Approx(mine.w_min_eig).margin(1e-9));
   }
 }
+
+TEST_CASE("Local search finds a violation between the dense points, and where", "[offline][certify]") {
+  // margin(x) = (x0 - 0.5037)^2 + (x1 + 0.2113)^2 - 1e-4: negative only in a disc of radius 0.01
+  // around a point that is none of the 6 x 6 grid, 40 Halton points or vertices of [-1, 1]^2.
+  const Eigen::Vector2d c(0.5037, -0.2113);
+  PointEvaluator ev = [c](const Eigen::VectorXd& x) {
+    PointConditions pc;
+    pc.condition_max_eig = -((x - c).squaredNorm() - 1e-4);  // eps = 0: margin = -condition_max_eig
+    pc.w_min_eig = 2.0;
+    pc.w_max_eig = 2.0;
+    return pc;
+  };
+  CertifySettings s;
+  s.quasi_random_points = 40;
+  s.grid_budget = 36;
+  s.threads = 1;
+  const Eigen::VectorXd lo = Eigen::VectorXd::Constant(2, -1.0), hi = Eigen::VectorXd::Constant(2, 1.0);
+  const CertificateResult dense = certify_region(ev, lo, hi, 0.0, 1.0, 3.0, s);
+  CHECK(dense.passed());  // the sampled certificate alone misses it
+  s.local_search_starts = 4;
+  const CertificateResult local = certify_region(ev, lo, hi, 0.0, 1.0, 3.0, s);
+  CHECK_FALSE(local.passed());
+  CHECK(local.local_evaluations > 0);
+  CHECK(local.local_worst_margin == Approx(-1e-4).margin(1e-7));
+  CHECK((local.local_worst_point - c).norm() < 1e-3);
+  CHECK(local.worst_margin == local.local_worst_margin);
+  // The violation joins the worst list (the exchange loop adds it as a sample).
+  REQUIRE_FALSE(local.worst_condition.empty());
+  CHECK(local.worst_condition.front().margin < 0.0);
+}

@@ -5,6 +5,7 @@
 #include <Eigen/Dense>
 #include <cmath>
 #include <filesystem>
+#include <random>
 
 #include "ccmkit/ccm/metric_file.hpp"
 #include "ccmkit/offline/metric_io.hpp"
@@ -277,4 +278,28 @@ TEST_CASE("Killing condition: imposed where W depends on actuated states, and a 
   // Largest |d_{b_1} W_11| on |v1| <= 2: 0.002 * 2 v1 / 4 = 0.002 at the box edge.
   CHECK(cbad.worst_killing_violation == Approx(0.002).epsilon(1e-6));
   CHECK(cbad.worst_condition_margin > 0.0);  // C1 itself holds: the refusal is C2's
+}
+
+TEST_CASE("quadrotor10: A matches central differences of f, B_perp annihilates B", "[offline][synthesis]") {
+  const SystemModel m = system_model_by_name("quadrotor10");
+  REQUIRE(m.nx == 10);
+  REQUIRE(m.nu == 4);
+  CHECK((m.B_perp.transpose() * m.B).cwiseAbs().maxCoeff() == 0.0);
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int t = 0; t < 20; ++t) {
+    Eigen::VectorXd x(10);
+    for (int i = 0; i < 10; ++i) x(i) = m.lower(i) + (m.upper(i) - m.lower(i)) * u(rng);
+    const Eigen::MatrixXd A = m.A(x);
+    for (int j = 0; j < 10; ++j) {
+      Eigen::VectorXd xp = x, xm = x;
+      xp(j) += 1e-6;
+      xm(j) -= 1e-6;
+      CHECK(((m.f(xp) - m.f(xm)) / 2e-6 - A.col(j)).cwiseAbs().maxCoeff() < 1e-6);
+    }
+  }
+  // Hover is an equilibrium: tau = g, level attitude.
+  Eigen::VectorXd hover = Eigen::VectorXd::Zero(10);
+  hover(6) = 9.81;
+  CHECK(m.f(hover).cwiseAbs().maxCoeff() < 1e-12);
 }

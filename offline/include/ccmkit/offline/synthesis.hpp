@@ -54,6 +54,7 @@ struct SynthesisSettings {
   double time_limit_s = 0.0;        // > 0: no new solve starts after this many seconds (best certified result kept)
   std::string sdp_dump_path;        // non-empty: each LMI problem is written there (SDPA sparse format, last one stays)
   CertifySettings certify;          // the dense check used inside the exchange loop
+  int local_search_starts = 8;      // its local maximisation of the violation (from this many worst points)
   int verbosity = 1;                // 0 silent, 1 progress on stderr, 2 also Ipopt output
   // Receives each progress line (verbosity >= 1, no trailing newline) instead of stderr; called
   // from the thread that runs synthesize.
