@@ -303,3 +303,66 @@ TEST_CASE("quadrotor10: A matches central differences of f, B_perp annihilates B
   hover(6) = 9.81;
   CHECK(m.f(hover).cwiseAbs().maxCoeff() < 1e-12);
 }
+
+// The 1-D double integrator z1' = z2, z2' = u in the coordinates x = (z1 + z2^2 / 2, z2):
+// x1' = x2 + x2 u, x2' = u, so B(x) = (x2, 1) depends on the state. Killing's condition is
+// coordinate-free: W(x) = D W0 D^T with D = dx/dz = [[1, x2], [0, 1]] and a constant CCM W0 of the
+// z system satisfies C2 exactly, while the constant W0 itself does not (in x coordinates).
+static SystemModel sheared_double_integrator() {
+  SystemModel m;
+  m.name = "sheared_double_integrator";
+  m.nx = 2;
+  m.nu = 1;
+  m.f = [](const Eigen::VectorXd& x) { return Eigen::Vector2d(x(1), 0.0).eval(); };
+  m.A = [](const Eigen::VectorXd&) { return (Eigen::Matrix2d() << 0, 1, 0, 0).finished().eval(); };
+  m.B_of_x = [](const Eigen::VectorXd& x) { return Eigen::MatrixXd(Eigen::Vector2d(x(1), 1.0)); };
+  m.B = Eigen::Vector2d(0.0, 1.0);
+  m.lower = Eigen::Vector2d(-2.0, -1.0);
+  m.upper = Eigen::Vector2d(2.0, 1.0);
+  return m;
+}
+
+TEST_CASE("State-dependent B: C2 holds for the transported metric, fails for a constant one, and is imposed by synthesis",
+          "[offline][synthesis][killing]") {
+  const SystemModel m = sheared_double_integrator();
+  const double a = 1.674, b = -1.359, c = 3.855;  // b + 0.8 a < 0: a CCM of the z system at lambda 0.8
+  // W(x) = D W0 D^T = [[a + 2 b x2 + c x2^2, b + c x2], [b + c x2, c]] in the basis (1, x2, x2^2).
+  DualMetric transported;
+  transported.basis = MonomialBasis(2, {1}, 2, {1.0});
+  transported.coefficients = {(Eigen::Matrix2d() << a, b, b, c).finished(), (Eigen::Matrix2d() << 2 * b, c, c, 0).finished(),
+                              (Eigen::Matrix2d() << c, 0, 0, 0).finished()};
+  DualMetric constant;
+  constant.basis = MonomialBasis(2, {}, 0);
+  constant.coefficients = {(Eigen::Matrix2d() << a, b, b, c).finished()};
+  CertifySettings cs;
+  cs.quasi_random_points = 3000;
+  const CertificateResult ct = certify_region(make_point_evaluator(m, transported, 0.8, false), m.lower, m.upper, 0.0, 0.0,
+                                              1e6, cs);
+  const CertificateResult cc = certify_region(make_point_evaluator(m, constant, 0.8, false), m.lower, m.upper, 0.0, 0.0,
+                                              1e6, cs);
+  CHECK(ct.worst_killing_violation < 1e-7);  // central differences of B(x): exact for B affine in x
+  CHECK(ct.worst_condition_margin >= 0.0);   // C1 transported too
+  CHECK(cc.worst_killing_violation > 0.1);
+  CHECK_FALSE(cc.passed());
+
+  SynthesisSettings s;
+  s.solver = "sdp";
+  s.metric_states = {1};
+  s.degree = 2;
+  s.lambda = 0.8;
+  s.region_lower = m.lower;
+  s.region_upper = m.upper;
+  s.condition_cap = 1000.0;
+  s.verbosity = 0;
+  s.certify.quasi_random_points = 3000;
+  const SynthesisResult r = synthesize(m, s);
+  REQUIRE(r.certified);
+  CHECK(r.certificate.worst_killing_violation <= 1e-7 * r.w_upper);
+  CHECK_THROWS_WITH([&] {
+    SynthesisSettings t = s;
+    t.solver = "ipopt";
+    t.metric_states = {};
+    t.degree = 0;
+    synthesize(m, t);
+  }(), Catch::Contains("state-dependent B"));
+}
