@@ -88,8 +88,8 @@ CertificateResult certify_file_data(ccm::MetricFileData& data, const CertifySett
     // w_upper and w_lower are the bounds found on the synthesis' own dense set; the file's set may
     // find a larger (smaller) eigenvalue of W. The bound is then moved to it (it is an outcome, not
     // a constraint) and re-checked.
-    if (c.worst_upper_margin < 0.0) data.w_upper = c.w_max * (1.0 + 1e-6);
-    if (c.worst_lower_margin < 0.0) data.w_lower = c.w_min * (1.0 - 1e-6);
+    if (c.worst_upper_margin < 0.0) data.w_upper = c.w_max * (1.0 + 1e-4);
+    if (c.worst_lower_margin < 0.0) data.w_lower = c.w_min * (1.0 - 1e-4);
     c = verify_metric(data, settings);
   }
   data.certificate.points_checked = c.points_checked;

@@ -533,10 +533,10 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
         out.certified = true;
         out.metric = metric;
         out.lambda = lambda;
-        // Both bounds are outcomes measured on the dense set (rounded outwards by 1e-6 relative):
+        // Both bounds are outcomes measured on the dense set (rounded outwards by 1e-4 relative, so that the local search between the points finds no smaller or larger eigenvalue):
         // W >= w_lower * nlp_w_lower_factor at the samples, so the true lower bound is above w_lower.
-        out.w_upper = c.w_max * (1.0 + 1e-6);
-        out.w_lower = std::max(s.w_lower, c.w_min * (1.0 - 1e-6));
+        out.w_upper = c.w_max * (1.0 + 1e-4);
+        out.w_lower = std::max(s.w_lower, c.w_min * (1.0 - 1e-4));
         out.certificate = certify_region(ev, lo, hi, s.eps, out.w_lower, out.w_upper, cert);
         return true;
       }

@@ -3,6 +3,7 @@
 // the Killing condition (C2) imposed and certified, committed metrics re-verifying, bad settings.
 #include <catch2/catch.hpp>
 #include <Eigen/Dense>
+#include <algorithm>
 #include <cmath>
 #include <filesystem>
 #include <random>
@@ -229,7 +230,7 @@ TEST_CASE("LMI path reproduces the double integrator's optimum (closed form and 
     CHECK(kappa_1d == Approx(kappa_star).epsilon(1e-4));
     // The SDP reaches the optimum to the interior point's tolerance (Ipopt with its slack bound: 4 %).
     CHECK(kappa >= kappa_star * (1.0 - 1e-6));
-    CHECK(kappa == Approx(kappa_1d).epsilon(2e-4));
+    CHECK(kappa == Approx(kappa_1d).epsilon(5e-4));  // bounds rounded outwards by 1e-4 each
   }
 }
 
@@ -365,4 +366,34 @@ TEST_CASE("State-dependent B: C2 holds for the transported metric, fails for a c
     t.degree = 0;
     synthesize(m, t);
   }(), Catch::Contains("state-dependent B"));
+}
+
+TEST_CASE("Bisection reports every newly certified metric; a time limit keeps the best so far", "[offline][synthesis][sdp]") {
+  const SystemModel model = system_model_by_name("double_integrator");
+  SynthesisSettings s = default_synthesis_settings("double_integrator");
+  s.lambda_min = 0.5;
+  s.lambda_max = 2.0;
+  s.bisection_steps = 3;
+  s.verbosity = 0;
+  s.certify.quasi_random_points = 2000;
+  std::vector<double> reported;
+  s.on_certified = [&](const SynthesisResult& r) {
+    CHECK(r.certified);
+    reported.push_back(r.lambda);
+  };
+  const SynthesisResult r = synthesize(model, s);
+  REQUIRE(r.certified);
+  REQUIRE(reported.size() >= 2);
+  CHECK(std::is_sorted(reported.begin(), reported.end()));
+  CHECK(reported.back() == r.lambda);
+  // Condition cap 1000 admits every lambda in [0.5, 2]: bisection climbs to 2 - 1.5 / 8.
+  CHECK(r.lambda == Approx(1.8125));
+
+  SynthesisSettings t = s;
+  t.time_limit_s = 1e-9;  // no solve may start
+  reported.clear();
+  const SynthesisResult none = synthesize(model, t);
+  CHECK_FALSE(none.certified);
+  CHECK_THAT(none.message, Catch::Contains("time limit"));
+  CHECK(reported.empty());
 }

@@ -27,7 +27,7 @@ CertificateResult verify_metric(const ccm::MetricFileData& data, const CertifySe
 /// Runs verify_metric and writes its outcome into data.certificate (points, worst margin and point,
 /// condition number w_upper / w_lower, UTC date, command, checker "ccmkit-dense-check v1").
 /// When only the upper bound fails on this dense set, data.w_upper is first raised to the largest
-/// eigenvalue of W found there (times 1 + 1e-6) and the check repeated.
+/// eigenvalue of W found there (times 1 + 1e-4; w_lower likewise down to the smallest, times 1 - 1e-4) and the check repeated.
 CertificateResult certify_file_data(ccm::MetricFileData& data, const CertifySettings& settings,
                                     const std::string& command);
 
