@@ -10,7 +10,7 @@ ccmkit=${1:?usage: synthesis_table.sh <ccmkit binary> <output dir>}
 out=${2:?usage: synthesis_table.sh <ccmkit binary> <output dir>}
 mkdir -p "$out"
 
-pvtol_args="--system pvtol --lambda 0.83 --degree 4 --bound-grid 11 --sample-eps-factor 1.5 --sample-w-lower-factor 1.005"
+pvtol_args="--system pvtol --lambda 0.83 --degree 4 --bound-grid 11 --sample-eps-factor 1.5 --sample-w-lower-factor 1.005 --max-rounds 25"
 runs=(
   "double_integrator sdpa --system double_integrator --lambda 0.8"
   "double_integrator dsdp --system double_integrator --lambda 0.8"
@@ -32,7 +32,7 @@ for r in "${runs[@]}"; do
   log="$out/${system}_${solver}.log"
   # shellcheck disable=SC2086
   /usr/bin/time -f "%e %U" -o "$out/time.txt" "$ccmkit" synthesize $args --solver "$solver" -o "$file" > "$log" 2> "$log.err"
-  read -r wall cpu < "$out/time.txt"
+  read -r wall cpu < <(tail -1 "$out/time.txt")  # GNU time puts "Command exited ..." first on failure
   line=$(grep '^certified' "$log" || true)
   if [ -z "$line" ]; then
     reason=$(grep 'no certified metric' "$log.err" | head -1 | cut -c1-120)

@@ -67,9 +67,12 @@ Margins point_margins(const PointConditions& c, double eps, double w_lower, doub
   m.upper = std::isfinite(c.w_max_eig) ? w_upper - c.w_max_eig : -1e300;
   // C2 only where it was evaluated (killing_max_abs >= 0; NaN counts as a violation).
   const bool killing_checked = !(c.killing_max_abs < 0.0);
+  // In units of W's eigenvalues (max(1, lambda_max(W)) - |K| / tol_K), so that a C2 that holds to
+  // round-off never becomes the reported worst margin, and any |K| > tol_K max(1, lambda_max(W)) fails.
   m.killing = !killing_checked ? std::numeric_limits<double>::infinity()
-              : std::isfinite(c.killing_max_abs) ? killing_tolerance * std::max(1.0, c.w_max_eig) - c.killing_max_abs
-                                                 : -1e300;
+              : std::isfinite(c.killing_max_abs)
+                  ? std::max(1.0, c.w_max_eig) - c.killing_max_abs / std::max(killing_tolerance, 1e-300)
+                  : -1e300;
   m.total = std::min({m.cond, m.lower, m.upper, m.killing});
   return m;
 }

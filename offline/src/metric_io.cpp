@@ -15,14 +15,21 @@ CertificateResult verify_for(const Sys& sys, const ccm::MetricFileData& data, co
   using State = typename Sys::State;
   const auto metric = ccm::to_polynomial_metric<double, Sys::kNX, kVerifyMaxTerms>(data);
   const double eps = data.eps;
+  // C2 (ccm's killing_violation, B constant) wherever it does not hold by structure: W depends on a
+  // state that B acts on.
+  bool check_killing = false;
+  const typename Sys::InputMatrix B = sys.B(State::Zero());
+  for (int v : data.depends_on)
+    if (B.row(v).cwiseAbs().maxCoeff() > 0.0) check_killing = true;
   // margin = -eps - condition_max_eig reproduces ccm's margin min(-eps - c1, -rho_max).
-  PointEvaluator ev = [sys, metric, eps](const Eigen::VectorXd& x) {
+  PointEvaluator ev = [sys, metric, eps, check_killing](const Eigen::VectorXd& x) {
     const State xs = x;
     const ccm::CcmPointCheck c = ccm::check_ccm_at(sys, metric, xs);
     PointConditions pc;
     pc.condition_max_eig = metric.has_rho ? std::max(c.c1_max_eig, c.rho_max_eig - eps) : c.c1_max_eig;
     pc.w_min_eig = c.w_min_eig;
     pc.w_max_eig = c.w_max_eig;
+    if (check_killing) pc.killing_max_abs = ccm::killing_violation(sys, metric, xs);
     return pc;
   };
   return certify_region(ev, data.region_lower, data.region_upper, data.eps, data.w_lower, data.w_upper, settings);

@@ -252,6 +252,18 @@ TEST_CASE("Killing condition: imposed where W depends on actuated states, and a 
   REQUIRE(r.certified);
   CHECK(r.certificate.worst_killing_violation >= 0.0);
   CHECK(r.certificate.worst_killing_violation <= 1e-7 * r.w_upper);
+  // The file path (ccm's killing_violation inside verify_metric) checks C2 as well.
+  ccm::MetricFileData data = to_metric_file_data(r, model);
+  CertifySettings fcs;
+  fcs.quasi_random_points = 5000;
+  const CertificateResult fc = certify_file_data(data, fcs, "test");
+  CHECK(fc.passed());
+  CHECK(fc.worst_killing_violation <= 1e-7 * data.w_upper);
+  ccm::MetricFileData broken = data;
+  broken.coefficients[2](0, 0) += 0.002;  // the position block now depends on v1 (monomial v1^2)
+  const CertificateResult bc = verify_metric(broken, fcs);
+  CHECK_FALSE(bc.passed());
+  CHECK(bc.worst_killing_violation > 1e-4);
   // The position block (rows/cols 0, 1) of every non-constant coefficient vanishes.
   for (std::size_t i = 1; i < r.metric.coefficients.size(); ++i)
     CHECK(r.metric.coefficients[i].topLeftCorner(2, 2).cwiseAbs().maxCoeff() < 1e-8);

@@ -4,7 +4,7 @@
 // every vertex of the box. Margin convention (also the "worst_margin" of the metric file):
 //
 //   margin(x) = min( -eps - lambda_max(C1(x)),  lambda_min(W(x)) - w_lower,  w_upper - lambda_max(W(x)),
-//                    tol_K * max(1, lambda_max(W(x))) - max_j |K_j(x)|_max )
+//                    max(1, lambda_max(W(x))) - max_j |K_j(x)|_max / tol_K )
 //
 // so margin >= 0 at every checked point means C1 holds with margin eps, the bounds hold there and
 // the Killing matrices K_j = B_perp^T (d_{b_j} W - (db_j/dx) W - W (db_j/dx)^T) B_perp (C2) vanish
