@@ -29,7 +29,7 @@ ccmkit_add_module(offline
     src/geodesic_tool.cpp
   DEPS ccmkit::systems ccmkit::ccm Eigen3::Eigen
   PRIVATE_DEPS PkgConfig::IPOPT Threads::Threads NLopt::nlopt ${DSDP_LIBRARY}
-                   ${SDPA_LIBRARY} ${DMUMPS_SEQ_LIBRARY} LAPACK::LAPACK)
+                   ${SDPA_LIBRARY} ${DMUMPS_SEQ_LIBRARY} ${LAPACK_LIBRARIES})
 target_include_directories(ccmkit_offline PRIVATE ${DSDP_INCLUDE_DIR} ${SDPA_INCLUDE_DIR})
 
 # The command line: its commands as a function (run_cli, src/cli/cli.hpp) in a small library that
