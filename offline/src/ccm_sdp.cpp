@@ -27,6 +27,8 @@
 #include <Eigen/Dense>
 #include <algorithm>
 #include <cstdio>
+#include <iostream>
+#include <sstream>
 #include <cmath>
 #include <ostream>
 #include <stdexcept>
@@ -155,6 +157,22 @@ NlpResult solve_ccm_sdpa(const NlpData& d) {
   const LmiProblem P = build_problem(d);
   const int ny = P.n_y();
   const int nblocks = static_cast<int>(P.blocks.size());
+  // SDPA writes its diagnostics ("cholesky miss condition ...") to std::cout; they would mix with
+  // the command line's output. They are captured for the duration of the solve and shown only with
+  // print_level > 0. (synthesize calls this from one thread.)
+  struct CoutCapture {
+    std::ostringstream text;
+    std::streambuf* saved;
+    bool active;
+    explicit CoutCapture(bool on) : saved(std::cout.rdbuf()), active(on) {
+      if (active) std::cout.rdbuf(text.rdbuf());
+    }
+    ~CoutCapture() {
+      if (active) std::cout.rdbuf(saved);
+    }
+    CoutCapture(const CoutCapture&) = delete;
+    CoutCapture& operator=(const CoutCapture&) = delete;
+  } capture(d.print_level <= 0);
   SDPA sdpa;
   sdpa.setParameterType(SDPA::PARAMETER_DEFAULT);
   sdpa.setParameterMaxIteration(d.max_iterations);
