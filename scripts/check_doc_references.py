@@ -37,7 +37,7 @@ forbidden_re = re.compile(r"REFERENCE\.md|\.\./shared/")
 # Files the programs or the build write (not sources): their names may appear in reports and READMEs.
 GENERATED = {"report.md", "index.md", "racing_report.md", "summary.md", "bench_rmppi_gpu.md", "ccmkitConfig.cmake"}
 # Third-party headers named in comments (installed packages, not part of the repository).
-EXTERNAL = {"catch2/catch.hpp", "CLI/CLI.hpp", "nlohmann/json.hpp", "xsimd/xsimd.hpp", "cuda_runtime.h", "unistd.h", "sys/wait.h",
+EXTERNAL = {"catch2/catch.hpp", "CLI/CLI.hpp", "nlohmann/json.hpp", "xsimd/xsimd.hpp", "dsdp/dsdp5.h", "sdpa_call.h", "cuda_runtime.h", "unistd.h", "sys/wait.h",
             "test/include/test/common.hpp"}  # the last: a file of ACDSLab/MPPI_Paper_Example_Code
 
 problems = []
