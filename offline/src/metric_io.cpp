@@ -15,14 +15,21 @@ CertificateResult verify_for(const Sys& sys, const ccm::MetricFileData& data, co
   using State = typename Sys::State;
   const auto metric = ccm::to_polynomial_metric<double, Sys::kNX, kVerifyMaxTerms>(data);
   const double eps = data.eps;
+  // C2 (ccm's killing_violation, B constant) wherever it does not hold by structure: W depends on a
+  // state that B acts on.
+  bool check_killing = false;
+  const typename Sys::InputMatrix B = sys.B(State::Zero());
+  for (int v : data.depends_on)
+    if (B.row(v).cwiseAbs().maxCoeff() > 0.0) check_killing = true;
   // margin = -eps - condition_max_eig reproduces ccm's margin min(-eps - c1, -rho_max).
-  PointEvaluator ev = [sys, metric, eps](const Eigen::VectorXd& x) {
+  PointEvaluator ev = [sys, metric, eps, check_killing](const Eigen::VectorXd& x) {
     const State xs = x;
     const ccm::CcmPointCheck c = ccm::check_ccm_at(sys, metric, xs);
     PointConditions pc;
     pc.condition_max_eig = metric.has_rho ? std::max(c.c1_max_eig, c.rho_max_eig - eps) : c.c1_max_eig;
     pc.w_min_eig = c.w_min_eig;
     pc.w_max_eig = c.w_max_eig;
+    if (check_killing) pc.killing_max_abs = ccm::killing_violation(sys, metric, xs);
     return pc;
   };
   return certify_region(ev, data.region_lower, data.region_upper, data.eps, data.w_lower, data.w_upper, settings);
@@ -69,7 +76,7 @@ CertificateResult verify_metric(const ccm::MetricFileData& data, const CertifySe
     s.grid_dims = relevant_states(model, data.depends_on, data.region_lower, data.region_upper);
     if (s.grid_dims.empty()) s.grid_budget = 1;
   }
-  return visit_builtin_system(n, [&](auto sys) { return verify_for(sys, data, s); });
+  return visit_offline_system(n, [&](auto sys) { return verify_for(sys, data, s); });
 }
 
 std::string utc_now_iso8601() {
@@ -84,10 +91,12 @@ std::string utc_now_iso8601() {
 CertificateResult certify_file_data(ccm::MetricFileData& data, const CertifySettings& settings,
                                     const std::string& command) {
   CertificateResult c = verify_metric(data, settings);
-  if (c.worst_upper_margin < 0.0) {
-    // w_upper is the bound found on the synthesis' own dense set; the file's set may find a larger
-    // eigenvalue of W. The bound is then raised to it (it is an outcome, not a constraint) and re-checked.
-    data.w_upper = c.w_max * (1.0 + 1e-6);
+  if (c.worst_upper_margin < 0.0 || c.worst_lower_margin < 0.0) {
+    // w_upper and w_lower are the bounds found on the synthesis' own dense set; the file's set may
+    // find a larger (smaller) eigenvalue of W. The bound is then moved to it (it is an outcome, not
+    // a constraint) and re-checked.
+    if (c.worst_upper_margin < 0.0) data.w_upper = c.w_max * (1.0 + 1e-4);
+    if (c.worst_lower_margin < 0.0) data.w_lower = c.w_min * (1.0 - 1e-4);
     c = verify_metric(data, settings);
   }
   data.certificate.points_checked = c.points_checked;

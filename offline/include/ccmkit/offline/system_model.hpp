@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "ccmkit/systems/builtin_systems.hpp"  // the registry behind system_model_by_name
+#include "ccmkit/systems/quadrotor10.hpp"
 #include "ccmkit/systems/system.hpp"
 
 namespace ccmkit::offline {
@@ -20,13 +21,24 @@ struct SystemModel {
   int nu = 0;
   std::function<Eigen::VectorXd(const Eigen::VectorXd&)> f;  // drift
   std::function<Eigen::MatrixXd(const Eigen::VectorXd&)> A;  // df/dx
-  Eigen::MatrixXd B;       // nx x nu, constant
-  Eigen::MatrixXd B_perp;  // nx x (nx - nu), B_perp^T B = 0, orthonormal columns
+  Eigen::MatrixXd B;       // nx x nu: the input matrix when constant (B_of_x empty), else B at the box centre
+  Eigen::MatrixXd B_perp;  // nx x (nx - nu), B_perp^T B = 0, orthonormal columns (constant B only)
   Eigen::VectorXd lower;   // the model's own state box
   Eigen::VectorXd upper;
+  // State-dependent input matrix B(x) (nx x nu); empty for a constant B. Its Jacobian is taken by
+  // central differences (step 1e-6 relative), B_perp(x) from a QR factorisation of B(x).
+  std::function<Eigen::MatrixXd(const Eigen::VectorXd&)> B_of_x;
 
-  /// States along which B acts (row of B non-zero). A dual metric independent of these states
-  /// satisfies the Killing condition (C2) by structure, since B is constant.
+  bool constant_input() const { return !B_of_x; }
+  Eigen::MatrixXd input_matrix(const Eigen::VectorXd& x) const;
+  /// Orthonormal annihilator of B(x): B_perp(x)^T B(x) = 0 (the constant B_perp when B is constant).
+  Eigen::MatrixXd annihilator(const Eigen::VectorXd& x) const;
+  /// d b_j / dx for every column j of B (nu matrices nx x nx; zeros when B is constant).
+  std::vector<Eigen::MatrixXd> input_column_jacobians(const Eigen::VectorXd& x) const;
+
+  /// States along which B acts (row of B non-zero somewhere: for B(x), at the centre). A dual
+  /// metric independent of these states satisfies the Killing condition (C2) by structure when B
+  /// is constant.
   std::vector<int> actuated_states() const;
 };
 
@@ -52,8 +64,20 @@ SystemModel make_system_model(const Sys& sys) {
   return m;
 }
 
-/// Names accepted by system_model_by_name: the registry of ccmkit/systems/builtin_systems.hpp.
+/// Systems the offline tools know beyond the runtime registry (synthesis and certification only:
+/// no controllers are instantiated for them): "quadrotor10" (ccmkit/systems/quadrotor10.hpp).
+/// visit_offline_system(name, f) calls f(Sys{}) like visit_builtin_system, for those too.
+template <class F>
+auto visit_offline_system(const std::string& name, F&& f) {
+  if (name == Quadrotor10<double>::name()) return f(Quadrotor10<double>{});
+  return visit_builtin_system(name, f);
+}
+
+/// Names accepted by system_model_by_name: the registry of ccmkit/systems/builtin_systems.hpp and
+/// the offline-only systems above.
 std::vector<std::string> known_system_names();
+/// known_system_names() joined by ", " (for --help).
+std::string known_system_names_joined();
 
 /// The model of that name with default parameters; throws std::invalid_argument naming the
 /// unknown name and listing the known ones.
