@@ -22,7 +22,7 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=Release -DCCMKIT_GPU_ONLY=ON -DCCMKIT_
   -DCMAKE_CUDA_COMPILER="$nvcc" -DCCMKIT_WERROR=ON -DCCMKIT_BUILD_BENCHMARKS=OFF \
   -DCCMKIT_CUDA_STATIC_RUNTIME=ON -DCCMKIT_CLI11_INCLUDE_DIR="$here/.deps/include" > /dev/null
 # The binaries scripts/gpu_run.sh --prebuilt expects, at their build-tree paths.
-binaries=(rmppi/bench_gpu/bench_rmppi_gpu tests/systems/test_systems_gpu tests/rmppi/test_rmppi_gpu
+binaries=(rmppi/bench_gpu/bench_rmppi_gpu tests/systems/test_systems_gpu tests/rmppi/test_rmppi_gpu tests/runtime/test_runtime_gpu
   tests/rmppi/test_rmppi_cuda tests/rmppi/test_diff_drive_gpu tests/ccm/test_ccm_gpu
   tests/notebooks/test_notebooks_cuda tests/racing/test_racing_gpu tests/racing/test_racing_cuda
   notebooks_cpp/ccmkit_controller_comparison notebooks_cpp/ccmkit_free_energy_bound
