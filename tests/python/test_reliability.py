@@ -213,7 +213,10 @@ def test_sigint_interrupts_a_synthesis(system):
     r = run_python(INTERRUPT.format(setup=f"from conftest import flex_user_system, small_synthesis_settings\n"
                                           f"    system = {system}\n"
                                           f"    s = small_synthesis_settings() if system != 'manchester3' else "
-                                          f"ccmkit.default_synthesis_settings('manchester3')",
+                                          f"ccmkit.default_synthesis_settings('manchester3')\n"
+                                          # the SDP back end solves the small problem in well under the
+                                          # 0.5 s before the signal: a long dense check keeps it busy
+                                          f"    s.certify.quasi_random_points = 2_000_000",
                                     call="ccmkit.synthesize(system, s)"), timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("INTERRUPTED"), r.stdout + r.stderr

@@ -78,9 +78,9 @@ def test_user_system_errors():
     sys = ccmkit.UserSystem("flaky", 4, 1, flaky, FLEX_B, -FLEX_BOX, FLEX_BOX, A=lambda x: np.eye(4))
     with pytest.raises(ZeroDivisionError, match="boom from f"):
         ccmkit.synthesize(sys, small_synthesis_settings())
-    with pytest.raises(ValueError, match="actuated|metric state|metric_states"):
+    with pytest.raises(ValueError, match="metric state|metric_states"):
         s = small_synthesis_settings()
-        s.metric_states = [3]  # x4 is actuated: not allowed by the structural Killing condition
+        s.metric_states = [7]  # no such state (a metric of actuated states is allowed: C2 is imposed)
         ccmkit.synthesize(flex_user_system(), s)
     with pytest.raises(TypeError):
         ccmkit.synthesize(42, small_synthesis_settings())
