@@ -31,6 +31,8 @@
 #include <cmath>
 #include <stdexcept>
 
+#include "ccmkit/systems/interrupt.hpp"
+
 namespace ccmkit::offline::detail {
 namespace {
 
@@ -204,6 +206,13 @@ class CcmTnlp : public Ipopt::TNLP {
     return true;
   }
 
+  // Called by Ipopt once per iteration: returning false stops the solve (User_Requested_Stop), so a
+  // single long solve (PVTOL's first one takes about a minute) polls the interrupt hook too.
+  bool intermediate_callback(Ipopt::AlgorithmMode, Index, Number, Number, Number, Number, Number, Number, Number,
+                             Number, Index, const Ipopt::IpoptData*, Ipopt::IpoptCalculatedQuantities*) override {
+    return !interrupt_requested();
+  }
+
   void finalize_solution(Ipopt::SolverReturn status, Index n, const Number* x, const Number*, const Number*, Index m,
                          const Number* g, const Number*, Number, const Ipopt::IpoptData*,
                          Ipopt::IpoptCalculatedQuantities*) override {
@@ -368,6 +377,7 @@ NlpResult solve_ccm_nlp(const NlpData& data) {
   app->Options()->SetStringValue("hessian_approximation", "exact");
   if (app->Initialize() != Ipopt::Solve_Succeeded) throw std::runtime_error("solve_ccm_nlp: Ipopt failed to initialise");
   const Ipopt::ApplicationReturnStatus st = app->OptimizeTNLP(nlp);
+  if (st == Ipopt::User_Requested_Stop) throw Interrupted("synthesize: Ipopt solve");
   NlpResult res = nlp->result;
   res.iterations = static_cast<int>(Ipopt::IsValid(app->Statistics()) ? app->Statistics()->IterationCount() : 0);
   switch (st) {

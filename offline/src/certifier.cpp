@@ -9,7 +9,9 @@
 #include <string>
 #include <mutex>
 #include <nlopt.h>
+#include <system_error>
 #include <thread>
+#include <vector>
 
 #include "ccmkit/systems/interrupt.hpp"
 
@@ -166,6 +168,39 @@ std::vector<Eigen::VectorXd> dense_points(const Eigen::VectorXd& lower, const Ei
   return pts;
 }
 
+namespace {
+/// Runs work(t) for t = 0..n-1, t = 0 on the calling thread. Exception-safe where raw std::threads
+/// are not: a thread that cannot be started, or an exception inside work, sets `stop` (the workers
+/// poll it), every started thread is joined (a joinable std::thread destroyed would terminate the
+/// process), and the first exception is rethrown on the calling thread.
+template <class Work>
+void run_on_threads(int n, Work&& work, std::atomic<bool>& stop) {
+  std::exception_ptr first;
+  std::mutex m;
+  auto guarded = [&](int t) {
+    try {
+      work(t);
+    } catch (...) {
+      stop.store(true);
+      std::lock_guard<std::mutex> lock(m);
+      if (!first) first = std::current_exception();
+    }
+  };
+  std::vector<std::thread> threads;
+  try {
+    for (int t = 1; t < n; ++t) threads.emplace_back(guarded, t);
+  } catch (const std::system_error& e) {
+    stop.store(true);
+    for (auto& th : threads) th.join();
+    throw std::runtime_error("certify: could not start " + std::to_string(n) + " threads (" + e.what() +
+                             "); use fewer threads");
+  }
+  guarded(0);
+  for (auto& th : threads) th.join();
+  if (first) std::rethrow_exception(first);
+}
+}  // namespace
+
 CertificateResult certify_region(const PointEvaluator& eval, const Eigen::VectorXd& lower, const Eigen::VectorXd& upper,
                                  double eps, double w_lower, double w_upper, const CertifySettings& s) {
   if (!(eps >= 0.0)) throw std::invalid_argument("certify: eps = " + std::to_string(eps) + ", expected >= 0");
@@ -204,10 +239,7 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
         std::cerr << "  certify: " << p.count * nthreads << " / " << total << " points\r" << std::flush;
     }
   };
-  std::vector<std::thread> threads;
-  for (int t = 1; t < nthreads; ++t) threads.emplace_back(work, t);
-  work(0);
-  for (auto& th : threads) th.join();
+  run_on_threads(nthreads, work, interrupted);
   if (interrupted.load()) throw Interrupted("certify");
   if (s.progress) std::cerr << "  certify: " << total << " / " << total << " points\n";
 
@@ -282,10 +314,8 @@ CertificateResult certify_region(const PointEvaluator& eval, const Eigen::Vector
         nlopt_destroy(opt);
       }
     };
-    std::vector<std::thread> workers;
-    for (int t = 1; t < nthreads; ++t) workers.emplace_back(local_work);
-    local_work();
-    for (auto& th : workers) th.join();
+    std::atomic<bool> unused_stop{false};
+    run_on_threads(nthreads, [&](int) { local_work(); }, unused_stop);
     for (const auto& d : results) {
       r.local_evaluations += d.evaluations;
       if (d.best < r.local_worst_margin) {

@@ -12,6 +12,7 @@
 #include <string>
 
 #include "ccm_nlp.hpp"
+#include "ccmkit/systems/interrupt.hpp"
 
 namespace ccmkit::offline {
 namespace {
@@ -463,6 +464,8 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
   // Exchange loop at one lambda. Returns true when the dense check passes; fills `out`.
   auto attempt = [&](double lambda, Eigen::VectorXd& warm, SynthesisResult& out) -> bool {
     for (int round = 0; round < s.max_exchange_rounds; ++round) {
+      // Between solves; Ipopt also polls per iteration, SDPA only between solves (one solve).
+      throw_if_interrupted("synthesize");
       if (s.time_limit_s > 0.0 && elapsed() > s.time_limit_s) {
         out_of_time = true;
         out.message = "time limit of " + std::to_string(s.time_limit_s) + " s reached at lambda " + std::to_string(lambda);

@@ -143,6 +143,10 @@ def load_metric(path: PathLike, system: Union[None, SystemArg, UserSystem] = Non
 def parse_metric(text: str, *, trust: bool = False) -> Metric: ...
 
 class SynthesisSettings:
+    solver: str
+    time_limit_s: float
+    killing_samples: int
+    local_search_starts: int
     metric_states: list[int]
     degree: int
     rho_form: bool
@@ -182,6 +186,10 @@ class SynthesisResult:
     def w_upper(self) -> float: ...
     @property
     def nlp_solves(self) -> int: ...
+    @property
+    def solver(self) -> str: ...
+    @property
+    def solver_iterations(self) -> int: ...
     @property
     def seconds(self) -> float: ...
     @property

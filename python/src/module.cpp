@@ -774,6 +774,15 @@ PYBIND11_MODULE(_ccmkit, m) {
   py::class_<offline::SynthesisSettings>(m, "SynthesisSettings",
                                          "Offline CCM synthesis settings (defaults per system: default_synthesis_settings)")
       .def(py::init<>())
+      .def_readwrite("solver", &offline::SynthesisSettings::solver,
+                     "back end: 'sdp' (= 'sdpa', the default: sampled LMIs, SDPA), 'dsdp' (LMIs, DSDP) or 'ipopt' (NLP "
+                     "with Cholesky slacks); every back end polls Ctrl-C between solves, Ipopt also per iteration")
+      .def_readwrite("time_limit_s", &offline::SynthesisSettings::time_limit_s,
+                     "> 0: no new solve starts after this many seconds, the best certified result is kept [s]; 0: none")
+      .def_readwrite("killing_samples", &offline::SynthesisSettings::killing_samples,
+                     "points where the Killing condition C2 is imposed (SDP back ends, W on actuated states); 0 automatic")
+      .def_readwrite("local_search_starts", &offline::SynthesisSettings::local_search_starts,
+                     "the certificate's local maximisation of the violation starts from this many worst points")
       .def_readwrite("metric_states", &offline::SynthesisSettings::metric_states,
                      "state indices W may depend on (list of int, unactuated states); required unless degree = 0")
       .def_readwrite("degree", &offline::SynthesisSettings::degree, "total degree of W's monomials (0..8)")
@@ -814,6 +823,9 @@ PYBIND11_MODULE(_ccmkit, m) {
       .def_readonly("contraction_rate", &offline::SynthesisResult::lambda, "certified contraction rate [1/s]")
       .def_readonly("w_upper", &offline::SynthesisResult::w_upper, "largest eigenvalue of W on the dense set (rounded up)")
       .def_readonly("nlp_solves", &offline::SynthesisResult::nlp_solves, "NLP solves done (int)")
+      .def_readonly("solver", &offline::SynthesisResult::solver, "back end that ran: 'sdpa', 'dsdp' or 'ipopt' (str)")
+      .def_readonly("solver_iterations", &offline::SynthesisResult::solver_iterations,
+                    "interior-point iterations summed over the solves (int)")
       .def_readonly("seconds", &offline::SynthesisResult::seconds, "wall time [s]")
       .def_property_readonly("certificate",
                              [](const offline::SynthesisResult& r) { return certificate_dict(r.certificate); },

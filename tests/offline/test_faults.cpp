@@ -7,7 +7,9 @@
 //   - truncated metric files (every 97th prefix here; every prefix in test_metric_file_faults.cpp) -> 2.
 #include <catch2/catch.hpp>
 
+#include <chrono>
 #include <csignal>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <sstream>
@@ -163,5 +165,46 @@ TEST_CASE("fault: truncated metric files give exit 2 from verify and geodesic", 
     const Result g = cli({"geodesic", p.string(), "--from", "0,0,0", "--to", "1,1,1"});
     CHECK(g.code == kExitBadInput);
   }
+  fs::remove_all(dir);
+}
+
+TEST_CASE("fault: SIGINT stops a long Ipopt solve of `ccmkit synthesize`: exit 130 within seconds, nothing half-written",
+          "[offline][faults]") {
+  // PVTOL at degree 4 with the Ipopt back end: the first NLP solve alone takes about a minute, so
+  // only Ipopt's per-iteration callback (ccm_nlp.cpp) can stop it this soon. The real binary is
+  // run (its main installs the signal handler); the signal arrives during the first solve.
+  const fs::path dir = fresh_dir("sigint");
+  const fs::path metric = dir / "pvtol.json", log = dir / "stderr.txt";
+  const pid_t pid = ::fork();
+  REQUIRE(pid >= 0);
+  if (pid == 0) {
+    std::FILE* f = std::freopen(log.c_str(), "w", stderr);
+    (void)f;
+    ::execl(CCMKIT_CLI_PATH, CCMKIT_CLI_PATH, "synthesize", "--system", "pvtol", "--solver", "ipopt", "--degree", "4",
+            "--metric-states", "2,3", "-o", metric.c_str(), static_cast<char*>(nullptr));
+    ::_exit(127);
+  }
+  ::sleep(3);
+  const auto sent = std::chrono::steady_clock::now();
+  REQUIRE(::kill(pid, SIGINT) == 0);
+  int status = 0;
+  pid_t done = 0;
+  while ((done = ::waitpid(pid, &status, WNOHANG)) == 0 && std::chrono::steady_clock::now() - sent < std::chrono::seconds(30))
+    ::usleep(20000);
+  if (done == 0) {  // still running after 30 s: the solve did not poll
+    ::kill(pid, SIGKILL);
+    ::waitpid(pid, &status, 0);
+    FAIL("ccmkit synthesize ignored SIGINT for 30 s");
+  }
+  const double latency = std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count();
+  INFO("stderr: " << slurp(log) << "latency " << latency << " s");
+  REQUIRE(WIFEXITED(status));
+  CHECK(WEXITSTATUS(status) == kExitInterrupted);
+  CHECK_THAT(slurp(log), Catch::Contains("interrupted"));
+  CHECK(latency < 10.0);
+  // Nothing certified yet: no metric file, and no temporary left behind.
+  int files = 0;
+  for (const auto& e : fs::directory_iterator(dir)) files += e.path() != log;
+  CHECK(files == 0);
   fs::remove_all(dir);
 }

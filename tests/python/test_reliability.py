@@ -204,23 +204,27 @@ def test_sigint_interrupts_a_long_call(setup, call):
     assert float(r.stdout.split()[1]) < 2.0
 
 
-@pytest.mark.parametrize("system", ["flex_user_system()"])  # built-in: see docs/reliability.md (up to one NLP solve)
-def test_sigint_interrupts_a_synthesis(system):
-    # A UserSystem: the signal is raised inside its Python f (milliseconds). A built-in system:
-    # synthesis polls at its progress lines and dense checks, so the latency is at most one NLP
-    # solve (about 1.5 s on Manchester-3; about 50 s for PVTOL's first solve: Ipopt's iterations
-    # do not poll, see docs/reliability.md).
+@pytest.mark.parametrize("system,solver,latency", [
+    ("flex_user_system()", "sdp", 2.0),
+    # PVTOL at degree 4 with Ipopt: the first NLP solve alone takes about a minute; Ipopt's
+    # per-iteration callback polls the hook (offline/src/ccm_nlp.cpp), so the latency is one
+    # iteration. (SDPA polls only between its solves: see docs/reliability.md.)
+    ("'pvtol'", "ipopt", 3.0),
+], ids=["user_system", "pvtol_ipopt"])
+def test_sigint_interrupts_a_synthesis(system, solver, latency):
+    # A UserSystem: the signal is raised inside its Python f (milliseconds).
     r = run_python(INTERRUPT.format(setup=f"from conftest import flex_user_system, small_synthesis_settings\n"
                                           f"    system = {system}\n"
-                                          f"    s = small_synthesis_settings() if system != 'manchester3' else "
-                                          f"ccmkit.default_synthesis_settings('manchester3')\n"
+                                          f"    s = small_synthesis_settings() if not isinstance(system, str) else "
+                                          f"ccmkit.default_synthesis_settings(system)\n"
+                                          f"    s.solver = '{solver}'\n"
                                           # the SDP back end solves the small problem in well under the
                                           # 0.5 s before the signal: a long dense check keeps it busy
                                           f"    s.certify.quasi_random_points = 2_000_000",
                                     call="ccmkit.synthesize(system, s)"), timeout=300)
     assert r.returncode == 0, r.stderr
     assert r.stdout.startswith("INTERRUPTED"), r.stdout + r.stderr
-    assert float(r.stdout.split()[1]) < (2.0 if "user" in system else 15.0)
+    assert float(r.stdout.split()[1]) < latency
 
 
 def test_the_process_is_usable_after_an_interrupt():

@@ -18,6 +18,7 @@
 #include "ccmkit/offline/presets.hpp"
 #include "ccmkit/systems/atomic_file.hpp"
 #include "ccmkit/systems/builtin_systems.hpp"
+#include "ccmkit/systems/interrupt.hpp"
 #include "cli.hpp"
 #include "exit_codes.hpp"
 
@@ -290,6 +291,10 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   } catch (const ccmkit::OutputFileError& e) {
     err << "ccmkit: output error: " << e.what() << "\n";
     return kExitOutputError;
+  } catch (const ccmkit::Interrupted& e) {
+    // Every file this run wrote was written atomically (temporary file + rename): what exists is whole.
+    err << "ccmkit: " << e.what() << " (signal); files written so far are complete\n";
+    return kExitInterrupted;
   } catch (const std::invalid_argument& e) {  // includes ccm::MetricFileError
     err << "ccmkit: bad input: " << e.what() << "\n";
     return kExitBadInput;

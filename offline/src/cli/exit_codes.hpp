@@ -8,4 +8,5 @@ inline constexpr int kExitInfeasible = 3;  // synthesize: no metric certified (r
 inline constexpr int kExitNotCertified = 4;  // verify: the file is valid but fails the dense check
 inline constexpr int kExitNoConvergence = 5;  // geodesic: the solver did not converge
 inline constexpr int kExitOutputError = 6;  // an output file cannot be written (missing/read-only directory, full disk)
+inline constexpr int kExitInterrupted = 130;  // SIGINT / SIGTERM (128 + SIGINT): stopped at a poll; files written so far are complete
 }  // namespace ccmkit::offline::cli

@@ -3,7 +3,8 @@
 //   ccmkit verify m.json [--points N]
 //   ccmkit geodesic m.json --from x0,... --to x1,... [--json out.json]
 // Exit codes: see exit_codes.hpp (0 ok, 2 bad input, 3 infeasible, 4 verify failed, 5 no convergence,
-// 6 output not writable, 1 internal).
+// 6 output not writable, 1 internal, 130 interrupted by SIGINT/SIGTERM: files written so far are
+// complete, every output is written atomically).
 // The commands live in cli.cpp (run_cli), which tests and the fuzzer call in-process.
 
 #include <iostream>
@@ -11,10 +12,12 @@
 #include <string>
 #include <vector>
 
+#include "ccmkit/systems/interrupt.hpp"
 #include "cli.hpp"
 #include "exit_codes.hpp"
 
 int main(int argc, char** argv) {
+  ccmkit::install_signal_interrupt();  // Ctrl-C: the running command stops at its next poll (run_cli)
   try {
     const std::vector<std::string> args(argv + 1, argv + argc);
     return ccmkit::offline::cli::run_cli(args, std::cout, std::cerr);

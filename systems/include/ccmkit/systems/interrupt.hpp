@@ -11,6 +11,7 @@
 // and a controller can be reset()).
 
 #include <atomic>
+#include <csignal>
 #include <stdexcept>
 #include <string>
 
@@ -47,5 +48,38 @@ inline bool interrupt_requested() noexcept {
 inline void throw_if_interrupted(const char* where) {
   if (interrupt_requested()) throw Interrupted(where);
 }
+
+namespace detail {
+// Set by the signal handler below; sig_atomic_t is what a handler may write (C++ [support.signal]).
+inline volatile std::sig_atomic_t interrupt_signal_received = 0;
+
+extern "C" inline void on_interrupt_signal(int sig) {
+  if (interrupt_signal_received != 0) {  // the second Ctrl-C: the default action (terminate) at once
+    std::signal(sig, SIG_DFL);
+    std::raise(sig);
+    return;
+  }
+  interrupt_signal_received = 1;
+}
+
+inline bool interrupt_signal_hook() { return interrupt_signal_received != 0; }
+}  // namespace detail
+
+/// For command-line programs (the `ccmkit` CLI, the comparison programs): the first SIGINT or
+/// SIGTERM makes the library's polls throw ccmkit::Interrupted, which the program's main catches to
+/// end cleanly (exit status 130), keeping what it wrote (every output file is written atomically);
+/// a second signal terminates at once. Libraries never call this: the embedding program decides.
+inline void install_signal_interrupt() {
+  detail::interrupt_signal_received = 0;
+  std::signal(SIGINT, detail::on_interrupt_signal);
+  std::signal(SIGTERM, detail::on_interrupt_signal);
+  set_interrupt_hook(detail::interrupt_signal_hook);
+}
+
+/// Whether install_signal_interrupt's handler has seen a signal.
+inline bool interrupt_signal_received() noexcept { return detail::interrupt_signal_received != 0; }
+
+/// Exit status of a program that ended because of SIGINT (128 + SIGINT, the shell's convention).
+inline constexpr int kExitInterrupted = 130;
 
 }  // namespace ccmkit

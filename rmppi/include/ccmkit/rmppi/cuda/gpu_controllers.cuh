@@ -54,6 +54,7 @@
 #include "ccmkit/rmppi/cuda/device_memory.cuh"
 #include "ccmkit/rmppi/cuda/kernels.cuh"
 #include "ccmkit/rmppi/feedback.hpp"
+#include "ccmkit/systems/interrupt.hpp"
 #include "ccmkit/rmppi/ilqg_feedback.hpp"
 
 namespace ccmkit::rmppi::cuda {
@@ -323,6 +324,9 @@ class GpuSamplerCore {
   /// Strong guarantee: see the header comment (snapshot, check, rollback).
   template <class Enqueue>
   const Output& run(const State& x, bool propagate, Enqueue&& enqueue) {
+    // A launched step cannot be cancelled (kernels run to completion), so the interrupt hook is
+    // polled before the launch: a loop of GPU steps stops within one step.
+    throw_if_interrupted("GPU controller step");
     if (!x.allFinite()) {
       std::string v;
       for (int i = 0; i < M::kNX; ++i) v += (i ? ", " : "") + std::to_string(double(x(i)));
