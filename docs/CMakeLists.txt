@@ -5,6 +5,9 @@
 #    (scripts/check_doc_references.py).
 #  - module_layers (+ its self-test): the library modules include one another only downwards, as
 #    drawn in docs/architecture.md (scripts/check_layers.py).
+#  - doc_code_names (+ its self-test): every function, class, member and path that
+#    docs/architecture.md (and the other code-facing documents listed below) names in backticks
+#    exists in the sources (scripts/check_doc_names.py).
 find_package(Doxygen QUIET)
 if(DOXYGEN_FOUND)
   configure_file(doxygen/Doxyfile.in ${CMAKE_CURRENT_BINARY_DIR}/Doxyfile @ONLY)
@@ -27,4 +30,11 @@ if(Python3_Interpreter_FOUND)
   add_test(NAME module_layers_self_test COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/check_layers.py
            --self-test)
   set_tests_properties(module_layers module_layers_self_test PROPERTIES LABELS "docs")
+  add_test(NAME doc_code_names COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/check_doc_names.py
+           ${PROJECT_SOURCE_DIR} ${PROJECT_SOURCE_DIR}/docs/architecture.md ${PROJECT_SOURCE_DIR}/docs/paper_map.md
+           ${PROJECT_SOURCE_DIR}/docs/lemma3.md ${PROJECT_SOURCE_DIR}/docs/models.md
+           ${PROJECT_SOURCE_DIR}/docs/metric_format.md)
+  add_test(NAME doc_code_names_self_test COMMAND Python3::Interpreter ${PROJECT_SOURCE_DIR}/scripts/check_doc_names.py
+           --self-test)
+  set_tests_properties(doc_code_names doc_code_names_self_test PROPERTIES LABELS "docs")
 endif()
