@@ -94,13 +94,30 @@ ControllerSettings default_controller_settings(const std::string& system) {
   // 99 % of the steps, so the tracking feedback never acted. 10 keeps the nominal on most steps of
   // a disturbed run (docs/benchmarks.md, "Python: default controller settings per system").
   s.alpha = 10.0;
+  if (system == "kinematic_car") return s;  // not a regulation task (speed >= 1 m/s): no measured choice
+  // temperature 0.3 and beta 0.9 on the regulation tasks: the likelihood-ratio term
+  // lambda (1 - beta) U^T Sigma^-1 eps pulls U towards zero, which left the double integrator and
+  // the flexible link at 5-7 % of the box after 6 s (temperature 1, beta 0); with these the closed
+  // loop from the whole box ends within 2-4 % (docs/benchmarks.md, "Python: default controller settings").
+  s.lambda = 0.3;
+  s.beta = 0.9;
   if (system == "double_integrator") {
     s.dt = 0.05;  // horizon 1.5 s: with 0.6 s the regulation from mid-box did not settle in 6 s
   } else if (system == "flexible_link") {
     s.sigma = Eigen::MatrixXd::Identity(1, 1) * 49.0;  // std 7 N m = 0.2 of the torque range (1: falls)
   } else if (system == "pvtol") {
-    // Hover thrust, not zero, appended when the sequence shifts (zero thrust drops the vehicle).
+    // Hover thrust, not zero, appended when the sequence shifts and as the initial plan (zero
+    // thrust drops the vehicle before the first updates lift it).
     s.shift_fill = Eigen::VectorXd(Pvtol<double>{}.hover_control());
+    // Noise along the common thrust (std 0.5 N) and, 25 times smaller, along the difference
+    // (std 0.02 N): arm / inertia = 65 rad/s^2 per newton of difference, so independent noise of
+    // the same size spins the vehicle; with Sigma = I (or any isotropic Sigma tried) it fell.
+    const double common = 0.5, differential = 0.02;
+    s.sigma = Eigen::MatrixXd(2, 2);
+    s.sigma << common * common + differential * differential, common * common - differential * differential,
+        common * common - differential * differential, common * common + differential * differential;
+    s.sigma *= 0.5;
+    s.horizon = 50;  // 1 s
   }
   return s;
 }

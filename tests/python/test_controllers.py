@@ -120,3 +120,50 @@ def test_controller_errors(manchester_metric, di_metric):
     with pytest.raises(ValueError, match="reference has 2 columns"):
         c.set_reference(np.zeros((5, 2)))
     assert np.all(np.isfinite(c.step(np.zeros(3)).u_applied))  # still usable after the errors
+
+
+def _default_closed_loop(system, feedback, x0, seconds, disturbance_seed=None):
+    """RMPPI with the system's default settings on the system itself (RK4 at dt), Q = I, x_ref = 0."""
+    plant = ccmkit.System(system)
+    s = ccmkit.default_controller_settings(system)
+    c = ccmkit.make_controller("rmppi", "cpu", system, feedback=feedback)
+    half = 0.5 * (plant.info.state_upper - plant.info.state_lower)
+    rng = np.random.default_rng(disturbance_seed) if disturbance_seed is not None else None
+    x = np.array(x0, dtype=float)
+    xs = [x]
+    for _ in range(int(round(seconds / s.dt))):
+        x = plant.step(x, c.step(x).u_applied, s.dt, "rk4")
+        if rng is not None:  # the same disturbance sequence for every feedback
+            x = x + 0.02 * half * np.sqrt(s.dt) * rng.standard_normal(x.size)
+        xs.append(x)
+    return np.array(xs)
+
+
+def test_default_settings_regulate_manchester3_from_the_box_and_the_feedback_matters():
+    # docs/benchmarks.md, "Python: default controller settings per system" (the full measurement:
+    # python/benchmarks/default_settings.py). Starts drawn from the whole box; converged = every
+    # state within 5 % of its half-width after 6 s.
+    info = ccmkit.System("manchester3").info
+    half = 0.5 * (info.state_upper - info.state_lower)
+    rng = np.random.default_rng(3)
+    for x0 in [rng.uniform(info.state_lower, info.state_upper) for _ in range(2)]:
+        for fb in ("none", "ilqg"):
+            xs = _default_closed_loop("manchester3", fb, x0, 6.0)
+            assert np.max(np.abs(xs[-1]) / half) < 0.05, (x0, fb, xs[-1])
+    # With a plant disturbance the tracking feedback acts, so the trajectories differ.
+    a = _default_closed_loop("manchester3", "none", [4.0, -3.0, 2.0], 2.0, disturbance_seed=1)
+    b = _default_closed_loop("manchester3", "ilqg", [4.0, -3.0, 2.0], 2.0, disturbance_seed=1)
+    assert np.max(np.abs(a - b) / half) > 1e-3
+
+
+def test_pvtol_default_plan_starts_at_hover_and_reset_restores_it():
+    s = ccmkit.default_controller_settings("pvtol")
+    c = ccmkit.make_controller("rmppi", "cpu", "pvtol")
+    hover = np.tile(s.shift_fill, (s.horizon, 1))
+    assert np.allclose(c.control_sequence, hover)
+    c.step(np.zeros(6))
+    assert not np.allclose(c.control_sequence, hover)
+    c.reset()
+    assert np.allclose(c.control_sequence, hover)
+    # A zero fill (every other system) leaves the initial plan at zero (clamped to the box).
+    assert np.allclose(ccmkit.make_controller("mppi", "cpu", "manchester3").control_sequence, 0.0)

@@ -64,9 +64,17 @@ class TypedGpuController final : public Controller {
   void reset() override {
     auto fresh = make_();  // built before the old one goes: a failure leaves the controller as it was
     ctrl_ = std::move(fresh);
+    start_from_fill();
     offset_ = 0;
     steps_ = 0;
     point_reference();
+  }
+  // The initial plan is shift_fill at every step (zero unless set, e.g. PVTOL's hover thrust), on
+  // construction and after reset() alike; a zero fill leaves the plan as the controller made it.
+  void start_from_fill() {
+    const Eigen::VectorXd fill = ctrl_->settings().shift_fill.template cast<double>();
+    if (fill.isZero(0.0)) return;
+    set_control_sequence(fill.transpose().replicate(info().horizon, 1));
   }
   void set_nominal_state(const Eigen::VectorXd& x) override {
     if constexpr (kHasNominal) {

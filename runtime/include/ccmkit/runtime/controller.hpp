@@ -72,7 +72,7 @@ struct ControllerSettings {
   int candidates = 9;          // R (RMPPI)
   int candidate_samples = 64;  // (RMPPI)
   Eigen::VectorXd control_lower, control_upper;  // empty: the system's box (always intersected with it)
-  Eigen::VectorXd shift_fill;  // empty: zero
+  Eigen::VectorXd shift_fill;  // u_{T-1} after a shift, and (when given) the initial plan at every step; empty: zero
   std::uint64_t seed = 0;
   int threads = 1;             // CPU worker threads [1]
   int gpu_ccm_group_size = 0;  // GPU, RMPPI with CCM: lanes per sample (1, 4, 8, 16); 0: the back end's default

@@ -9,9 +9,12 @@
 
 namespace ccmkit::runtime {
 
-/// ControllerSettings{} with dt, horizon, noise, temperature and alpha chosen for `system` so that
-/// the default closed loop converges from random states of its box and the tracking feedback
-/// (none / iLQG / CCM) changes the trajectory. Throws std::invalid_argument for an unknown name.
+/// ControllerSettings{} with dt, horizon, noise, temperature, beta, alpha and shift_fill chosen for
+/// `system` by measurement (docs/benchmarks.md): the RMPPI closed loop regulating to the origin
+/// converges from random states of the box on Manchester-3, the double integrator and the flexible
+/// link, and the tracking feedback (none / iLQG / CCM) changes the trajectory on every system. Not
+/// reached: RMPPI on PVTOL (MPPI converges with these settings), and the kinematic car, which has
+/// no regulation task. Throws std::invalid_argument for an unknown name.
 ControllerSettings default_controller_settings(const std::string& system);
 
 }  // namespace ccmkit::runtime
