@@ -407,21 +407,12 @@ struct PyStepReport {
     d["u_applied"] = copy_array(r.u_applied);
     d["x_nominal"] = copy_array(r.x_nominal);
     d["u_nominal"] = copy_array(r.u_nominal);
-    d["free_energy_real"] = r.free_energy_real;
-    d["free_energy_nominal"] = r.free_energy_nominal;
-    d["std_error_real"] = r.std_error_real;
-    d["std_error_nominal"] = r.std_error_nominal;
-    d["effective_samples"] = r.effective_samples;
-    d["candidate"] = r.candidate;
-    d["nominal_reset"] = r.nominal_reset;
-    l["alpha_minus_free_energy_nominal"] = r.lemma3.alpha_minus_free_energy_nominal;
-    l["alpha_minus_free_energy_real"] = r.lemma3.alpha_minus_free_energy_real;
-    l["mc_error_bound"] = r.lemma3.mc_error_bound;
-    l["gamma"] = r.lemma3.gamma;
-    l["growth_factor"] = r.lemma3.growth_factor;
-    l["d_f"] = r.lemma3.d_f;
-    l["rhs"] = r.lemma3.rhs;
-    l["rhs_proof"] = r.lemma3.rhs_proof;
+#define CCMKIT_PY_DICT_ENTRY(type, name, init, doc) d[#name] = r.name;
+    CCMKIT_RUNTIME_STEP_REPORT_SCALARS(CCMKIT_PY_DICT_ENTRY)
+#undef CCMKIT_PY_DICT_ENTRY
+#define CCMKIT_PY_DICT_ENTRY(type, name, init, doc) l[#name] = r.lemma3.name;
+    CCMKIT_RUNTIME_LEMMA3_FIELDS(CCMKIT_PY_DICT_ENTRY)
+#undef CCMKIT_PY_DICT_ENTRY
     d["lemma3"] = l;
     return d;
   }
@@ -1078,20 +1069,11 @@ PYBIND11_MODULE(_ccmkit, m) {
                              "nominal state of the step (nx,) (Tube-MPPI / RMPPI; MPPI: the measured state)")
       .def_property_readonly("u_nominal", [](const PyStepReport& s) { return s.r.u_nominal; },
                              "RMPPI: nominal control at x_nominal; MPPI: u_applied; Tube-MPPI: empty")
-      .def_property_readonly("free_energy_real", [](const PyStepReport& s) { return s.r.free_energy_real; },
-                             "free energy of the samples from the measured state (cost units)")
-      .def_property_readonly("free_energy_nominal", [](const PyStepReport& s) { return s.r.free_energy_nominal; },
-                             "free energy of the samples from the nominal state (cost units)")
-      .def_property_readonly("std_error_real", [](const PyStepReport& s) { return s.r.std_error_real; },
-                             "standard error of free_energy_real")
-      .def_property_readonly("std_error_nominal", [](const PyStepReport& s) { return s.r.std_error_nominal; },
-                             "standard error of free_energy_nominal")
-      .def_property_readonly("effective_samples", [](const PyStepReport& s) { return s.r.effective_samples; },
-                             "effective sample size of the weights (1..N)")
-      .def_property_readonly("candidate", [](const PyStepReport& s) { return s.r.candidate; },
-                             "RMPPI: index of the chosen candidate nominal state (-1: none)")
-      .def_property_readonly("nominal_reset", [](const PyStepReport& s) { return s.r.nominal_reset; },
-                             "the nominal state was reset to the measured one this step")
+#define CCMKIT_PY_REPORT_PROPERTY(type, name, init, doc) \
+  .def_property_readonly(#name, [](const PyStepReport& s) { return s.r.name; }, doc)
+      // every scalar field of runtime::StepReport (runtime/report_fields.hpp)
+      CCMKIT_RUNTIME_STEP_REPORT_SCALARS(CCMKIT_PY_REPORT_PROPERTY)
+#undef CCMKIT_PY_REPORT_PROPERTY
       .def_property_readonly("lemma3", [](const PyStepReport& s) { return py::object(s.to_dict()["lemma3"]); },
                              "Lemma 3 terms (dict)")
       .def("to_dict", &PyStepReport::to_dict, "All fields as a dict")

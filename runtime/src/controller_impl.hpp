@@ -33,16 +33,13 @@ StepReport report_of(const R& r, const rmppi::Lemma3Settings<double>& l3) {
   StepReport o;
   o.u_applied = r.u_applied;
   o.x_nominal = r.x_nominal;
-  o.free_energy_real = r.free_energy_real;
-  o.free_energy_nominal = r.free_energy_nominal;
-  o.std_error_real = r.std_error_real;
-  o.std_error_nominal = r.std_error_nominal;
-  o.effective_samples = r.effective_samples;
-  o.candidate = r.candidate;
-  o.nominal_reset = r.nominal_reset;
+#define CCMKIT_RUNTIME_COPY_FIELD(type, name, init, doc) o.name = static_cast<type>(r.name);
+  CCMKIT_RUNTIME_STEP_REPORT_SCALARS(CCMKIT_RUNTIME_COPY_FIELD)
   const auto l = rmppi::lemma3_terms(l3.template cast<decltype(r.free_energy_real)>(), r);
-  o.lemma3 = Lemma3Report{l.alpha_minus_free_energy_nominal, l.alpha_minus_free_energy_real, l.mc_error_bound, l.gamma,
-                          l.growth_factor, l.d_f, l.rhs, l.rhs_proof};
+#undef CCMKIT_RUNTIME_COPY_FIELD
+#define CCMKIT_RUNTIME_COPY_FIELD(type, name, init, doc) o.lemma3.name = static_cast<type>(l.name);
+  CCMKIT_RUNTIME_LEMMA3_FIELDS(CCMKIT_RUNTIME_COPY_FIELD)
+#undef CCMKIT_RUNTIME_COPY_FIELD
   return o;
 }
 

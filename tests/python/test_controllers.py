@@ -167,3 +167,24 @@ def test_pvtol_default_plan_starts_at_hover_and_reset_restores_it():
     assert np.allclose(c.control_sequence, hover)
     # A zero fill (every other system) leaves the initial plan at zero (clamped to the box).
     assert np.allclose(ccmkit.make_controller("mppi", "cpu", "manchester3").control_sequence, 0.0)
+
+
+def test_step_report_fields_are_declared_once_and_carry_the_likelihood_ratio_gap():
+    # runtime/report_fields.hpp drives the C++ report, the properties and to_dict(): they agree.
+    c = ccmkit.make_controller("rmppi", "cpu", "manchester3", feedback="ilqg")
+    r = c.step(np.zeros(3))
+    d = r.to_dict()
+    for name in ("free_energy_real", "candidate", "contraction_estimate", "step_distance", "tracking_distance",
+                 "likelihood_ratio_gap"):
+        assert d[name] == getattr(r, name)
+    assert set(d["lemma3"]) == set(r.lemma3) and "likelihood_ratio_gap" in d["lemma3"]
+    # G_LR (docs/lemma3.md, Step 4): zero without feedback in the rollouts, non-zero with iLQG gains
+    # once the real state is away from the nominal one.
+    x = np.zeros(3)
+    for _ in range(5):
+        r = c.step(x)
+        x = x + np.array([0.5, -0.3, 0.2])
+    assert np.isfinite(r.likelihood_ratio_gap) and r.likelihood_ratio_gap != 0.0
+    n = ccmkit.make_controller("rmppi", "cpu", "manchester3", feedback="none")
+    for _ in range(3):
+        assert n.step(np.array([1.0, 0.5, -0.5])).likelihood_ratio_gap == 0.0

@@ -18,6 +18,7 @@
 #include <vector>
 
 #include "ccmkit/ccm/metric_file.hpp"
+#include "ccmkit/runtime/report_fields.hpp"
 #include "ccmkit/runtime/ccm_feedback.hpp"
 #include "ccmkit/runtime/system.hpp"
 
@@ -81,25 +82,26 @@ struct ControllerSettings {
   double mc_error_bound = -1, mc_error_sigmas = 3, disturbance_bound = 0;
 };
 
+// Declares one field of the lists in report_fields.hpp.
+#define CCMKIT_RUNTIME_DECLARE_FIELD(type, name, init, doc) type name = init;
+
+/// rmppi::Lemma3Terms in double (fields: report_fields.hpp).
 struct Lemma3Report {
-  double alpha_minus_free_energy_nominal = 0, alpha_minus_free_energy_real = 0;
-  double mc_error_bound = 0, gamma = 1, growth_factor = 0, d_f = 0, rhs = 0, rhs_proof = 0;
+  CCMKIT_RUNTIME_LEMMA3_FIELDS(CCMKIT_RUNTIME_DECLARE_FIELD)
 };
 
-/// rmppi::StepReport with dynamic sizes.
+/// rmppi::StepReport with dynamic sizes (scalar fields: report_fields.hpp).
 struct StepReport {
   Eigen::VectorXd u_applied;
   Eigen::VectorXd x_nominal;
   /// U_0 of the step: RMPPI's nominal control at x_nominal (u_applied = clamp(u_nominal + k(x,
   /// x_nominal, u_nominal) + weighted noise)); MPPI: u_applied; Tube-MPPI: empty (not reported).
   Eigen::VectorXd u_nominal;
-  double free_energy_real = 0, free_energy_nominal = 0;
-  double std_error_real = 0, std_error_nominal = 0;
-  double effective_samples = 0;
-  int candidate = -1;
-  bool nominal_reset = false;
+  CCMKIT_RUNTIME_STEP_REPORT_SCALARS(CCMKIT_RUNTIME_DECLARE_FIELD)
   Lemma3Report lemma3{};
 };
+
+#undef CCMKIT_RUNTIME_DECLARE_FIELD
 
 struct ControllerInfo {
   Algorithm algorithm = Algorithm::Mppi;
