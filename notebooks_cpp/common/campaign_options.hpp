@@ -1,7 +1,8 @@
 #pragma once
 // The campaign flags every campaign program's command line shares (header-only, CLI11; the
 // program executables include it, the libraries do not): --seeds N, --seed-range a:b, --shard i/n,
-// --merge, --resume, -q. See docs/campaigns.md.
+// --merge, --resume, -q, and --report-only DIR (re-render a finished or merged campaign from its
+// spec.txt and records, running nothing). See docs/campaigns.md.
 #include <CLI/CLI.hpp>
 
 #include <optional>
@@ -23,7 +24,12 @@ class CampaignOptions {
     app.add_flag("--merge", merge_, "run nothing: merge the record files in <out>/campaign into the outputs");
     app.add_flag("--resume", resume_, "skip the seeds that already have records in <out>/campaign");
     app.add_flag("-q,--quiet", quiet_, "no progress line on stderr");
+    app.add_option("--report-only", report_only_,
+                   "run nothing: re-render the report and tables of the finished or merged campaign in DIR from its "
+                   "spec.txt and campaign/ records (the other settings are ignored)");
   }
+  /// The folder given to --report-only (empty: run the campaign).
+  const std::string& report_only() const { return report_only_; }
   /// Applies the parsed flags (std::invalid_argument for a malformed --seed-range or --shard).
   void apply(int& seeds, long long& first_seed, RunControl& run) const {
     if (range_opt_->count()) {
@@ -40,7 +46,7 @@ class CampaignOptions {
  private:
   CLI::Option* seeds_opt_ = nullptr;
   CLI::Option* range_opt_ = nullptr;
-  std::string range_, shard_;
+  std::string range_, shard_, report_only_;
   bool merge_ = false, resume_ = false, quiet_ = false;
 };
 

@@ -36,6 +36,77 @@ void CsvTable::write(const std::filesystem::path& file) const {
   af.commit();
 }
 
+ResultsTable::ResultsTable(std::vector<Column> columns) : columns_(std::move(columns)) {
+  if (columns_.empty()) throw std::invalid_argument("ResultsTable: at least one column is required");
+}
+
+void ResultsTable::add_row(std::vector<Value> values) {
+  if (values.size() != columns_.size())
+    throw std::invalid_argument("ResultsTable::add_row: got " + std::to_string(values.size()) + " values, expected " +
+                                std::to_string(columns_.size()));
+  for (std::size_t i = 0; i < values.size(); ++i)
+    if (values[i].index() != static_cast<std::size_t>(columns_[i].type))
+      throw std::invalid_argument("ResultsTable::add_row: column '" + columns_[i].name + "' got a value of another type");
+  rows_.push_back(std::move(values));
+}
+
+std::size_t ResultsTable::index_of(const std::string& column, Type type) const {
+  for (std::size_t i = 0; i < columns_.size(); ++i)
+    if (columns_[i].name == column) {
+      if (columns_[i].type != type) throw std::invalid_argument("ResultsTable: column '" + column + "' has another type");
+      return i;
+    }
+  throw std::invalid_argument("ResultsTable: no column '" + column + "'");
+}
+
+long long ResultsTable::integer(std::size_t row, const std::string& column) const {
+  return std::get<long long>(rows_.at(row)[index_of(column, Type::kInteger)]);
+}
+double ResultsTable::real(std::size_t row, const std::string& column) const {
+  return std::get<double>(rows_.at(row)[index_of(column, Type::kReal)]);
+}
+const std::string& ResultsTable::text(std::size_t row, const std::string& column) const {
+  return std::get<std::string>(rows_.at(row)[index_of(column, Type::kText)]);
+}
+
+std::string ResultsTable::csv() const {
+  const auto cell = [](const Value& v) -> std::string {
+    if (const auto* i = std::get_if<long long>(&v)) return std::to_string(*i);
+    if (const auto* d = std::get_if<double>(&v)) {
+      if (!std::isfinite(*d)) return *d != *d ? "nan" : (*d > 0 ? "inf" : "-inf");
+      char buf[40];
+      std::snprintf(buf, sizeof buf, "%.17g", *d);
+      return buf;
+    }
+    const auto& s = std::get<std::string>(v);
+    if (s.find_first_of(",\"\n") == std::string::npos) return s;
+    std::string q(1, '"');
+    for (char c : s) {
+      if (c == '"') q += '"';
+      q += c;
+    }
+    q += '"';
+    return q;
+  };
+  std::string out;
+  // (appends one by one: GCC 12's -Wrestrict false positive on `const char* + std::string`.)
+  for (std::size_t i = 0; i < columns_.size(); ++i) {
+    if (i) out += ',';
+    out += columns_[i].name;
+  }
+  out += '\n';
+  for (const auto& row : rows_) {
+    for (std::size_t i = 0; i < row.size(); ++i) {
+      if (i) out += ',';
+      out += cell(row[i]);
+    }
+    out += '\n';
+  }
+  return out;
+}
+
+void ResultsTable::write(const std::filesystem::path& file) const { write_file_atomically(file, csv()); }
+
 namespace {
 std::string quoted(const std::string& s) {
   std::string r = "'";

@@ -4,6 +4,7 @@
 
 #include <filesystem>
 #include <string>
+#include <variant>
 #include <vector>
 
 namespace ccmkit::notebooks {
@@ -20,6 +21,36 @@ class CsvTable {
  private:
   std::vector<std::string> columns_;
   std::vector<std::vector<double>> rows_;
+};
+
+/// A results table with typed columns (a program's table of per-seed or per-cell results): integers,
+/// reals and text, checked on every row; written as CSV with the reals exact (%.17g, strtod gives
+/// the same double back) and text quoted where it holds a comma, a quote or a line break.
+class ResultsTable {
+ public:
+  enum class Type { kInteger, kReal, kText };
+  struct Column {
+    std::string name;
+    Type type = Type::kReal;
+  };
+  using Value = std::variant<long long, double, std::string>;  // in the order of Type
+
+  explicit ResultsTable(std::vector<Column> columns);
+  /// std::invalid_argument naming the column when a value's type or the row's size is wrong.
+  void add_row(std::vector<Value> values);
+  std::size_t rows() const { return rows_.size(); }
+  const std::vector<Column>& columns() const { return columns_; }
+  /// Typed access by row and column name (std::invalid_argument for an unknown name or wrong type).
+  long long integer(std::size_t row, const std::string& column) const;
+  double real(std::size_t row, const std::string& column) const;
+  const std::string& text(std::size_t row, const std::string& column) const;
+  std::string csv() const;
+  void write(const std::filesystem::path& file) const;
+
+ private:
+  std::size_t index_of(const std::string& column, Type type) const;
+  std::vector<Column> columns_;
+  std::vector<std::vector<Value>> rows_;
 };
 
 /// One curve of a line plot: columns of a CSV file (1-based, gnuplot convention).
