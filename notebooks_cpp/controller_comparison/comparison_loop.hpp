@@ -2,23 +2,19 @@
 // The experiment of ccmkit_controller_comparison, shared by the CPU (controller_comparison.cpp)
 // and GPU (controller_comparison_gpu.cu) back ends: the two tasks, one closed loop templated on
 // the controller type (rmppi::Mppi / TubeMppi / Rmppi in double or their rmppi::cuda::Gpu*
-// counterparts in float, which have the same step/report API), and one driver run_study() over
-// settings x controllers x seeds, templated on how a back end builds and runs one controller.
+// counterparts in float, which have the same step/report API), run_seed() (one seed of one setting
+// and controller, templated on how a back end builds and runs one controller) and aggregate_cell().
 // The plant, its noise and kicks and every measurement are simulated in double on the host by
 // both back ends. Private to the program (not installed); compiled by the host compiler and nvcc.
 
 #include <algorithm>
 #include <array>
-#include <chrono>
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
-#include <exception>
 #include <initializer_list>
-#include <iostream>
 #include <random>
 #include <string>
-#include <thread>
 #include <vector>
 
 #include "ccmkit/ccm/ccm_feedback.hpp"
@@ -248,13 +244,6 @@ struct Cell {
   std::vector<double> free_energy, distance;  // seed 0
 };
 
-struct StudyOptions {
-  std::string log_name;
-  int seeds = 1, threads = 1;
-  unsigned seed = 1;
-  bool performance_inside_region_only = false;
-};
-
 /// One seed of one (setting, controller) cell: the controller's sampler seed and the plant's seed
 /// follow from the base seed and the seed index alone (the same in every process and thread).
 template <class Task, class RunOne>
@@ -300,54 +289,13 @@ inline Cell aggregate_cell(const std::string& setting, Kind kind, const std::vec
   return c;
 }
 
-// Runs every seed of one (setting, controller) cell, `threads` seeds at a time (one controller
-// each; CPU controllers single-threaded, so results do not depend on the thread count).
-// run_one(kind, task, settings, disturbance, plant seed) builds the back end's controller and
-// returns closed_loop(); it is called from several threads at once. Exceptions are rethrown here.
-template <class Task, class RunOne>
-std::vector<RunResult> run_seeds(Kind kind, const Task& task, const rmppi::Settings<double, Task::Model::kNU>& s0,
-                                 const Disturbance& d, const StudyOptions& o, const RunOne& run_one) {
-  std::vector<RunResult> runs(static_cast<std::size_t>(o.seeds));
-  std::vector<std::exception_ptr> errors(static_cast<std::size_t>(o.threads));
-  std::vector<std::thread> pool;
-  for (int th = 0; th < o.threads; ++th)
-    pool.emplace_back([&, th] {
-      try {
-        for (int i = th; i < o.seeds; i += o.threads)
-          runs[static_cast<std::size_t>(i)] = run_seed(kind, task, s0, d, o.seed, i, run_one);
-      } catch (...) {
-        errors[static_cast<std::size_t>(th)] = std::current_exception();
-      }
-    });
-  for (auto& t : pool) t.join();
-  for (const auto& e : errors)
-    if (e) std::rethrow_exception(e);
-  return runs;
-}
-
-/// Every setting (tasks[i] is the task of settings[i]) x controller x seed 0..o.seeds-1; one Cell
-/// per setting and controller, in that order. (The program runs its seeds through campaign.hpp
-/// with run_seed and aggregate_cell; this is the all-in-one-process form.)
-template <class Task, class RunOne>
-std::vector<Cell> run_study(const std::vector<Setting>& settings, const std::vector<Task>& tasks,
-                            const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o, const RunOne& run_one) {
-  rmppi::validate(s0);  // configuration errors surface here, before any thread starts
-  std::vector<Cell> cells;
-  for (std::size_t si = 0; si < settings.size(); ++si)
-    for (Kind kind : kKinds) {
-      const auto runs = run_seeds(kind, tasks.at(si), s0, settings[si].disturbance, o, run_one);
-      cells.push_back(aggregate_cell(settings[si].name, kind, runs, o.performance_inside_region_only, &runs.at(0)));
-    }
-  return cells;
-}
-
 /// Sizes and alignments of the types that cross from controller_comparison.cpp (host compiler) to
 /// controller_comparison_gpu.cu (nvcc and its host compiler), evaluated in each translation unit:
 /// a difference in how the two compilations lay them out (Eigen's alignment settings) is caught
 /// before any call.
 constexpr std::size_t layout_signature() {
   std::size_t h = 1469598103934665603ull;
-  for (std::size_t v : {sizeof(Setting), sizeof(RunResult), sizeof(Cell), sizeof(StudyOptions), sizeof(CircleTask),
+  for (std::size_t v : {sizeof(Setting), sizeof(RunResult), sizeof(Cell), sizeof(CircleTask),
                         alignof(CircleTask), sizeof(RegulationTask), alignof(RegulationTask), sizeof(rmppi::Settings<double, 2>),
                         alignof(rmppi::Settings<double, 2>), sizeof(rmppi::Settings<double, 1>),
                         alignof(rmppi::Settings<double, 1>)})
@@ -374,12 +322,6 @@ RunResult run_one_simd(Kind kind, const RegulationTask& task, const rmppi::Setti
 std::size_t gpu_layout_signature();
 /// The device probe (gpu_probe.cuh).
 GpuProbe gpu_probe();
-/// run_study with rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float (iLQG gains recomputed on
-/// the device by GpuIlqgFeedback, CCM through GpuFixedFeedback).
-std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<CircleTask>& tasks,
-                                const rmppi::Settings<double, 2>& s0, const StudyOptions& o);
-std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<RegulationTask>& tasks,
-                                const rmppi::Settings<double, 1>& s0, const StudyOptions& o);
 /// One closed-loop run on the GPU (the run_one of run_seed): the controller of `kind` in float.
 RunResult run_one_gpu(Kind kind, const CircleTask& task, const rmppi::Settings<double, 2>& s, const Disturbance& d,
                       std::uint64_t seed);

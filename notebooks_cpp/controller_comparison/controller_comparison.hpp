@@ -128,6 +128,13 @@ bool controller_comparison_gpu_available(std::string* why = nullptr);
 /// chosen, and the sizes that ran; failure rates with Wilson intervals, means with bootstrap
 /// intervals, paired McNemar tests). The outputs are the same bytes for any partition of the seeds.
 /// Other ranks and --shard parts return a summary without a report.
+/// The outputs also include spec.txt, the experiment's resolved specification.
 ProgramSummary run_controller_comparison(const ControllerComparisonSettings& settings, const std::filesystem::path& out_dir);
+
+/// --report-only: re-renders the outputs of the finished (or merged) campaign in `dir` from
+/// dir/spec.txt and the records in dir/campaign, running nothing (no metric file or device needed);
+/// the same bytes as the run wrote. std::runtime_error naming the file when spec.txt is missing or
+/// malformed, or when a seed of its range has no record.
+ProgramSummary render_controller_comparison_report(const std::filesystem::path& dir);
 
 }  // namespace ccmkit::notebooks

@@ -1,5 +1,5 @@
 // The GPU back end of ccmkit_controller_comparison (compiled only with CCMKIT_ENABLE_CUDA): the same
-// tasks, closed loop and driver (comparison_loop.hpp) as the CPU back end, with
+// tasks, closed loop and per-seed driver (comparison_loop.hpp) as the CPU back end, with
 // rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi in float in place of the CPU controllers:
 //  - Tube-MPPI and RMPPI-iLQG: GpuIlqgFeedback (the CPU provider's weights; gains recomputed on the
 //    device along the nominal every step, as IlqgTrackingFeedback does on the CPU);
@@ -26,7 +26,7 @@ namespace rc = rmppi::cuda;
 template <class Task>
 using GpuTypes = FloatTypes<Task>;
 
-/// run_one of run_study() for the GPU: builds the controller of `kind` in float and runs the shared
+/// run_one of run_seed() for the GPU: builds the controller of `kind` in float and runs the shared
 /// closed loop. The float CCM feedback is built once (all settings of a task share the metric).
 template <class Task>
 class GpuRunner {
@@ -68,13 +68,6 @@ class GpuRunner {
   Ccm ccm_;
 };
 
-template <class Task>
-std::vector<Cell> run_study_gpu_impl(const std::vector<Setting>& settings, const std::vector<Task>& tasks,
-                                     const rmppi::Settings<double, Task::Model::kNU>& s0, const StudyOptions& o) {
-  const GpuRunner<Task> runner(tasks.at(0));
-  return run_study(settings, tasks, s0, o, runner);
-}
-
 }  // namespace
 
 std::size_t gpu_layout_signature() {
@@ -83,15 +76,6 @@ std::size_t gpu_layout_signature() {
 }
 
 GpuProbe gpu_probe() { return probe_gpu(); }
-
-std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<CircleTask>& tasks,
-                                const rmppi::Settings<double, 2>& s0, const StudyOptions& o) {
-  return run_study_gpu_impl(settings, tasks, s0, o);
-}
-std::vector<Cell> run_study_gpu(const std::vector<Setting>& settings, const std::vector<RegulationTask>& tasks,
-                                const rmppi::Settings<double, 1>& s0, const StudyOptions& o) {
-  return run_study_gpu_impl(settings, tasks, s0, o);
-}
 
 RunResult run_one_gpu(Kind kind, const CircleTask& task, const rmppi::Settings<double, 2>& s, const Disturbance& d,
                       std::uint64_t seed) {

@@ -21,7 +21,7 @@
 namespace ccmkit::notebooks::comparison {
 namespace {
 
-/// run_one of run_study() with the batched executor: builds the controller of `kind` in float and
+/// run_one of run_seed() with the batched executor: builds the controller of `kind` in float and
 /// runs the shared closed loop.
 template <class Task>
 class SimdRunner {
