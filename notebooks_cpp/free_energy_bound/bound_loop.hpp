@@ -45,7 +45,7 @@ struct FormSeries {
 };
 
 struct CaseResult {
-  std::string name, gamma_source;
+  std::string name;
   // Per step t: growth F_MC(x_{t+1}) - F_MC(x_t) of the real system's free energy, the forms of the
   // bound that apply to the case's feedback, and the terms measured at step t + 1: the
   // likelihood-ratio gap G_LR, the premises of the derivation (`premise_candidate`: the chosen

@@ -19,11 +19,20 @@
 #include "free_energy_bound/bound_loop.hpp"
 #include "report.hpp"
 #include "rmppi_setups.hpp"
+#include "spec_file.hpp"
 #include "statistics.hpp"
 
 #ifndef CCMKIT_SOURCE_DIR
 #error "CCMKIT_SOURCE_DIR must be defined (the committed metric files are read from the source tree)"
 #endif
+
+// The program as a pipeline (as controller_comparison):
+//   FreeEnergyBoundSettings --resolve_spec--> Spec (every constant of the experiment, once)
+//   Spec --build_*_system--> the two systems (fills the Spec's derived facts: metric rates, Lipschitz constants)
+//   (systems, seed) --run_seed_record--> one campaign record (four CaseResults, encode_case/decode_cases)
+//   records --decode_cases--> cases --summary_table / terms_table--> ResultsTables (typed columns)
+//   (Spec, cases) --render_outputs--> report.md, CSV, PNG (prints only the Spec's and the tables' numbers)
+// The Spec is written to <out>/spec.txt; --report-only DIR reads it and the records back and renders.
 
 namespace ccmkit::notebooks {
 
@@ -32,14 +41,6 @@ namespace {
 using bound::CaseResult;
 using bound::DoubleIntegratorSystem;
 using bound::Manchester3System;
-
-template <class Model>
-rmppi::Settings<double, Model::kNU> base_settings(const FreeEnergyBoundSettings& fs, const FreeEnergyBoundSizes& z,
-                                                  double lambda, double sigma2, double u_max) {
-  auto s = sampler_settings<Model::kNU>(z.samples, z.horizon, z.candidate_samples, lambda, sigma2, u_max, fs.threads);
-  s.seed = fs.seed;
-  return s;
-}
 
 // The CPU back end: rmppi::Rmppi in double with fs.threads threads.
 template <class System>
@@ -74,12 +75,11 @@ GpuProbe probe_gpu_backend() {
 
 // One case (CCM or iLQG feedback) of one system on the chosen back end.
 template <class System>
-CaseResult run_on(const Backend& backend, const std::string& executor, const System& sys, bool use_ccm, int steps,
-                  std::uint64_t seed) {
+CaseResult run_on(bool gpu, const std::string& executor, const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
 #if defined(CCMKIT_NOTEBOOK_CUDA)
-  if (backend.gpu) return bound::run_case_gpu(sys, use_ccm, steps, seed);
+  if (gpu) return bound::run_case_gpu(sys, use_ccm, steps, seed);
 #endif
-  if (backend.gpu) throw std::logic_error("free_energy_bound: GPU back end chosen in a build without it");
+  if (gpu) throw std::logic_error("free_energy_bound: GPU back end chosen in a build without it");
 #if defined(CCMKIT_HAVE_XSIMD)
   if (executor == "simd") return bound::run_case_simd(sys, use_ccm, steps, seed);
 #endif
@@ -249,7 +249,442 @@ FormSummary summarize(const std::vector<CaseResult>& seeds, std::size_t form) {
   return s;
 }
 
+constexpr const char* kProgram = "free_energy_bound";
+
+// ================================================================ specification
+
+/// The experiment: what the settings choose, the back end, and the two systems' constants. The
+/// constants with a value here are defined here only; those marked "resolved" are read by the
+/// build_*_system functions from the objects the run builds (the sampler settings, the metric
+/// files, the Lipschitz bounds), so the report cannot drift from the run.
+struct Spec {
+  int steps = 0, seeds = 0, threads = 1;
+  long long first_seed = 0;
+  unsigned seed = 1;  // seed index i runs with the seed value seed + i
+  bool gpu = false;
+  std::string executor, device, backend_reason;
+  FreeEnergyBoundSizes z;
+  double noise_ratio_manchester = 0, noise_ratio_double_integrator = 0;
+  int candidates = 0;  // resolved: RMPPI's nominal candidates
+  double beta = 0;     // resolved
+  // Manchester-3: regulation to the origin (RK4).
+  double m3_dt = 0.05, m3_lambda = 10, m3_sigma = 1, m3_u_max = 20, m3_alpha = 200;
+  std::vector<double> m3_x0{2.0, -1.5, 1.5};
+  // L_q^W: sampled maximum over this many states of the metric's box (and its vertices and centre)
+  // from this seed, plus this margin.
+  int m3_lipschitz_samples = 20000;
+  unsigned m3_lipschitz_seed = 11;
+  double m3_lipschitz_margin = 0.1;
+  std::string m3_metric_path, m3_metric_hash;  // resolved
+  double m3_metric_lambda = 0, m3_gamma = 0, m3_tracking_constant = 0, m3_box = 0, m3_lq = 0, m3_lw = 0, m3_lw_sampled_max = 0,
+         m3_lw_certified = 0;  // resolved
+  long long m3_lw_states = 0;  // resolved: states the sampled maximum saw
+  // Double integrator: the circle task with the robust (Lipschitz) cost (forward Euler).
+  double di_dt = 0.02, di_lambda = 5, di_sigma = 0.5, di_u_max = 5, di_alpha = 2000;
+  double di_speed_max = 6, di_r_min = 1;  // the robust cost's Lipschitz bound holds on |v| <= speed_max, r >= r_min
+  std::vector<double> di_x0{2.0, 0.0, 0.0, 2.0};
+  std::string di_metric_path, di_metric_hash;  // resolved
+  double di_metric_lambda = 0, di_gamma = 0, di_tracking_constant = 0, di_lq = 0, di_lw = 0, di_gp = 0, di_gv = 0;  // resolved
+};
+
+template <class S, class Visit>
+void visit_fields(S& s, Visit&& v) {
+  v("steps", s.steps), v("seeds", s.seeds), v("threads", s.threads), v("first_seed", s.first_seed), v("seed", s.seed);
+  v("gpu", s.gpu), v("executor", s.executor), v("device", s.device), v("backend_reason", s.backend_reason);
+  v("samples", s.z.samples), v("horizon", s.z.horizon), v("candidate_samples", s.z.candidate_samples);
+  v("noise_ratio_manchester", s.noise_ratio_manchester), v("noise_ratio_double_integrator", s.noise_ratio_double_integrator);
+  v("candidates", s.candidates), v("beta", s.beta);
+  v("m3_dt", s.m3_dt), v("m3_lambda", s.m3_lambda), v("m3_sigma", s.m3_sigma), v("m3_u_max", s.m3_u_max);
+  v("m3_alpha", s.m3_alpha), v("m3_x0", s.m3_x0), v("m3_lipschitz_samples", s.m3_lipschitz_samples);
+  v("m3_lipschitz_seed", s.m3_lipschitz_seed), v("m3_lipschitz_margin", s.m3_lipschitz_margin);
+  v("m3_metric_path", s.m3_metric_path), v("m3_metric_hash", s.m3_metric_hash), v("m3_metric_lambda", s.m3_metric_lambda);
+  v("m3_gamma", s.m3_gamma), v("m3_tracking_constant", s.m3_tracking_constant), v("m3_box", s.m3_box), v("m3_lq", s.m3_lq);
+  v("m3_lw", s.m3_lw), v("m3_lw_sampled_max", s.m3_lw_sampled_max), v("m3_lw_certified", s.m3_lw_certified);
+  v("m3_lw_states", s.m3_lw_states);
+  v("di_dt", s.di_dt), v("di_lambda", s.di_lambda), v("di_sigma", s.di_sigma), v("di_u_max", s.di_u_max);
+  v("di_alpha", s.di_alpha), v("di_speed_max", s.di_speed_max), v("di_r_min", s.di_r_min), v("di_x0", s.di_x0);
+  v("di_metric_path", s.di_metric_path), v("di_metric_hash", s.di_metric_hash), v("di_metric_lambda", s.di_metric_lambda);
+  v("di_gamma", s.di_gamma), v("di_tracking_constant", s.di_tracking_constant), v("di_lq", s.di_lq), v("di_lw", s.di_lw);
+  v("di_gp", s.di_gp), v("di_gv", s.di_gv);
+}
+
+Spec resolve_spec(const FreeEnergyBoundSettings& fs) {
+  check(fs);
+  const Backend backend = choose_backend(kProgram, fs.backend, probe_gpu_backend());
+#if defined(CCMKIT_HAVE_XSIMD)
+  if (!backend.gpu && fs.executor == "simd" && bound::simd_layout_signature() != bound::layout_signature())
+    throw std::logic_error("free_energy_bound: free_energy_bound.cpp and free_energy_bound_simd.cpp were compiled with "
+                           "different layouts of the shared types (Eigen's alignment settings)");
+#endif
+  Spec s;
+  s.steps = fs.steps, s.seeds = fs.seeds, s.threads = fs.threads, s.first_seed = fs.first_seed, s.seed = fs.seed;
+  s.gpu = backend.gpu, s.executor = fs.executor, s.device = backend.device, s.backend_reason = backend.reason;
+  s.z = free_energy_bound_sizes(fs, backend.gpu);
+  s.noise_ratio_manchester = fs.noise_ratio_manchester, s.noise_ratio_double_integrator = fs.noise_ratio_double_integrator;
+  s.m3_metric_path = metric_path(CCMKIT_SOURCE_DIR, fs.manchester_metric, "manchester3.json");
+  s.di_metric_path = metric_path(CCMKIT_SOURCE_DIR, fs.double_integrator_metric, "double_integrator.json");
+  s.m3_metric_hash = file_hash(s.m3_metric_path);
+  s.di_metric_hash = file_hash(s.di_metric_path);
+  return s;
+}
+
+/// The records' fingerprint: the text of the program before its pipeline form (recorded campaigns still resume).
+std::string fingerprint(const Spec& s) {
+  std::ostringstream fp;
+  fp << "free_energy_bound v2 seed " << s.seed << " steps " << s.steps << " backend " << (s.gpu ? "GPU" : "CPU") << " "
+     << (s.gpu ? s.device : "host " + s.executor) << " sizes " << s.z.samples << " " << s.z.horizon << " "
+     << s.z.candidate_samples << " noise " << campaign::exact(s.noise_ratio_manchester) << " "
+     << campaign::exact(s.noise_ratio_double_integrator) << " metrics " << s.m3_metric_hash << " " << s.di_metric_hash;
+  return fp.str();
+}
+
+template <int NU>
+rmppi::Settings<double, NU> base_settings(Spec& s, double lambda, double sigma2, double u_max) {
+  auto r = sampler_settings<NU>(s.z.samples, s.z.horizon, s.z.candidate_samples, lambda, sigma2, u_max, s.threads);
+  r.seed = s.seed;
+  s.beta = r.beta, s.candidates = r.candidates;
+  return r;
+}
+
+/// Manchester-3 (regulation to the origin); writes the resolved facts into `s`.
+Manchester3System build_m3_system(Spec& s) {
+  using Sys = Manchester3System::Sys;
+  using Model = Manchester3System::Model;
+  Model model;
+  model.dt = s.m3_dt;
+  Manchester3System::Cost cost;
+  cost.Q = Mat<double, 3, 3>::Identity();
+  cost.Qf = Mat<double, 3, 3>::Identity();
+  const auto metric = load_metric<Sys, 8>(s.m3_metric_path);
+  const ccm::GeodesicSettings geodesic;
+  // L_q = L_phi: |grad q| = |Q e| <= sqrt(3) * box on the metric's box |x_i| <= box (Q = I).
+  s.m3_box = std::min(-metric.region_lower.minCoeff(), metric.region_upper.minCoeff());
+  auto r = base_settings<1>(s, s.m3_lambda, s.m3_sigma, s.m3_u_max);
+  r.alpha = s.m3_alpha;
+  r.lemma3.lipschitz_running = std::sqrt(3.0) * s.m3_box;
+  r.lemma3.lipschitz_terminal = r.lemma3.lipschitz_running;
+  s.m3_lq = r.lemma3.lipschitz_running;
+  // Metric form: L_q^W = sup sqrt(e^T Q W(x) Q e) on the same box, W(x) state-dependent: a sampled
+  // maximum plus a margin, capped by sqrt(w_upper) L_q (W <= w_upper I).
+  const Model::State lo = Model::State::Constant(-s.m3_box), hi = Model::State::Constant(s.m3_box);
+  const auto lw = rmppi::sampled_metric_lipschitz([&](const Model::State& x) { return Model::State(cost.Q * x); }, metric, lo, hi,
+                                                  s.m3_lq, s.m3_lipschitz_samples, s.m3_lipschitz_seed, s.m3_lipschitz_margin);
+  s.m3_lw = std::min(lw.value, lw.certified), s.m3_lw_sampled_max = lw.sampled_max, s.m3_lw_certified = lw.certified;
+  s.m3_lw_states = static_cast<long long>(lw.samples);
+  auto sc = r;
+  const auto ci = set_ccm_lemma3(sc, metric, model.dt);
+  s.m3_metric_lambda = double(metric.lambda), s.m3_gamma = ci.gamma, s.m3_tracking_constant = ci.tracking_constant;
+  auto si = r;
+  si.lemma3.gamma = 0;  // estimated every step from the AIS rollouts (no guarantee)
+  const Model::State x0(s.m3_x0.at(0), s.m3_x0.at(1), s.m3_x0.at(2));
+  // (the controllers clamp the total control: the CCM law is unsaturated)
+  return Manchester3System{"manchester3", model,  cost, unsaturated_ccm_feedback<Sys, 8>(metric, geodesic), s.m3_metric_path,
+                           geodesic,      manchester3_ilqg(model), sc, si, x0, {}, s.noise_ratio_manchester, s.m3_lw, s.m3_lw};
+}
+
+/// The double integrator on the circle task with the robust cost; writes the resolved facts into `s`.
+DoubleIntegratorSystem build_di_system(Spec& s) {
+  using Sys = DoubleIntegratorSystem::Sys;
+  using Model = DoubleIntegratorSystem::Model;
+  Model model;
+  model.dt = s.di_dt;
+  DoubleIntegratorSystem::Cost cost;
+  cost.robust = true;
+  const auto metric = load_metric<Sys, 1>(s.di_metric_path);
+  if (!metric.is_constant())
+    throw std::invalid_argument("free_energy_bound: the double-integrator metric " + s.di_metric_path + " is not constant");
+  const ccm::GeodesicSettings geodesic;
+  auto r = base_settings<2>(s, s.di_lambda, s.di_sigma, s.di_u_max);
+  r.alpha = s.di_alpha;
+  r.lemma3.lipschitz_running = cost.robust_lipschitz_bound(s.di_speed_max, s.di_r_min);
+  r.lemma3.lipschitz_terminal = cost.terminal_weight * r.lemma3.lipschitz_running;
+  s.di_lq = r.lemma3.lipschitz_running;
+  // Metric form, analytic: the robust circle cost's gradient bound splits into the position block
+  // G_p = w_track + w_wall + 2 w_speed dv v_max / r_min and the velocity block G_v = 2 w_speed dv
+  // (dv = v_max + |v_target|; G_p + G_v = robust_lipschitz_bound), and for the constant W
+  // L^W <= sqrt(lambda_max(W_pp)) G_p + sqrt(lambda_max(W_vv)) G_v (metric_lipschitz_from_blocks).
+  const double dv = s.di_speed_max + std::abs(cost.target_speed);
+  const double w_wall = cost.crash_weight / (cost.half_width - cost.soft_fraction * cost.half_width);
+  s.di_gv = 2 * cost.speed_weight * dv;
+  s.di_gp = cost.track_weight + w_wall + 2 * cost.speed_weight * dv * s.di_speed_max / s.di_r_min;
+  s.di_lw = rmppi::metric_lipschitz_from_blocks<double, 4>(metric.W(Model::State::Zero().eval()), {{0, 2, s.di_gp}, {2, 2, s.di_gv}});
+  auto sc = r;
+  const auto ci = set_ccm_lemma3(sc, metric, model.dt);
+  s.di_metric_lambda = double(metric.lambda), s.di_gamma = ci.gamma, s.di_tracking_constant = ci.tracking_constant;
+  auto si = r;
+  si.lemma3.gamma = 0;
+  const Model::State x0(s.di_x0.at(0), s.di_x0.at(1), s.di_x0.at(2), s.di_x0.at(3));
+  return DoubleIntegratorSystem{"double_integrator",      model, cost, unsaturated_ccm_feedback<Sys, 1>(metric, geodesic),
+                                s.di_metric_path,         geodesic, double_integrator_ilqg(model), sc, si, x0,
+                                circle_initial_sequence(s.z.horizon, model.dt), s.noise_ratio_double_integrator, s.di_lw,
+                                cost.terminal_weight * s.di_lw};
+}
+
+const std::vector<std::string> kSystemNames{"manchester3", "double_integrator"};
+
+/// Seed index `index`: the four cases with the seed value spec.seed + index (the controller's
+/// noise and the plant's); the record depends on the index alone.
+template <class M3, class Di>
+std::string run_seed_record(const Spec& spec, const M3& m3, const Di& di, long long index) {
+  const unsigned seed = spec.seed + static_cast<unsigned>(index);
+  std::string text;
+  const auto run_both = [&](auto sys) {
+    sys.ccm_settings.seed = sys.ilqg_settings.seed = seed;
+    for (bool use_ccm : {true, false}) encode_case(run_on(spec.gpu, spec.executor, sys, use_ccm, spec.steps, seed), text);
+  };
+  run_both(m3);
+  run_both(di);
+  return text;
+}
 std::string pct(double v) { return format_number(100 * v, 3) + "%"; }
+std::string number(double v, int digits = 3) { return format_number(v, digits); }
+
+// ================================================================ records -> cases -> tables
+
+/// cases[i][j]: case i (Manchester-3 CCM, iLQG, double integrator CCM, iLQG) of the j-th seed.
+std::vector<std::vector<CaseResult>> decode_all(const std::vector<campaign::Record>& records) {
+  std::vector<std::vector<CaseResult>> cases(4);
+  for (const auto& rec : records) {
+    auto four = decode_cases(rec.text, kSystemNames, rec.seed);
+    for (std::size_t i = 0; i < 4; ++i) cases[i].push_back(std::move(four[i]));
+  }
+  return cases;
+}
+
+using Col = ResultsTable::Column;
+using Type = ResultsTable::Type;
+constexpr Type kInt = Type::kInteger, kReal = Type::kReal, kText = Type::kText;
+
+/// summary.csv: one row per case and form of the bound, pooled over the seeds (counts of steps
+/// with their Wilson intervals; the ratio bound / growth over the steps with growth > 0).
+ResultsTable summary_table(const std::vector<std::vector<CaseResult>>& cases) {
+  ResultsTable t({{"case", kText}, {"form", kText}, {"steps", kInt}, {"held", kInt}, {"held_lo", kReal}, {"held_hi", kReal},
+                  {"held_proof", kInt}, {"held_proof_lo", kReal}, {"held_proof_hi", kReal}, {"applicable_steps", kInt},
+                  {"held_applicable", kInt}, {"held_applicable_lo", kReal}, {"held_applicable_hi", kReal},
+                  {"held_proof_applicable", kInt}, {"held_proof_applicable_lo", kReal}, {"held_proof_applicable_hi", kReal},
+                  {"held_without_gap", kInt}, {"held_delta_error", kInt}, {"median_ratio", kReal}, {"median_lo", kReal},
+                  {"median_hi", kReal}, {"p90_ratio", kReal}, {"positive_steps", kInt}, {"held_min_seed", kReal},
+                  {"held_max_seed", kReal}, {"gamma_median", kReal}});
+  const auto wilson = [](long long k, long long n) { return n > 0 ? wilson_interval(k, n) : Interval{0.0, 1.0}; };  // no step: no information
+  for (const auto& runs : cases)
+    for (std::size_t f = 0; f < 2; ++f) {
+      const FormSummary s = summarize(runs, f);
+      const Interval ha = wilson(s.held_applicable, s.applicable);
+      t.add_row({s.case_name, s.form, s.steps, s.held, s.held_ci.lo, s.held_ci.hi, s.held_proof, s.held_proof_ci.lo,
+                 s.held_proof_ci.hi, s.applicable, s.held_applicable, ha.lo, ha.hi, s.held_proof_applicable,
+                 s.held_proof_applicable_ci.lo, s.held_proof_applicable_ci.hi, s.held_without_gap, s.held_delta,
+                 s.median_ratio, s.median_ci.lo, s.median_ci.hi, s.p90_ratio, s.positive, s.held_min, s.held_max,
+                 s.gamma_median});
+    }
+  return t;
+}
+
+/// terms.csv: the measured terms of the bound per case, pooled over the seeds' steps.
+ResultsTable terms_table(const std::vector<std::vector<CaseResult>>& cases) {
+  ResultsTable t({{"case", kText}, {"ess_median", kReal}, {"mc_error_delta_median", kReal}, {"mc_error_median", kReal},
+                  {"mc_error_p90", kReal}, {"gap_median", kReal}, {"gap_p90", kReal}, {"disturbance_median", kReal},
+                  {"premise_candidate", kReal}, {"premise_nominal", kReal}});
+  const auto mean = [](const std::vector<double>& v) {
+    double m = 0;
+    for (double x : v) m += x / double(v.size());
+    return m;
+  };
+  for (const auto& runs : cases) {
+    std::vector<double> ess, ed, eb, gap, pc, pn, dist;
+    for (const auto& c : runs) {
+      ess.insert(ess.end(), c.effective_samples.begin(), c.effective_samples.end());
+      ed.insert(ed.end(), c.mc_error_delta.begin(), c.mc_error_delta.end());
+      eb.insert(eb.end(), c.mc_error_bootstrap.begin(), c.mc_error_bootstrap.end());
+      gap.insert(gap.end(), c.likelihood_ratio_gap.begin(), c.likelihood_ratio_gap.end());
+      pc.insert(pc.end(), c.premise_candidate.begin(), c.premise_candidate.end());
+      pn.insert(pn.end(), c.premise_nominal.begin(), c.premise_nominal.end());
+      dist.insert(dist.end(), c.disturbance.begin(), c.disturbance.end());
+    }
+    t.add_row({runs.front().name, quantile_of(ess, 0.5), quantile_of(ed, 0.5), quantile_of(eb, 0.5), quantile_of(eb, 0.9),
+               quantile_of(gap, 0.5), quantile_of(gap, 0.9), quantile_of(dist, 0.5), mean(pc), mean(pn)});
+  }
+  return t;
+}
+
+// ================================================================ the report (from the Spec and the tables)
+
+std::string backend_note(const Spec& s) {
+  if (s.gpu)
+    return "GPU, " + s.device + " (rmppi::cuda::GpuRmppi in float; CCM through GpuFixedFeedback, iLQG gains recomputed on the device)";
+  if (s.executor == "simd")
+    return "CPU, batched SIMD executor (rmppi::BatchedRmppi in float, two SIMD batches of samples per rollout call, " +
+           std::to_string(s.threads) + " thread(s))";
+  return "CPU, scalar executor (rmppi::Rmppi in double, " + std::to_string(s.threads) + " thread(s))";
+}
+std::string vector_text(const std::vector<double>& v) {
+  std::string s;
+  for (std::size_t i = 0; i < v.size(); ++i) s += (i ? ", " : "") + number(v[i]);
+  return s;
+}
+
+void render_setup(const Spec& s, MarkdownReport& report) {
+  report.paragraph("Back end: " + backend_note(s) + "; chosen by " + s.backend_reason +
+                   ". The plant and its noise are simulated in double on the host; every form of the bound is evaluated "
+                   "on the host by the same library functions (rmppi/lemma3.hpp, lemma3_metric.hpp) for either back end.");
+  report.paragraph(
+      "RMPPI (" + std::to_string(s.z.samples) + " rollouts x " + std::to_string(s.z.horizon) + " steps, " +
+      std::to_string(s.candidates) + " candidates x " + std::to_string(s.z.candidate_samples) + " samples, beta " +
+      number(s.beta) + ", " + std::to_string(s.steps) + " closed-loop steps, " + std::to_string(s.seeds) + " seed(s) " +
+      std::to_string(s.seed + static_cast<unsigned>(s.first_seed)) + ".." +
+      std::to_string(s.seed + static_cast<unsigned>(s.first_seed + s.seeds - 1)) +
+      " per case) with CCM and with iLQG tracking feedback. The plant's control noise has " + number(s.noise_ratio_manchester) +
+      " (Manchester-3) and " + number(s.noise_ratio_double_integrator) +
+      " (double integrator) times the variance RMPPI assumes. Manchester-3 regulates from (" + vector_text(s.m3_x0) +
+      ") to the origin (dt " + number(s.m3_dt) + " s, RK4, q = phi = |x|^2 / 2, lambda " + number(s.m3_lambda) + ", Sigma " +
+      number(s.m3_sigma) + ", |u| <= " + number(s.m3_u_max) + ", alpha " + number(s.m3_alpha, 6) +
+      "); the double integrator runs the circle task with the robust cost from (" + vector_text(s.di_x0) + ") (dt " +
+      number(s.di_dt) + " s, lambda " + number(s.di_lambda) + ", Sigma " + number(s.di_sigma) + " I, |u_i| <= " +
+      number(s.di_u_max) + ", alpha " + number(s.di_alpha, 6) + "). CCM rates: Manchester-3 gamma = exp(-lambda dt) = " +
+      number(s.m3_gamma, 5) + " (the committed metric's checked rate, lambda " + number(s.m3_metric_lambda) +
+      "; Euclidean c = sqrt(w_upper/w_lower) = " + number(s.m3_tracking_constant) + "), double integrator gamma = " +
+      number(s.di_gamma, 5) + " (committed constant metric, lambda " + number(s.di_metric_lambda) + "; Euclidean c = " +
+      number(s.di_tracking_constant) + "); metric c = 1. docs/lemma3.md derives the forms.");
+}
+
+void render_forms(MarkdownReport& report) {
+  report.heading("The forms of the bound");
+  report.paragraph(
+      "Every form bounds F_MC(x_{t+1}) - F_MC(x_t) by (alpha - F_MC(x*_t)) + 2 E_M^V + c (L_phi gamma^T + L_q sum_{t=1}^{T} "
+      "gamma^t) (D_F + D_t) + G_LR (the statement; 'as proved' has alpha - F_MC(x_t) in place of alpha - F_MC(x*_t)). "
+      "D_t = dist(x_{t+1}, F(x_t, u_t)) is the plant's disturbance, measured (the statement drops it, the proof needs it). "
+      "G_LR is the likelihood-ratio gap of step t + 1, measured: the real rollouts carry the control cost of the mean u + k, "
+      "the nominal ones that of u, and no Lipschitz term bounds the difference. E_M^V is the larger of the " +
+      number(100 * bound::kMcErrorLevel) + "% bootstrap quantile (" + std::to_string(bound::kMcErrorResamples) +
+      " resamples) of the deviations of the three estimates the derivation compares at step t + 1 (F_MC(x_{t+1}), "
+      "F_MC(x*_{t+1}) and the chosen candidate's estimate) and the delta method's 3 lambda sqrt(1/ESS - 1/N); its measured "
+      "coverage is 98% at a large ESS and about 94% and 87% at ESS 12 and 1.4 (docs/lemma3.md); the delta-method estimate "
+      "alone is kept for comparison. CCM Euclidean: norms, gamma = exp(-lambda dt), c = sqrt(w_upper/w_lower), Euclidean L. CCM metric: "
+      "distances are geodesic distances (the solver's curve energy, capped by ||.||/sqrt(w_lower)), gamma = exp(-lambda dt), "
+      "c = 1, L^W in the metric. iLQG empirical (no guarantee): gamma from the AIS rollouts each step, c = 1. iLQG sampled "
+      "(no guarantee): gamma = the largest ||A_t(x) + B_t(x) K_t||_2 over the gains and trajectory the step's rollouts used, "
+      "at x*_t, x*_t +- e and 4 states per step in a ball whose radius grows with the rate found (a sampled lower estimate of "
+      "the worst case, may exceed 1). The CCM rate exp(-lambda dt) is the continuous-time certificate's; the sampled, "
+      "integrated and clamped loop only approximates it (docs/lemma3.md measures the discrete-time rate).");
+  report.paragraph(
+      "Premises (docs/lemma3.md): the derivation needs the chosen nominal state's estimate below alpha (Algorithm 3 did not "
+      "fall back to the least free energy) and Step 5's ordering dist(x_{t+1}, x*_{t+1}) <= dist(x_{t+1}, x*_t), which the "
+      "Euclidean candidate choice gives whenever x*_t's candidate passes but which is not implied in the metric. 'Applicable' "
+      "steps are those where both held; there the proof's form is a theorem up to the contraction assumption.");
+}
+
+void render_lipschitz(const Spec& s, MarkdownReport& report) {
+  report.paragraph("Manchester-3: L_q = L_phi = sqrt(3) * " + number(s.m3_box) + " = " + number(s.m3_lq, 4) +
+                   " (analytic, |Q e| on the metric's box); L_q^W = L_phi^W = " + number(s.m3_lw, 4) + " = sampled maximum " +
+                   number(s.m3_lw_sampled_max, 4) + " over " + std::to_string(s.m3_lw_states) +
+                   " states of the box (vertices, centre, uniform) plus a " + number(100 * s.m3_lipschitz_margin) +
+                   "% margin (checked on samples, not proved); the upper bound sqrt(w_upper) L_q (proved, given the metric's "
+                   "bounds) is " + number(s.m3_lw_certified, 4) + ".");
+  report.paragraph("Double integrator: L_q = " + number(s.di_lq, 5) + " (analytic bound of the robust circle cost on |v| <= " +
+                   number(s.di_speed_max) + ", r >= " + number(s.di_r_min) + "; L_phi = terminal_weight L_q); L_q^W = " +
+                   number(s.di_lw, 5) + " (analytic: position block " + number(s.di_gp, 5) + ", velocity block " +
+                   number(s.di_gv, 4) + ", weighted by sqrt(lambda_max) of the blocks of the committed constant W).");
+}
+
+// "12.5% [3.2%, 40%]" of the count `k` of `n` with its interval columns `lo`, `hi`.
+std::string held_text(const ResultsTable& t, std::size_t r, const std::string& k, const std::string& n, const std::string& ci) {
+  const long long kk = t.integer(r, k), nn = t.integer(r, n);
+  if (nn == 0) return "- (no step)";
+  return pct(double(kk) / double(nn)) + " [" + pct(t.real(r, ci + "_lo")) + ", " + pct(t.real(r, ci + "_hi")) + "]";
+}
+
+void render_summary(const ResultsTable& t, MarkdownReport& report) {
+  std::vector<std::vector<std::string>> rows, prows;
+  for (std::size_t r = 0; r < t.rows(); ++r) {
+    const std::string form = t.text(r, "form") + (t.text(r, "form").rfind("iLQG", 0) == 0 ? " (no guarantee)" : "");
+    const double steps = double(t.integer(r, "steps"));
+    const auto frac = [&](const char* c) { return pct(double(t.integer(r, c)) / steps); };
+    rows.push_back({t.text(r, "case"), form, held_text(t, r, "held", "steps", "held"),
+                    held_text(t, r, "held_proof", "steps", "held_proof"),
+                    number(t.real(r, "median_ratio")) + " [" + number(t.real(r, "median_lo")) + ", " +
+                        number(t.real(r, "median_hi")) + "]",
+                    number(t.real(r, "p90_ratio")),
+                    std::to_string(t.integer(r, "positive_steps")) + " / " + std::to_string(t.integer(r, "steps")),
+                    frac("held_delta_error"), frac("held_without_gap"),
+                    pct(t.real(r, "held_min_seed")) + " .. " + pct(t.real(r, "held_max_seed")),
+                    number(t.real(r, "gamma_median"), 4)});
+    prows.push_back({t.text(r, "case"), form,
+                     std::to_string(t.integer(r, "applicable_steps")) + " / " + std::to_string(t.integer(r, "steps")),
+                     held_text(t, r, "held_applicable", "applicable_steps", "held_applicable"),
+                     held_text(t, r, "held_proof_applicable", "applicable_steps", "held_proof_applicable")});
+  }
+  report.heading("Summary");
+  report.table({"case", "form", "held, statement [Wilson 95%]", "held, as proved [Wilson 95%]",
+                "median bound / growth (growth > 0) [bootstrap 95%]", "90th percentile", "steps with growth > 0",
+                "held with the delta-method E_M^V", "held without G_LR", "held, range over seeds", "median gamma"},
+               rows);
+  report.heading("Where the derivation's premises held");
+  report.table({"case", "form", "applicable steps", "held there, statement", "held there, as proved"}, prows);
+  report.paragraph("Intervals: the held fractions' Wilson intervals treat the pooled steps of all seeds as independent "
+                   "trials (steps of one run are correlated, so they are optimistic; the range over seeds is beside them); the "
+                   "median's interval is a percentile bootstrap that resamples whole seeds (1000 resamples; with one seed, the "
+                   "steps). A tighter bound has a smaller ratio bound / growth. The iLQG forms carry no guarantee.");
+}
+
+void render_terms(const ResultsTable& t, MarkdownReport& report) {
+  std::vector<std::vector<std::string>> rows;
+  for (std::size_t r = 0; r < t.rows(); ++r)
+    rows.push_back({t.text(r, "case"), number(t.real(r, "ess_median")), number(t.real(r, "mc_error_delta_median")),
+                    number(t.real(r, "mc_error_median")), number(t.real(r, "mc_error_p90")), number(t.real(r, "gap_median")),
+                    number(t.real(r, "gap_p90")), number(t.real(r, "disturbance_median")), pct(t.real(r, "premise_candidate")),
+                    pct(t.real(r, "premise_nominal"))});
+  report.heading("Measured terms: E_M^V, G_LR, D_t and the premises");
+  report.table({"case", "median ESS", "median E_M^V, delta", "median E_M^V used", "p90 E_M^V used", "median G_LR", "p90 G_LR",
+                "median D_t (Euclidean)", "candidate passed alpha", "F_MC(x*_{t+1}) < alpha"},
+               rows);
+  report.paragraph("The lemma as stated has alpha - F_MC(x*_t). Its proof bounds F_MC(x_{t+1}) itself by alpha + 2 E_M^V + "
+                   "the growth term + G_LR and then subtracts the real state's estimate F_MC(x_t); that form is in the column "
+                   "'as proved'. The two differ by F_MC(x_t) - F_MC(x*_t), so the statement is not implied by the proof where "
+                   "F_MC(x*_t) > F_MC(x_t).");
+}
+
+std::vector<std::string> headlines_of(const Spec& s, const ResultsTable& t) {
+  const auto med = [&](std::size_t k) { return number(t.real(k, "median_ratio")); };
+  const auto frac = [&](std::size_t k, const char* c) { return pct(double(t.integer(k, c)) / double(t.integer(k, "steps"))); };
+  const auto held = [&](std::size_t k) { return frac(k, "held"); };
+  const auto held_proof = [&](std::size_t k) { return frac(k, "held_proof"); };
+  return {"median bound/growth, Manchester-3: CCM Euclidean " + med(0) + ", CCM metric " + med(1) + ", iLQG empirical " + med(2) +
+              ", iLQG sampled " + med(3),
+          "median bound/growth, double integrator: CCM Euclidean " + med(4) + ", CCM metric " + med(5) + ", iLQG empirical " +
+              med(6) + ", iLQG sampled " + med(7),
+          "bound held, statement (same order): " + held(0) + " / " + held(1) + " / " + held(2) + " / " + held(3) + "; " + held(4) +
+              " / " + held(5) + " / " + held(6) + " / " + held(7) + " of " + std::to_string(t.integer(0, "steps")) +
+              " steps per case",
+          "bound held, as proved: " + held_proof(0) + " / " + held_proof(1) + " / " + held_proof(2) + " / " + held_proof(3) +
+              "; " + held_proof(4) + " / " + held_proof(5) + " / " + held_proof(6) + " / " + held_proof(7),
+          std::string("back end: ") + (s.gpu ? "GPU, " + s.device : std::string("CPU")) + " (" + s.backend_reason + "); " +
+              std::to_string(s.z.samples) + " samples x " + std::to_string(s.z.horizon) + " steps; " +
+              std::to_string(s.seeds) + " seed(s)"};
+}
+
+/// Every output of a finished campaign, from its Spec and records alone (no metric file, no device).
+ProgramSummary render_outputs(const Spec& s, const std::vector<campaign::Record>& records, const std::filesystem::path& out) {
+  const auto cases = decode_all(records);
+  std::filesystem::create_directories(out);
+  MarkdownReport report("Free-energy growth of RMPPI against the Lemma 3 bound: CCM vs iLQG");
+  render_setup(s, report);
+  render_forms(report);
+  render_lipschitz(s, report);
+  ProgramSummary sum;
+  sum.name = kProgram;
+  for (const auto& runs : cases) {
+    for (const auto& c : runs) sum.ok = sum.ok && c.finite;
+    write_case(runs.front(), out, report);
+  }
+  const ResultsTable summary = summary_table(cases), terms = terms_table(cases);
+  summary.write(out / "summary.csv");
+  terms.write(out / "terms.csv");
+  render_summary(summary, report);
+  render_terms(terms, report);
+  sum.report = out / "report.md";
+  campaign::write_output(sum.report, report.text());
+  sum.headlines = headlines_of(s, summary);
+  return sum;
+}
 
 }  // namespace
 
@@ -268,167 +703,21 @@ bool free_energy_bound_gpu_available(std::string* why) {
 }
 
 ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const std::filesystem::path& out) {
-  check(fs);
-  const Backend backend = choose_backend("free_energy_bound", fs.backend, probe_gpu_backend());
-#if defined(CCMKIT_HAVE_XSIMD)
-  if (!backend.gpu && fs.executor == "simd" && bound::simd_layout_signature() != bound::layout_signature())
-    throw std::logic_error("free_energy_bound: free_energy_bound.cpp and free_energy_bound_simd.cpp were compiled with "
-                           "different layouts of the shared types (Eigen's alignment settings)");
-#endif
-  const FreeEnergyBoundSizes z = free_energy_bound_sizes(fs, backend.gpu);
-  const std::string backend_note =
-      backend.gpu ? "GPU, " + backend.device +
-                        " (rmppi::cuda::GpuRmppi in float; CCM through GpuFixedFeedback, iLQG gains recomputed on the device)"
-                  : fs.executor == "simd"
-                      ? "CPU, batched SIMD executor (rmppi::BatchedRmppi in float, two SIMD batches of samples per rollout call, " +
-                            std::to_string(fs.threads) + " thread(s))"
-                      : "CPU, scalar executor (rmppi::Rmppi in double, " + std::to_string(fs.threads) + " thread(s))";
-  std::cout << "ccmkit_free_energy_bound: back end " << backend_note << "; chosen by " << backend.reason << "\n"
-            << "ccmkit_free_energy_bound: " << z.samples << " samples x " << z.horizon << " steps, RMPPI 9 x "
-            << z.candidate_samples << ", " << fs.steps << " closed-loop steps per case\n";
-  std::filesystem::create_directories(out);
-  MarkdownReport report("Free-energy growth of RMPPI against the Lemma 3 bound: CCM vs iLQG");
-  // The systems (everything that does not depend on the seed), then the campaign over the seeds.
-  std::optional<Manchester3System> m3_system;
-  std::optional<DoubleIntegratorSystem> di_system;
-  std::array<std::string, 4> gamma_sources;  // per case: m3 CCM, m3 iLQG, DI CCM, DI iLQG
-  std::vector<std::string> lipschitz_notes;
-
-  // ---------------- Manchester-3: regulation to the origin, dt = 0.05 s (RK4).
-  {
-    using Sys = Manchester3System::Sys;
-    using Model = Manchester3System::Model;
-    Model model;
-    model.dt = 0.05;
-    Manchester3System::Cost cost;
-    cost.Q = Mat<double, 3, 3>::Identity();
-    cost.Qf = Mat<double, 3, 3>::Identity();
-    const std::string path = metric_path(CCMKIT_SOURCE_DIR, fs.manchester_metric, "manchester3.json");
-    const auto metric = load_metric<Sys, 8>(path);
-    const ccm::GeodesicSettings geodesic;
-    // L_q = L_phi: |grad q| = |Q e| <= sqrt(3) * 10 on the metric's box |x_i| <= 10 (Q = I).
-    const double box = std::min(-metric.region_lower.minCoeff(), metric.region_upper.minCoeff());
-    auto s = base_settings<Model>(fs, z, 10.0, 1.0, 20.0);
-    s.alpha = 200.0;
-    s.lemma3.lipschitz_running = std::sqrt(3.0) * box;
-    s.lemma3.lipschitz_terminal = s.lemma3.lipschitz_running;
-    // Metric form: L_q^W = sup sqrt(e^T Q W(x) Q e) on the same box, W(x) state-dependent: a sampled
-    // maximum (vertices, centre, 20000 uniform states) plus 10%, capped by the
-    // sqrt(w_upper) L_q (W <= w_upper I).
-    const Model::State lo = Model::State::Constant(-box), hi = Model::State::Constant(box);
-    const auto lw = rmppi::sampled_metric_lipschitz(
-        [&](const Model::State& x) { return Model::State(cost.Q * x); }, metric, lo, hi, s.lemma3.lipschitz_running, 20000, 11, 0.1);
-    const double Lw = std::min(lw.value, lw.certified);
-    lipschitz_notes.push_back("Manchester-3: L_q = L_phi = sqrt(3) * " + format_number(box, 3) + " = " +
-                              format_number(s.lemma3.lipschitz_running, 4) +
-                              " (analytic, |Q e| on the metric's box); L_q^W = L_phi^W = " + format_number(Lw, 4) +
-                              " = sampled maximum " + format_number(lw.sampled_max, 4) + " over " + std::to_string(lw.samples) +
-                              " states of the box (vertices, centre, uniform) plus a 10% margin (checked on samples, not proved); the "
-                              "upper bound sqrt(w_upper) L_q (proved, given the metric's bounds) is " + format_number(lw.certified, 4) + ".");
-    auto sc = s;
-    const auto ci = set_ccm_lemma3(sc, metric, model.dt);
-    auto si = s;
-    si.lemma3.gamma = 0;  // estimated every step from the AIS rollouts (no guarantee)
-    m3_system.emplace(Manchester3System{"manchester3",
-                               model,
-                               cost,
-                               unsaturated_ccm_feedback<Sys, 8>(metric, geodesic),  // the controllers clamp the total control
-                               path,
-                               geodesic,
-                               manchester3_ilqg(model),
-                               sc,
-                               si,
-                               Model::State(2.0, -1.5, 1.5),
-                               {},
-                               fs.noise_ratio_manchester,
-                               Lw,
-                               Lw});
-    gamma_sources[0] = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) + " (the committed metric's checked rate, lambda " +
-                       format_number(double(metric.lambda), 3) + "); Euclidean c = sqrt(w_upper/w_lower) = " +
-                       format_number(ci.tracking_constant, 3) + ", metric c = 1";
-    gamma_sources[1] = "empirical: from the AIS rollouts each step; sampled: max ||A + B K_t||_2 at sampled states (no guarantee)";
-  }
-  // ---------------- Double integrator: the circle task with the robust (Lipschitz) cost, dt = 0.02 s.
-  {
-    using Sys = DoubleIntegratorSystem::Sys;
-    using Model = DoubleIntegratorSystem::Model;
-    Model model;
-    model.dt = 0.02;
-    DoubleIntegratorSystem::Cost cost;
-    cost.robust = true;
-    const std::string path = metric_path(CCMKIT_SOURCE_DIR, fs.double_integrator_metric, "double_integrator.json");
-    const auto metric = load_metric<Sys, 1>(path);
-    const ccm::GeodesicSettings geodesic;
-    auto s = base_settings<Model>(fs, z, 5.0, 0.5, 5.0);
-    s.alpha = 2000.0;
-    const double speed_max = 6.0, r_min = 1.0;
-    s.lemma3.lipschitz_running = cost.robust_lipschitz_bound(speed_max, r_min);
-    s.lemma3.lipschitz_terminal = cost.terminal_weight * s.lemma3.lipschitz_running;
-    // Metric form, analytic: the robust circle cost's gradient bound splits into the position block
-    // G_p = w_track + w_wall + 2 w_speed dv v_max / r_min and the velocity block G_v = 2 w_speed dv
-    // (dv = v_max + |v_target|; G_p + G_v = robust_lipschitz_bound), and for the constant W
-    // L^W <= sqrt(lambda_max(W_pp)) G_p + sqrt(lambda_max(W_vv)) G_v (metric_lipschitz_from_blocks).
-    const double dv = speed_max + std::abs(cost.target_speed);
-    const double w_wall = cost.crash_weight / (cost.half_width - cost.soft_fraction * cost.half_width);
-    const double Gv = 2 * cost.speed_weight * dv, Gp = cost.track_weight + w_wall + 2 * cost.speed_weight * dv * speed_max / r_min;
-    if (!metric.is_constant()) throw std::invalid_argument("free_energy_bound: the double-integrator metric " + path + " is not constant");
-    const double Lw = rmppi::metric_lipschitz_from_blocks<double, 4>(metric.W(Model::State::Zero().eval()), {{0, 2, Gp}, {2, 2, Gv}});
-    lipschitz_notes.push_back("Double integrator: L_q = " + format_number(s.lemma3.lipschitz_running, 5) +
-                              " (analytic bound of the robust circle cost on |v| <= 6, r >= 1; L_phi = terminal_weight L_q); "
-                              "L_q^W = " + format_number(Lw, 5) + " (analytic: position block " + format_number(Gp, 5) +
-                              ", velocity block " + format_number(Gv, 4) + ", weighted by sqrt(lambda_max) of the blocks of the "
-                              "committed constant W).");
-    auto sc = s;
-    const auto ci = set_ccm_lemma3(sc, metric, model.dt);
-    auto si = s;
-    si.lemma3.gamma = 0;
-    di_system.emplace(DoubleIntegratorSystem{"double_integrator",
-                                    model,
-                                    cost,
-                                    unsaturated_ccm_feedback<Sys, 1>(metric, geodesic),
-                                    path,
-                                    geodesic,
-                                    double_integrator_ilqg(model),
-                                    sc,
-                                    si,
-                                    Model::State(2.0, 0.0, 0.0, 2.0),
-                                    circle_initial_sequence(z.horizon, model.dt),
-                                    fs.noise_ratio_double_integrator,
-                                    Lw,
-                                    cost.terminal_weight * Lw});
-    gamma_sources[2] = "gamma = exp(-lambda dt) = " + format_number(ci.gamma, 5) + " (committed constant metric, lambda " +
-                       format_number(double(metric.lambda), 3) + "); Euclidean c = sqrt(w_upper/w_lower) = " +
-                       format_number(ci.tracking_constant, 3) + ", metric c = 1";
-    gamma_sources[3] = gamma_sources[1];
-  }
-
-  // The campaign: seed index i runs the four cases with the seed value fs.seed + i (the controller's
-  // noise and the plant's); its record depends on the index alone.
-  std::ostringstream fp;
-  fp << "free_energy_bound v2 seed " << fs.seed << " steps " << fs.steps << " backend " << backend.name() << " "
-     << (backend.gpu ? backend.device : "host " + fs.executor) << " sizes " << z.samples << " " << z.horizon << " "
-     << z.candidate_samples << " noise " << campaign::exact(fs.noise_ratio_manchester) << " "
-     << campaign::exact(fs.noise_ratio_double_integrator) << " metrics " << file_hash(m3_system->metric_file) << " "
-     << file_hash(di_system->metric_file);
+  Spec spec = resolve_spec(fs);
+  std::cout << "ccmkit_free_energy_bound: back end " << backend_note(spec) << "; chosen by " << spec.backend_reason << "\n";
+  const Manchester3System m3 = build_m3_system(spec);
+  const DoubleIntegratorSystem di = build_di_system(spec);
+  std::cout << "ccmkit_free_energy_bound: " << spec.z.samples << " samples x " << spec.z.horizon << " steps, RMPPI "
+            << spec.candidates << " x " << spec.z.candidate_samples << ", " << spec.steps << " closed-loop steps per case\n";
   campaign::CampaignSettings camp;
-  camp.seeds = {fs.first_seed, fs.first_seed + fs.seeds};
-  camp.threads = 1;  // the controllers use fs.threads
+  camp.seeds = {spec.first_seed, spec.first_seed + spec.seeds};
+  camp.threads = 1;  // the controllers use spec.threads
   camp.control = fs.run;
-  const auto seed_value = [&](long long index) { return fs.seed + static_cast<unsigned>(index); };
-  const auto result = campaign::run_campaign(camp, out / "campaign", "free_energy_bound", fp.str(), [&](long long index) {
-    const unsigned seed = seed_value(index);
-    std::string text;
-    const auto run_both = [&](auto sys) {
-      sys.ccm_settings.seed = sys.ilqg_settings.seed = seed;
-      for (bool use_ccm : {true, false}) encode_case(run_on(backend, fs.executor, sys, use_ccm, fs.steps, seed), text);
-    };
-    run_both(*m3_system);
-    run_both(*di_system);
-    return text;
-  });
+  const auto result = campaign::run_campaign(camp, out / "campaign", kProgram, fingerprint(spec),
+                                             [&](long long index) { return run_seed_record(spec, m3, di, index); });
   if (!result.writes_outputs) {
     ProgramSummary part;
-    part.name = "free_energy_bound";
+    part.name = kProgram;
     part.report = out / "campaign";
     part.headlines.push_back("free_energy_bound: " + std::to_string(result.computed) + " seed(s) run, " +
                              std::to_string(result.reused) + " from records; records in " + (out / "campaign").string());
@@ -436,154 +725,24 @@ ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& fs, const st
   }
   std::cout << "ccmkit_free_energy_bound: " << result.records.size() << " seed(s) (" << result.computed << " run here, "
             << result.reused << " from records)\n";
-  std::vector<std::vector<CaseResult>> cases(4);
-  for (const auto& rec : result.records) {
-    auto four = decode_cases(rec.text, {m3_system->name, di_system->name}, rec.seed);
-    for (std::size_t i = 0; i < 4; ++i) cases[i].push_back(std::move(four[i]));
-  }
-  for (std::size_t i = 0; i < 4; ++i) cases[i].front().gamma_source = gamma_sources[i];
+  std::filesystem::create_directories(out);
+  campaign::write_output(out / "spec.txt", spec::text_of(spec, [](const Spec& s, auto& w) { visit_fields(s, w); }));
+  return render_outputs(spec, result.records, out);
+}
 
-  report.paragraph("Back end: " + backend_note + "; chosen by " + backend.reason +
-                   ". The plant and its noise are simulated in double on the host; every form of the bound is evaluated "
-                   "on the host by the same library functions (rmppi/lemma3.hpp, lemma3_metric.hpp) for either back end.");
-  report.paragraph("RMPPI (" + std::to_string(z.samples) + " rollouts x " + std::to_string(z.horizon) + " steps, 9 candidates x " +
-                   std::to_string(z.candidate_samples) + " samples, " + std::to_string(fs.steps) + " closed-loop steps, " +
-                   std::to_string(fs.seeds) + " seed(s) " + std::to_string(seed_value(fs.first_seed)) + ".." +
-                   std::to_string(seed_value(fs.first_seed + fs.seeds - 1)) +
-                   " per case) with CCM and with iLQG tracking feedback. The plant's control noise has " +
-                   format_number(fs.noise_ratio_manchester, 3) + " (Manchester-3) and " +
-                   format_number(fs.noise_ratio_double_integrator, 3) +
-                   " (double integrator) times the variance RMPPI assumes. Manchester-3 regulates from (2, -1.5, 1.5) to the "
-                   "origin (dt 0.05 s, RK4, alpha 200); the double integrator runs the circle task with the robust cost (dt 0.02 "
-                   "s, alpha 2000). docs/lemma3.md derives the forms.");
-  report.heading("The forms of the bound");
-  report.paragraph(
-      "Every form bounds F_MC(x_{t+1}) - F_MC(x_t) by (alpha - F_MC(x*_t)) + 2 E_M^V + c (L_phi gamma^T + L_q sum_{t=1}^{T} "
-      "gamma^t) (D_F + D_t) + G_LR (the statement; 'as proved' has alpha - F_MC(x_t) in place of alpha - F_MC(x*_t)). "
-      "D_t = dist(x_{t+1}, F(x_t, u_t)) is the plant's disturbance, measured (the statement drops it, the proof needs it). "
-      "G_LR is the likelihood-ratio gap of step t + 1, measured: the real rollouts carry the control cost of the mean u + k, "
-      "the nominal ones that of u, and no Lipschitz term bounds the difference. E_M^V is the larger of the " +
-      format_number(100 * bound::kMcErrorLevel, 3) + "% bootstrap quantile (" + std::to_string(bound::kMcErrorResamples) +
-      " resamples) of the deviations of the three estimates the derivation compares at step t + 1 (F_MC(x_{t+1}), "
-      "F_MC(x*_{t+1}) and the chosen candidate's estimate) and the delta method's 3 lambda sqrt(1/ESS - 1/N); its measured "
-      "coverage is 98% at a large ESS and about 94% and 87% at ESS 12 and 1.4 (docs/lemma3.md); the delta-method estimate "
-      "alone is kept for comparison. CCM Euclidean: norms, gamma = exp(-lambda dt), c = sqrt(w_upper/w_lower), Euclidean L. CCM metric: "
-      "distances are geodesic distances (the solver's curve energy, capped by ||.||/sqrt(w_lower)), gamma = exp(-lambda dt), "
-      "c = 1, L^W in the metric. iLQG empirical (no guarantee): gamma from the AIS rollouts each step, c = 1. iLQG sampled "
-      "(no guarantee): gamma = the largest ||A_t(x) + B_t(x) K_t||_2 over the gains and trajectory the step's rollouts used, "
-      "at x*_t, x*_t +- e and 4 states per step in a ball whose radius grows with the rate found (a sampled lower estimate of "
-      "the worst case, may exceed 1). The CCM rate exp(-lambda dt) is the continuous-time certificate's; the sampled, "
-      "integrated and clamped loop only approximates it (docs/lemma3.md measures the discrete-time rate).");
-  report.paragraph(
-      "Premises (docs/lemma3.md): the derivation needs the chosen nominal state's estimate below alpha (Algorithm 3 did not "
-      "fall back to the least free energy) and Step 5's ordering dist(x_{t+1}, x*_{t+1}) <= dist(x_{t+1}, x*_t), which the "
-      "Euclidean candidate choice gives whenever x*_t's candidate passes but which is not implied in the metric. 'Applicable' "
-      "steps are those where both held; there the proof's form is a theorem up to the contraction assumption.");
-  for (const auto& n : lipschitz_notes) report.paragraph(n);
-
-  std::vector<std::vector<std::string>> rows, prows;
-  CsvTable summary({"case", "form", "steps", "fraction_held", "held_lo", "held_hi", "fraction_held_proof", "held_proof_lo",
-                    "held_proof_hi", "applicable_steps", "fraction_held_applicable", "fraction_held_proof_applicable",
-                    "held_proof_applicable_lo", "held_proof_applicable_hi", "fraction_held_without_gap", "median_ratio",
-                    "median_lo", "median_hi", "p90_ratio", "positive_steps", "fraction_held_delta_error", "held_min_seed",
-                    "held_max_seed", "gamma_median"});
-  bool finite = true;
-  std::vector<FormSummary> sums;
-  const auto wilson_text = [](long long k, long long n) {
-    if (n == 0) return std::string("- (no step)");
-    const Interval ci = wilson_interval(k, n);
-    return pct(double(k) / double(n)) + " [" + pct(ci.lo) + ", " + pct(ci.hi) + "]";
-  };
-  for (std::size_t i = 0; i < cases.size(); ++i) {
-    for (const auto& c : cases[i]) finite = finite && c.finite;
-    write_case(cases[i].front(), out, report);
-    for (std::size_t f = 0; f < 2; ++f) {
-      const FormSummary fsum = summarize(cases[i], f);
-      sums.push_back(fsum);
-      const auto frac = [&](long long k) { return double(k) / double(fsum.steps); };
-      const auto afrac = [&](long long k) { return fsum.applicable > 0 ? double(k) / double(fsum.applicable) : std::nan(""); };
-      summary.add_row({double(i), double(f), double(fsum.steps), frac(fsum.held), fsum.held_ci.lo, fsum.held_ci.hi,
-                       frac(fsum.held_proof), fsum.held_proof_ci.lo, fsum.held_proof_ci.hi, double(fsum.applicable),
-                       afrac(fsum.held_applicable), afrac(fsum.held_proof_applicable), fsum.held_proof_applicable_ci.lo,
-                       fsum.held_proof_applicable_ci.hi, frac(fsum.held_without_gap), fsum.median_ratio, fsum.median_ci.lo,
-                       fsum.median_ci.hi, fsum.p90_ratio, double(fsum.positive), frac(fsum.held_delta), fsum.held_min,
-                       fsum.held_max, fsum.gamma_median});
-      const std::string form = fsum.form + (fsum.form.rfind("iLQG", 0) == 0 ? " (no guarantee)" : "");
-      rows.push_back({fsum.case_name, form, wilson_text(fsum.held, fsum.steps), wilson_text(fsum.held_proof, fsum.steps),
-                      format_number(fsum.median_ratio, 3) + " [" + format_number(fsum.median_ci.lo, 3) + ", " +
-                          format_number(fsum.median_ci.hi, 3) + "]",
-                      format_number(fsum.p90_ratio, 3), std::to_string(fsum.positive) + " / " + std::to_string(fsum.steps),
-                      pct(frac(fsum.held_delta)), pct(frac(fsum.held_without_gap)),
-                      pct(fsum.held_min) + " .. " + pct(fsum.held_max), format_number(fsum.gamma_median, 4)});
-      prows.push_back({fsum.case_name, form, std::to_string(fsum.applicable) + " / " + std::to_string(fsum.steps),
-                       wilson_text(fsum.held_applicable, fsum.applicable), wilson_text(fsum.held_proof_applicable, fsum.applicable)});
-    }
-  }
-  summary.write(out / "summary.csv");
-  report.heading("Summary");
-  report.table({"case", "form", "held, statement [Wilson 95%]", "held, as proved [Wilson 95%]",
-                "median bound / growth (growth > 0) [bootstrap 95%]", "90th percentile", "steps with growth > 0",
-                "held with the delta-method E_M^V", "held without G_LR", "held, range over seeds", "median gamma"},
-               rows);
-  report.heading("Where the derivation's premises held");
-  report.table({"case", "form", "applicable steps", "held there, statement", "held there, as proved"}, prows);
-  report.paragraph("Intervals: the held fractions' Wilson intervals treat the pooled steps of all seeds as independent "
-                   "trials (steps of one run are correlated, so they are optimistic; the range over seeds is beside them); the "
-                   "median's interval is a percentile bootstrap that resamples whole seeds (1000 resamples; with one seed, the "
-                   "steps). A tighter bound has a smaller ratio bound / growth. The iLQG forms carry no guarantee.");
-  {
-    std::vector<std::vector<std::string>> erows;
-    for (const auto& runs : cases) {
-      std::vector<double> ess, ed, eb, gap, pc, pn, dist;
-      for (const auto& c : runs) {
-        ess.insert(ess.end(), c.effective_samples.begin(), c.effective_samples.end());
-        ed.insert(ed.end(), c.mc_error_delta.begin(), c.mc_error_delta.end());
-        eb.insert(eb.end(), c.mc_error_bootstrap.begin(), c.mc_error_bootstrap.end());
-        gap.insert(gap.end(), c.likelihood_ratio_gap.begin(), c.likelihood_ratio_gap.end());
-        pc.insert(pc.end(), c.premise_candidate.begin(), c.premise_candidate.end());
-        pn.insert(pn.end(), c.premise_nominal.begin(), c.premise_nominal.end());
-        dist.insert(dist.end(), c.disturbance.begin(), c.disturbance.end());
-      }
-      const auto mean = [](const std::vector<double>& v) {
-        double m = 0;
-        for (double x : v) m += x / double(v.size());
-        return m;
-      };
-      erows.push_back({runs.front().name, format_number(quantile_of(ess, 0.5), 3), format_number(quantile_of(ed, 0.5), 3),
-                       format_number(quantile_of(eb, 0.5), 3), format_number(quantile_of(eb, 0.9), 3),
-                       format_number(quantile_of(gap, 0.5), 3), format_number(quantile_of(gap, 0.9), 3),
-                       format_number(quantile_of(dist, 0.5), 3), pct(mean(pc)), pct(mean(pn))});
-    }
-    report.heading("Measured terms: E_M^V, G_LR, D_t and the premises");
-    report.table({"case", "median ESS", "median E_M^V, delta", "median E_M^V used", "p90 E_M^V used",
-                  "median G_LR", "p90 G_LR", "median D_t (Euclidean)", "candidate passed alpha", "F_MC(x*_{t+1}) < alpha"},
-                 erows);
-  }
-  report.paragraph("The lemma as stated has alpha - F_MC(x*_t). Its proof bounds F_MC(x_{t+1}) itself by alpha + 2 E_M^V + "
-                   "the growth term + G_LR and then subtracts the real state's estimate F_MC(x_t); that form is in the column "
-                   "'as proved'. The two differ by F_MC(x_t) - F_MC(x*_t), so the statement is not implied by the proof where "
-                   "F_MC(x*_t) > F_MC(x_t).");
-  campaign::write_output(out / "report.md", report.text());
-  ProgramSummary sum;
-  sum.name = "free_energy_bound";
-  sum.report = out / "report.md";
-  sum.ok = finite;
-  const auto med = [&](std::size_t k) { return format_number(sums[k].median_ratio, 3); };
-  const auto held = [&](std::size_t k) { return pct(double(sums[k].held) / double(sums[k].steps)); };
-  const auto held_proof = [&](std::size_t k) { return pct(double(sums[k].held_proof) / double(sums[k].steps)); };
-  sum.headlines = {"median bound/growth, Manchester-3: CCM Euclidean " + med(0) + ", CCM metric " + med(1) + ", iLQG empirical " +
-                       med(2) + ", iLQG sampled " + med(3),
-                   "median bound/growth, double integrator: CCM Euclidean " + med(4) + ", CCM metric " + med(5) +
-                       ", iLQG empirical " + med(6) + ", iLQG sampled " + med(7),
-                   "bound held, statement (same order): " + held(0) + " / " + held(1) + " / " + held(2) + " / " + held(3) + "; " +
-                       held(4) + " / " + held(5) + " / " + held(6) + " / " + held(7) + " of " + std::to_string(sums[0].steps) +
-                       " steps per case",
-                   "bound held, as proved: " + held_proof(0) + " / " + held_proof(1) + " / " + held_proof(2) + " / " +
-                       held_proof(3) + "; " + held_proof(4) + " / " + held_proof(5) + " / " + held_proof(6) + " / " + held_proof(7),
-                   std::string("back end: ") + backend.name() + (backend.gpu ? ", " + backend.device : std::string()) + " (" +
-                       backend.reason + "); " + std::to_string(z.samples) + " samples x " + std::to_string(z.horizon) +
-                       " steps; " + std::to_string(fs.seeds) + " seed(s)"};
-  return sum;
+ProgramSummary render_free_energy_bound_report(const std::filesystem::path& dir) {
+  Spec spec;
+  spec::SpecReader reader = spec::SpecReader::from_file(dir / "spec.txt");
+  visit_fields(spec, reader);
+  reader.finish();
+  std::vector<campaign::Record> records;
+  for (auto& r : campaign::read_records(dir / "campaign", kProgram, fingerprint(spec)))
+    if (r.seed >= spec.first_seed && r.seed < spec.first_seed + spec.seeds) records.push_back(std::move(r));
+  if (static_cast<long long>(records.size()) != spec.seeds)
+    throw std::runtime_error("free_energy_bound: " + (dir / "campaign").string() + " holds " + std::to_string(records.size()) +
+                             " records of this specification; expected " + std::to_string(spec.seeds) +
+                             " (an unfinished campaign: run it with --resume or --merge)");
+  return render_outputs(spec, records, dir);
 }
 
 }  // namespace ccmkit::notebooks

@@ -92,6 +92,12 @@ bool free_energy_bound_gpu_available(std::string* why = nullptr);
 /// process's seeds (records in <out>/campaign) and, in the process that merges (rank 0, a --merge,
 /// a plain run), writes CSV, PNG and report.md (which names the back end, why it was chosen, and
 /// the sizes). A --shard part or another rank returns a summary whose report is <out>/campaign.
+/// The outputs also include spec.txt (the resolved specification) and terms.csv (the measured terms).
 ProgramSummary run_free_energy_bound(const FreeEnergyBoundSettings& settings, const std::filesystem::path& out_dir);
+
+/// --report-only: re-renders the outputs of the finished (or merged) campaign in `dir` from
+/// dir/spec.txt and the records in dir/campaign, running nothing (no metric file or device needed).
+/// std::runtime_error naming the file when spec.txt is missing or malformed, or a seed has no record.
+ProgramSummary render_free_energy_bound_report(const std::filesystem::path& dir);
 
 }  // namespace ccmkit::notebooks

@@ -52,7 +52,9 @@ int main(int argc, char** argv) {
   try {
     campaign_options.apply(s.seeds, s.first_seed, s.run);
     s.run.comm = &run->communicator();
-    const auto summary = ccmkit::notebooks::run_free_energy_bound(s, out);
+    const auto summary = campaign_options.report_only().empty()
+                             ? ccmkit::notebooks::run_free_energy_bound(s, out)
+                             : ccmkit::notebooks::render_free_energy_bound_report(campaign_options.report_only());
     for (const auto& line : summary.headlines) std::cout << line << "\n";
     if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
