@@ -33,7 +33,15 @@ struct ContractionValidationSettings {
   campaign::RunControl run;
 };
 
+/// Validates the settings (std::invalid_argument naming the bad value), runs the trials as a campaign
+/// (records in <out>/campaign) and, in the process that writes the outputs, writes CSV, PNG,
+/// report.md and spec.txt (the resolved specification).
 ProgramSummary run_contraction_validation(const ContractionValidationSettings& settings,
                                           const std::filesystem::path& out_dir);
+
+/// --report-only: re-renders the outputs of the finished (or merged) campaign in `dir` from
+/// dir/spec.txt and the records in dir/campaign, running nothing (no metric file needed).
+/// std::runtime_error naming the file when spec.txt is missing or malformed, or a trial has no record.
+ProgramSummary render_contraction_validation_report(const std::filesystem::path& dir);
 
 }  // namespace ccmkit::notebooks

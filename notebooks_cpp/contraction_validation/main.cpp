@@ -35,7 +35,9 @@ int main(int argc, char** argv) {
   try {
     campaign_options.apply(s.trials, s.first_trial, s.run);
     s.run.comm = &run->communicator();
-    const auto summary = ccmkit::notebooks::run_contraction_validation(s, out);
+    const auto summary = campaign_options.report_only().empty()
+                             ? ccmkit::notebooks::run_contraction_validation(s, out)
+                             : ccmkit::notebooks::render_contraction_validation_report(campaign_options.report_only());
     for (const auto& line : summary.headlines) std::cout << line << "\n";
     if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
