@@ -6,7 +6,8 @@
 #   campaign_test.sh resume <program> <workdir> -- <program args>
 #     a run killed with SIGKILL after some seeds were recorded, plus a truncated line appended to its
 #     record file (a write in flight), then --resume: the same outputs as an uninterrupted run; and
-#     --shard 0/2 + 1/2 + --merge: the same outputs again.
+#     --shard 0/2 + 1/2 + --merge: the same outputs again; and --report-only on the finished run: the
+#     same outputs re-rendered from its spec.txt and records.
 set -u
 mode=$1 program=$2 work=$3
 shift 3
@@ -55,6 +56,11 @@ fi
 
 # resume: kill -9 once at least 3 seeds are recorded.
 total=$(records one)
+# --report-only re-renders the finished campaign from spec.txt and its records alone: the same bytes.
+mkdir -p rendered && cp one/*.csv one/report.md rendered/ || fail "no outputs to copy"
+"$program" --report-only one > report_only.log 2>&1 || { cat report_only.log; fail "--report-only failed"; }
+same_outputs rendered one
+echo "PASS: --report-only re-renders the same bytes"
 "$program" "${args[@]}" -q --out killed > killed.log 2>&1 &
 pid=$!
 for _ in $(seq 1 600); do

@@ -3,6 +3,7 @@
 // every CSV cell is a finite number, the report exists, each plot script has its PNG.
 #include <catch2/catch.hpp>
 
+#include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <filesystem>
@@ -23,7 +24,9 @@ inline fs::path fresh_dir(const std::string& name) {
   return p;
 }
 
-// Every cell after the header row parses as a finite number; returns the number of data rows.
+// Every cell after the header row is a finite number or a text label (the typed tables' text
+// columns: a cell that does not start like a number; "nan" and "inf" are numbers here, and fail);
+// returns the number of data rows.
 inline int check_csv_finite(const fs::path& file) {
   std::ifstream in(file);
   REQUIRE(in.good());
@@ -35,6 +38,9 @@ inline int check_csv_finite(const fs::path& file) {
     std::string cell;
     while (std::getline(ss, cell, ',')) {
       INFO(file.string() << ": '" << cell << "' in row " << rows);
+      REQUIRE(!cell.empty());
+      const bool text = std::isalpha(static_cast<unsigned char>(cell[0])) && cell != "nan" && cell != "inf";
+      if (text) continue;
       const double v = std::stod(cell);
       CHECK(std::isfinite(v));
     }

@@ -3,13 +3,18 @@
 #include <atomic>
 #include <catch2/catch.hpp>
 #include <cmath>
+#include <cstdlib>
 #include <filesystem>
 #include <fstream>
 #include <random>
+#include <optional>
 #include <set>
 #include <string>
+#include <vector>
 
 #include "campaign.hpp"
+#include "report.hpp"
+#include "spec_file.hpp"
 #include "statistics.hpp"
 
 namespace fs = std::filesystem;
@@ -236,4 +241,76 @@ TEST_CASE("run_campaign records every seed, resumes, ignores a truncated last li
                     Catch::Matchers::Contains("seed 7 broke"));
   fs::remove_all(dir);
   fs::remove_all(sdir);
+}
+
+TEST_CASE("ResultsTable: typed columns, checked rows, exact reals, quoted text", "[campaign]") {
+  using T = ResultsTable::Type;
+  ResultsTable t({{"name", T::kText}, {"count", T::kInteger}, {"value", T::kReal}});
+  t.add_row({std::string("a"), 3LL, 0.1});
+  t.add_row({std::string("b, \"quoted\""), -2LL, 1.0 / 3.0});
+  CHECK_THROWS_WITH(t.add_row({std::string("c"), 1.5, 0.0}), Catch::Contains("'count'"));
+  CHECK_THROWS_WITH(t.add_row({std::string("c"), 1LL}), Catch::Contains("got 2 values, expected 3"));
+  CHECK(t.rows() == 2);
+  CHECK(t.integer(0, "count") == 3);
+  CHECK(t.text(1, "name") == "b, \"quoted\"");
+  CHECK_THROWS_WITH(t.real(0, "count"), Catch::Contains("another type"));
+  CHECK_THROWS_WITH(t.real(0, "missing"), Catch::Contains("no column 'missing'"));
+  // %.17g gives the same double back; the text with a comma and quotes is quoted, quotes doubled.
+  CHECK(t.csv() == "name,count,value\na,3,0.10000000000000001\n\"b, \"\"quoted\"\"\",-2,0.33333333333333331\n");
+  CHECK(std::strtod("0.33333333333333331", nullptr) == 1.0 / 3.0);
+}
+
+namespace {
+struct ToySpec {
+  int n = 0;
+  unsigned seed = 0;
+  long long first = 0;
+  bool flag = false;
+  double x = 0;
+  std::string name;
+  std::vector<double> v;
+  std::vector<std::string> names;
+  std::optional<int> maybe;
+};
+template <class S, class V>
+void visit_toy(S& s, V&& v) {
+  v("n", s.n), v("seed", s.seed), v("first", s.first), v("flag", s.flag), v("x", s.x), v("name", s.name), v("v", s.v);
+  v("names", s.names), v("maybe", s.maybe);
+}
+}  // namespace
+
+TEST_CASE("spec files: every field written and read back exactly; missing, unknown and bad keys named", "[campaign]") {
+  ToySpec a{-3, 4000000000u, -7, true, 0.1 + 0.2, "with spaces", {1.0 / 3.0, -0.0, 1e300}, {"a b", "", "c"}, 5};
+  const std::string text = spec::text_of(a, [](const ToySpec& s, auto& w) { visit_toy(s, w); });
+  ToySpec b;
+  spec::SpecReader r(text, "toy");
+  visit_toy(b, r);
+  r.finish();
+  CHECK(b.n == a.n);
+  CHECK(b.seed == a.seed);
+  CHECK(b.first == a.first);
+  CHECK(b.flag);
+  CHECK(b.x == a.x);  // exact
+  CHECK(b.name == a.name);
+  CHECK(b.v == a.v);
+  CHECK(std::signbit(b.v[1]));
+  CHECK(b.names == a.names);
+  CHECK(b.maybe == 5);
+  a.maybe.reset();
+  ToySpec c;
+  spec::SpecReader r2(spec::text_of(a, [](const ToySpec& s, auto& w) { visit_toy(s, w); }), "toy");
+  visit_toy(c, r2);
+  CHECK(!c.maybe);
+  // A missing key, a key the spec does not know, a value that does not parse.
+  ToySpec d;
+  spec::SpecReader missing("n 1\n", "toy.txt");
+  CHECK_THROWS_WITH(visit_toy(d, missing), Catch::Contains("toy.txt: key 'seed': no such key"));
+  spec::SpecReader extra(text + "other 1\n", "toy.txt");
+  visit_toy(d, extra);
+  CHECK_THROWS_WITH(extra.finish(), Catch::Contains("key 'other': a key this program does not know"));
+  std::string bad = text;
+  bad.replace(bad.find("x "), bad.find('\n', bad.find("x ")) - bad.find("x "), "x 1.5abc");
+  spec::SpecReader bad_reader(bad, "toy.txt");
+  CHECK_THROWS_WITH(visit_toy(d, bad_reader), Catch::Contains("key 'x': '1.5abc' is not a number"));
+  CHECK_THROWS_WITH(spec::SpecReader::from_file("/nonexistent/spec.txt"), Catch::Contains("/nonexistent/spec.txt"));
 }

@@ -34,7 +34,7 @@ TEST_CASE("free_energy_bound runs on the GPU and writes finite outputs", "[noteb
   s.candidate_samples = 16;
   const auto dir = fresh_dir("free_energy_gpu");
   const auto summary = run_free_energy_bound(s, dir);
-  check_outputs(dir, summary, 5, gnuplot_available());  // 4 cases + summary
+  check_outputs(dir, summary, 6, gnuplot_available());  // 4 cases, summary, terms
   for (const char* f : {"manchester3_ccm.csv", "manchester3_ilqg.csv", "double_integrator_ccm.csv", "double_integrator_ilqg.csv"})
     CHECK(check_csv_finite(dir / f) == s.steps);
   CHECK(check_csv_finite(dir / "summary.csv") == 4);

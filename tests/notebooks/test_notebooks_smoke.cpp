@@ -103,7 +103,7 @@ TEST_CASE("free_energy_bound runs small and writes finite outputs", "[notebooks]
   s.seeds = 2;  // the pooled summary and its intervals
   const auto dir = fresh_dir("free_energy");
   const auto summary = run_free_energy_bound(s, dir);
-  check_outputs(dir, summary, 5);  // 4 cases + summary
+  check_outputs(dir, summary, 6);  // 4 cases, summary, terms
   const std::string report = ccmkit::notebooks::test::read_text(summary.report);
   for (const char* form : {"CCM Euclidean", "CCM metric", "iLQG empirical", "iLQG sampled", "Wilson", "applicable steps", "G_LR"})
     CHECK(report.find(form) != std::string::npos);
