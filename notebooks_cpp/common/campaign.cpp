@@ -289,9 +289,9 @@ std::vector<Record> read_records(const std::filesystem::path& dir, const std::st
   return out;
 }
 
-CampaignResult run_campaign(const CampaignSettings& cs, const std::filesystem::path& dir, const std::string& program,
-                            const std::string& fingerprint, const std::function<std::string(long long seed)>& work) {
-  const Communicator& comm = cs.control.comm ? *cs.control.comm : single_process();
+namespace {
+
+void check_campaign(const CampaignSettings& cs, const Communicator& comm, const std::string& program) {
   if (cs.seeds.begin < 0 || cs.seeds.size() < 1)
     throw std::invalid_argument(program + ": seed range [" + std::to_string(cs.seeds.begin) + ", " +
                                 std::to_string(cs.seeds.end) + "); expected at least one seed >= 0");
@@ -300,57 +300,39 @@ CampaignResult run_campaign(const CampaignSettings& cs, const std::filesystem::p
   if (cs.control.shard && comm.size() > 1)
     throw std::invalid_argument(program + ": --shard under mpirun (" + std::to_string(comm.size()) +
                                 " ranks); expected either --shard (job arrays) or mpirun");
+}
+
+// --merge: the records of every seed of the range from the record files (an error naming the first missing seed).
+CampaignResult merge_records(const CampaignSettings& cs, const std::filesystem::path& dir, const std::string& program,
+                             const std::string& fingerprint) {
   CampaignResult result;
-
-  if (cs.control.merge) {
-    if (comm.rank() != 0) return result;
-    auto all = read_records(dir, program, fingerprint);
-    std::vector<long long> missing;
-    for (long long s = cs.seeds.begin; s < cs.seeds.end; ++s) {
-      const bool found = std::binary_search(all.begin(), all.end(), Record{s, {}},
-                                            [](const Record& a, const Record& b) { return a.seed < b.seed; });
-      if (!found) missing.push_back(s);
-    }
-    if (!missing.empty())
-      throw std::runtime_error(program + ": merge of '" + dir.string() + "': " + std::to_string(missing.size()) +
-                               " seed(s) of [" + std::to_string(cs.seeds.begin) + ", " + std::to_string(cs.seeds.end) +
-                               ") have no record, the first " + std::to_string(missing.front()) +
-                               " (a shard not run or not finished: run it, with --resume)");
-    for (auto& r : all)
-      if (cs.seeds.contains(r.seed)) result.records.push_back(std::move(r));
-    result.reused = static_cast<long long>(result.records.size());
-    result.writes_outputs = true;
-    return result;
+  auto all = read_records(dir, program, fingerprint);
+  std::vector<long long> missing;
+  for (long long s = cs.seeds.begin; s < cs.seeds.end; ++s) {
+    const bool found = std::binary_search(all.begin(), all.end(), Record{s, {}},
+                                          [](const Record& a, const Record& b) { return a.seed < b.seed; });
+    if (!found) missing.push_back(s);
   }
+  if (!missing.empty())
+    throw std::runtime_error(program + ": merge of '" + dir.string() + "': " + std::to_string(missing.size()) +
+                             " seed(s) of [" + std::to_string(cs.seeds.begin) + ", " + std::to_string(cs.seeds.end) +
+                             ") have no record, the first " + std::to_string(missing.front()) +
+                             " (a shard not run or not finished: run it, with --resume)");
+  for (auto& r : all)
+    if (cs.seeds.contains(r.seed)) result.records.push_back(std::move(r));
+  result.reused = static_cast<long long>(result.records.size());
+  result.writes_outputs = true;
+  return result;
+}
 
-  const int part = cs.control.shard ? cs.control.shard->index : comm.rank();
-  const int parts = cs.control.shard ? cs.control.shard->count : comm.size();
-  const std::string name = (cs.control.shard ? "shard" : "rank") + std::to_string(part) + "-of-" + std::to_string(parts) + kExtension;
-  if (comm.rank() == 0) {
-    std::filesystem::create_directories(dir);
-    if (!cs.control.resume && !cs.control.shard)  // a fresh run starts over: earlier record files would be merged otherwise
-      for (const auto& e : std::filesystem::directory_iterator(dir))
-        if (e.is_regular_file() && e.path().extension() == kExtension) std::filesystem::remove(e.path());
-  }
-  comm.barrier();
-  RecordFile file(dir / name, cs.control.resume, header_of(program, fingerprint));
-  std::map<long long, std::string> mine;  // this part's records, reused and computed
-  const std::vector<long long> seeds = seeds_of_part(cs.seeds, part, parts);
-  if (cs.control.resume) {
-    for (auto& r : read_records(dir, program, fingerprint))
-      if (cs.seeds.contains(r.seed) && (r.seed - cs.seeds.begin) % parts == part) mine.emplace(r.seed, std::move(r.text));
-  }
-  std::vector<long long> todo;
-  for (long long s : seeds)
-    if (!mine.count(s)) todo.push_back(s);
-  result.reused = static_cast<long long>(mine.size());
-
-  const std::string who = program + (parts > 1 ? (cs.control.shard ? " shard " : " rank ") + std::to_string(part) + "/" + std::to_string(parts) : "");
-  Progress progress(!cs.control.quiet && (cs.control.shard || comm.rank() == 0), who, static_cast<long long>(todo.size()), result.reused);
+// Runs `todo` on `threads` threads, appending each record to `file` and adding it to `mine`; an
+// exception from `work` stops the other threads and is rethrown here.
+void run_seeds(const std::vector<long long>& todo, int threads, const std::function<std::string(long long seed)>& work,
+               RecordFile& file, std::map<long long, std::string>& mine, Progress& progress) {
   std::mutex results_mutex;
   std::atomic<std::size_t> next{0};
   std::atomic<bool> stop{false};
-  const int threads = std::max(1, std::min<int>(cs.threads, static_cast<int>(todo.size())));
+  threads = std::max(1, std::min<int>(threads, static_cast<int>(todo.size())));
   std::vector<std::exception_ptr> errors(static_cast<std::size_t>(threads));
   std::vector<std::thread> pool;
   for (int th = 0; th < threads; ++th)
@@ -375,16 +357,10 @@ CampaignResult run_campaign(const CampaignSettings& cs, const std::filesystem::p
   for (auto& t : pool) t.join();
   for (const auto& e : errors)
     if (e) std::rethrow_exception(e);
-  result.computed = static_cast<long long>(todo.size());
+}
 
-  std::vector<Record> own;
-  for (auto& [seed, text] : mine) own.push_back({seed, text});
-  if (cs.control.shard) {
-    result.records = std::move(own);
-    return result;
-  }
-  const auto gathered = comm.gather_to_root(serialize(own));
-  if (comm.rank() != 0) return result;
+// Rank 0: every rank's records (serialize()d blocks) in seed order; a seed of the range no rank ran is a logic error.
+std::vector<Record> combine_blocks(const std::vector<std::string>& gathered, const SeedRange& seeds, const std::string& program) {
   std::map<long long, std::string> all;
   for (const auto& block : gathered) {
     std::size_t pos = 0;
@@ -396,9 +372,54 @@ CampaignResult run_campaign(const CampaignSettings& cs, const std::filesystem::p
       all.emplace(parse_integer(line.substr(0, tab)), line.substr(tab + 1));
     }
   }
-  for (long long s = cs.seeds.begin; s < cs.seeds.end; ++s)
+  for (long long s = seeds.begin; s < seeds.end; ++s)
     if (!all.count(s)) throw std::logic_error(program + ": seed " + std::to_string(s) + " was not run by any rank");
-  for (auto& [seed, text] : all) result.records.push_back({seed, std::move(text)});
+  std::vector<Record> out;
+  for (auto& [seed, text] : all) out.push_back({seed, std::move(text)});
+  return out;
+}
+
+}  // namespace
+
+CampaignResult run_campaign(const CampaignSettings& cs, const std::filesystem::path& dir, const std::string& program,
+                            const std::string& fingerprint, const std::function<std::string(long long seed)>& work) {
+  const Communicator& comm = cs.control.comm ? *cs.control.comm : single_process();
+  check_campaign(cs, comm, program);
+  if (cs.control.merge) return comm.rank() == 0 ? merge_records(cs, dir, program, fingerprint) : CampaignResult{};
+  CampaignResult result;
+  const int part = cs.control.shard ? cs.control.shard->index : comm.rank();
+  const int parts = cs.control.shard ? cs.control.shard->count : comm.size();
+  const std::string name = (cs.control.shard ? "shard" : "rank") + std::to_string(part) + "-of-" + std::to_string(parts) + kExtension;
+  if (comm.rank() == 0) {
+    std::filesystem::create_directories(dir);
+    if (!cs.control.resume && !cs.control.shard)  // a fresh run starts over: earlier record files would be merged otherwise
+      for (const auto& e : std::filesystem::directory_iterator(dir))
+        if (e.is_regular_file() && e.path().extension() == kExtension) std::filesystem::remove(e.path());
+  }
+  comm.barrier();
+  RecordFile file(dir / name, cs.control.resume, header_of(program, fingerprint));
+  std::map<long long, std::string> mine;  // this part's records, reused and computed
+  if (cs.control.resume) {
+    for (auto& r : read_records(dir, program, fingerprint))
+      if (cs.seeds.contains(r.seed) && (r.seed - cs.seeds.begin) % parts == part) mine.emplace(r.seed, std::move(r.text));
+  }
+  std::vector<long long> todo;
+  for (long long s : seeds_of_part(cs.seeds, part, parts))
+    if (!mine.count(s)) todo.push_back(s);
+  result.reused = static_cast<long long>(mine.size());
+  const std::string who = program + (parts > 1 ? (cs.control.shard ? " shard " : " rank ") + std::to_string(part) + "/" + std::to_string(parts) : "");
+  Progress progress(!cs.control.quiet && (cs.control.shard || comm.rank() == 0), who, static_cast<long long>(todo.size()), result.reused);
+  run_seeds(todo, cs.threads, work, file, mine, progress);
+  result.computed = static_cast<long long>(todo.size());
+  std::vector<Record> own;
+  for (auto& [seed, text] : mine) own.push_back({seed, text});
+  if (cs.control.shard) {
+    result.records = std::move(own);
+    return result;
+  }
+  const auto gathered = comm.gather_to_root(serialize(own));
+  if (comm.rank() != 0) return result;
+  result.records = combine_blocks(gathered, cs.seeds, program);
   result.writes_outputs = true;
   return result;
 }

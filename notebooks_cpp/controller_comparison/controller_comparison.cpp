@@ -75,7 +75,7 @@ struct Spec {
   double di_sigma = 0.5;     // Sigma = di_sigma I
   double di_u_max = 5;       // |u_i| <= di_u_max
   double di_alpha = 2000;    // free-energy threshold: above the task's steady-state free energy (about 300-1500)
-  double di_speed_bound = 6, di_tracking_bound = 1;  // Lemma 3: the robust cost's Lipschitz bound at these
+  double di_speed_bound = 6, di_r_min = 1;  // Lemma 3: the robust cost is Lipschitz on |v| <= speed_bound, r >= r_min
   std::string di_metric_path, di_metric_shown, di_metric_hash;  // resolved
   double di_metric_lambda = 0, di_metric_cond = 0, di_beta = 0, di_radius = 0, di_half_width = 0, di_speed = 0,
          di_ilqg_r = 0;  // resolved
@@ -110,7 +110,7 @@ void visit_fields(S& s, Visit&& v) {
   v("noise_ratio", s.noise_ratio), v("kick_std", s.kick_std), v("harder_noise_ratio", s.harder_noise_ratio);
   v("harder_kick_std", s.harder_kick_std), v("di_dt", s.di_dt), v("di_lambda", s.di_lambda), v("di_sigma", s.di_sigma);
   v("di_u_max", s.di_u_max), v("di_alpha", s.di_alpha), v("di_speed_bound", s.di_speed_bound);
-  v("di_tracking_bound", s.di_tracking_bound), v("di_metric_path", s.di_metric_path), v("di_metric_shown", s.di_metric_shown);
+  v("di_r_min", s.di_r_min), v("di_metric_path", s.di_metric_path), v("di_metric_shown", s.di_metric_shown);
   v("di_metric_hash", s.di_metric_hash), v("di_metric_lambda", s.di_metric_lambda), v("di_metric_cond", s.di_metric_cond);
   v("di_beta", s.di_beta), v("di_radius", s.di_radius), v("di_half_width", s.di_half_width), v("di_speed", s.di_speed);
   v("di_ilqg_r", s.di_ilqg_r), v("candidates", s.candidates), v("di_ilqg_q", s.di_ilqg_q);
@@ -316,7 +316,7 @@ void build_circle(Spec& s, Experiment& ex) {
   auto& s0 = ex.di_s0;
   s0 = sampler_settings<2>(s.z.samples, s.z.horizon, s.z.candidate_samples, s.di_lambda, s.di_sigma, s.di_u_max, 1);
   s0.alpha = s.di_alpha;
-  s0.lemma3.lipschitz_running = cost0.robust_lipschitz_bound(s.di_speed_bound, s.di_tracking_bound);
+  s0.lemma3.lipschitz_running = cost0.robust_lipschitz_bound(s.di_speed_bound, s.di_r_min);
   s0.lemma3.lipschitz_terminal = cost0.terminal_weight * s0.lemma3.lipschitz_running;
   rmppi::validate(s0);
   CircleTask::Model model;
