@@ -157,6 +157,76 @@ double ilqg_sampled_rate(const Model& model, const Controller& ctrl, Ilqg fallba
   }
 }
 
+// Step t's part of the bound, completed at step t + 1.
+template <class State>
+struct PendingStep {
+  double F = 0, F_nom = 0, growth[2] = {0, 0}, d_f[2] = {0, 0}, gamma[2] = {0, 0};
+  State x, x_nom, x_pred;  // x_t, x*_t, F(x_t, u_t)
+};
+
+// Completes the bound on F_MC(x_k) - F_MC(x_{k-1}) at step k > 0: its E_M^V, G_LR and D_t are step
+// k's, the rest step k - 1's (`prev`). `dist(f, a, b)` is form f's distance.
+template <class Settings, class Report, class State, class Dist>
+void complete_bound(const Settings& settings, const Report& rep, const StepSamples& samples, const PendingStep<State>& prev,
+                    const State& x, const State& x_nom, double F, double F_nom, const Dist& dist, std::uint64_t seed, int k,
+                    CaseResult& r) {
+  const auto& l3 = settings.lemma3;
+  const double alpha = settings.alpha;
+  // E_M^V: the larger of the 99% bootstrap error and the delta method's 3 standard errors (each
+  // covers less than its level somewhere, the larger covers at least as often; docs/lemma3.md).
+  const double e_delta = l3.mc_error_sigmas * std::max(double(rep.std_error_real), double(rep.std_error_nominal));
+  const double e_boot = std::max(e_delta, bootstrap_mc_error(samples, settings.lambda, seed * 100003u + unsigned(k)));
+  r.growth.push_back(F - prev.F);
+  r.likelihood_ratio_gap.push_back(samples.likelihood_ratio_gap);
+  r.premise_candidate.push_back(samples.candidate_free_energy <= alpha ? 1.0 : 0.0);
+  r.premise_nominal.push_back(F_nom < alpha ? 1.0 : 0.0);
+  r.disturbance.push_back((x - prev.x_pred).norm());
+  r.effective_samples.push_back(double(rep.effective_samples));
+  r.mc_error_delta.push_back(e_delta);
+  r.mc_error_bootstrap.push_back(e_boot);
+  if (!std::isfinite(samples.likelihood_ratio_gap)) r.finite = false;
+  for (int f = 0; f < 2; ++f) {
+    auto& series = r.forms[static_cast<std::size_t>(f)];
+    const double D = dist(f, x, prev.x_pred);
+    const auto b = rmppi::lemma3_bound(alpha, prev.F_nom, prev.F, e_boot, prev.growth[f], prev.d_f[f], 0.0, D,
+                                       std::isfinite(samples.likelihood_ratio_gap) ? samples.likelihood_ratio_gap : 0.0);
+    series.bound.push_back(b.rhs);
+    series.bound_proof.push_back(b.rhs_proof);
+    series.bound_delta.push_back(b.rhs - 2 * e_boot + 2 * e_delta);
+    series.ordering.push_back(dist(f, x, x_nom) <= dist(f, x, prev.x_nom) * (1 + 1e-9) + 1e-12 ? 1.0 : 0.0);
+    series.gamma.push_back(prev.gamma[f]);
+    if (std::isnan(b.rhs)) r.finite = false;  // +inf is a bound (an expanding sampled rate)
+  }
+}
+
+// Step k's part of the bound: the growth factors, D_F = dist(F(x_k, u), x_k) + dist(x*_k, x_k) per form.
+template <class System, class Controller, class Report, class State, class Control, class Dist>
+PendingStep<State> start_bound(const System& sys, Controller& ctrl, bool use_ccm, const Report& rep, const State& x,
+                               const State& x_nom, const Control& u, double F, double F_nom, const Dist& dist,
+                               std::uint64_t seed, int k) {
+  const auto& settings = use_ccm ? sys.ccm_settings : sys.ilqg_settings;
+  const auto& l3 = settings.lemma3;
+  const int T = settings.horizon;
+  PendingStep<State> cur{};
+  cur.F = F;
+  cur.F_nom = F_nom;
+  cur.x = x;
+  cur.x_nom = x_nom;
+  cur.x_pred = sys.model.step(x, u);
+  if (use_ccm) {
+    cur.gamma[0] = cur.gamma[1] = l3.gamma;
+    cur.growth[0] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, l3.gamma, T, l3.tracking_constant);
+    cur.growth[1] = rmppi::lemma3_growth_factor(sys.lipschitz_terminal_metric, sys.lipschitz_running_metric, l3.gamma, T, 1.0);
+  } else {
+    cur.gamma[0] = double(rep.contraction_estimate);
+    cur.gamma[1] = ilqg_sampled_rate(sys.model, ctrl, sys.ilqg, x_nom, x, seed * 100003u + unsigned(k));
+    for (int f = 0; f < 2; ++f)
+      cur.growth[f] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, cur.gamma[f], T, 1.0);
+  }
+  for (int f = 0; f < 2; ++f) cur.d_f[f] = dist(f, cur.x_pred, x) + dist(f, x_nom, x);
+  return cur;
+}
+
 // Closed loop of one feedback of `sys`: the plant adds control noise of sys.noise_ratio times the
 // assumed covariance; every step evaluates the forms of Lemma 3 that apply (CCM: Euclidean and
 // metric; iLQG: empirical and sampled rate) with the same library functions on either back end.
@@ -169,9 +239,6 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
   using Control = typename Model::Control;
   const auto& model = sys.model;
   const auto& settings = use_ccm ? sys.ccm_settings : sys.ilqg_settings;
-  const auto& l3 = settings.lemma3;
-  const int T = settings.horizon;
-  const double alpha = settings.alpha;
   CaseResult r;
   r.name = sys.name + (use_ccm ? "_ccm" : "_ilqg");
   r.forms.resize(2);
@@ -186,11 +253,7 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     return (a - b).norm();
   };
   State x = sys.x0;
-  // Step t's part of the bound, completed at step t + 1.
-  struct Pending {
-    double F = 0, F_nom = 0, growth[2] = {0, 0}, d_f[2] = {0, 0}, gamma[2] = {0, 0};
-    State x, x_nom, x_pred;  // x_t, x*_t, F(x_t, u_t)
-  } prev{};
+  PendingStep<State> prev{};
   for (int k = 0; k <= steps; ++k) {
     const auto rep = ctrl.step(controller_state<Controller>(x));
     const Control u = rep.u_applied.template cast<double>();
@@ -199,53 +262,9 @@ CaseResult run_case(const System& sys, Controller& ctrl, bool use_ccm, int steps
     if (!std::isfinite(F) || !std::isfinite(F_nom) || !u.allFinite() || !x_nom.allFinite()) r.finite = false;
     const int chosen = k > 0 ? rep.candidate : -1;
     const StepSamples samples = last_step_samples(ctrl, rep, chosen);
-    if (k > 0) {  // complete the bound on F_MC(x_k) - F_MC(x_{k-1})
-      // E_M^V: the larger of the 99% bootstrap error and the delta method's 3 standard errors (each
-      // covers less than its level somewhere, the larger covers at least as often; docs/lemma3.md).
-      const double e_delta = l3.mc_error_sigmas * std::max(double(rep.std_error_real), double(rep.std_error_nominal));
-      const double e_boot = std::max(e_delta, bootstrap_mc_error(samples, settings.lambda, seed * 100003u + unsigned(k)));
-      r.growth.push_back(F - prev.F);
-      r.likelihood_ratio_gap.push_back(samples.likelihood_ratio_gap);
-      r.premise_candidate.push_back(samples.candidate_free_energy <= alpha ? 1.0 : 0.0);
-      r.premise_nominal.push_back(F_nom < alpha ? 1.0 : 0.0);
-      r.disturbance.push_back((x - prev.x_pred).norm());
-      r.effective_samples.push_back(double(rep.effective_samples));
-      r.mc_error_delta.push_back(e_delta);
-      r.mc_error_bootstrap.push_back(e_boot);
-      if (!std::isfinite(samples.likelihood_ratio_gap)) r.finite = false;
-      for (int f = 0; f < 2; ++f) {
-        auto& series = r.forms[static_cast<std::size_t>(f)];
-        const double D = dist(f, x, prev.x_pred);
-        const auto b = rmppi::lemma3_bound(alpha, prev.F_nom, prev.F, e_boot, prev.growth[f], prev.d_f[f], 0.0, D,
-                                           std::isfinite(samples.likelihood_ratio_gap) ? samples.likelihood_ratio_gap : 0.0);
-        series.bound.push_back(b.rhs);
-        series.bound_proof.push_back(b.rhs_proof);
-        series.bound_delta.push_back(b.rhs - 2 * e_boot + 2 * e_delta);
-        series.ordering.push_back(dist(f, x, x_nom) <= dist(f, x, prev.x_nom) * (1 + 1e-9) + 1e-12 ? 1.0 : 0.0);
-        series.gamma.push_back(prev.gamma[f]);
-        if (std::isnan(b.rhs)) r.finite = false;  // +inf is a bound (an expanding sampled rate)
-      }
-    }
+    if (k > 0) complete_bound(settings, rep, samples, prev, x, x_nom, F, F_nom, dist, seed, k, r);
     if (k == steps) break;
-    // Step k's part: the growth factors, D_F = dist(F(x_k, u), x_k) + dist(x*_k, x_k) per form.
-    Pending cur{};
-    cur.F = F;
-    cur.F_nom = F_nom;
-    cur.x = x;
-    cur.x_nom = x_nom;
-    cur.x_pred = model.step(x, u);
-    if (use_ccm) {
-      cur.gamma[0] = cur.gamma[1] = l3.gamma;
-      cur.growth[0] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, l3.gamma, T, l3.tracking_constant);
-      cur.growth[1] = rmppi::lemma3_growth_factor(sys.lipschitz_terminal_metric, sys.lipschitz_running_metric, l3.gamma, T, 1.0);
-    } else {
-      cur.gamma[0] = double(rep.contraction_estimate);
-      cur.gamma[1] = ilqg_sampled_rate(model, ctrl, sys.ilqg, x_nom, x, seed * 100003u + unsigned(k));
-      for (int f = 0; f < 2; ++f)
-        cur.growth[f] = rmppi::lemma3_growth_factor(l3.lipschitz_terminal, l3.lipschitz_running, cur.gamma[f], T, 1.0);
-    }
-    for (int f = 0; f < 2; ++f) cur.d_f[f] = dist(f, cur.x_pred, x) + dist(f, x_nom, x);
-    prev = cur;
+    prev = start_bound(sys, ctrl, use_ccm, rep, x, x_nom, u, F, F_nom, dist, seed, k);
     Control n;
     for (int i = 0; i < Model::kNU; ++i) n(i) = g(rng);
     x = model.step(x, clamp_control(model.system, Control(u + L * n)));
