@@ -56,7 +56,11 @@ int main(int argc, char** argv) {
     index.heading(r.name);
     std::string lines;
     for (const auto& h : r.headlines) lines += "- " + h + "\n";
-    index.paragraph(lines + "\n[report](" + std::filesystem::relative(r.report, out).string() + ")");
+    // Every program's report is linked; one that is not there (a program that wrote none) fails the job.
+    const bool written = std::filesystem::is_regular_file(r.report);
+    ok = ok && written;
+    index.paragraph(lines + "\n[report](" + std::filesystem::relative(r.report, out).string() + ")" +
+                    (written ? "" : " (NOT WRITTEN)"));
   }
   index.write(std::filesystem::path(out) / "index.md");
   std::cout << "ccmkit main job summary\n";
