@@ -49,6 +49,7 @@ using comparison::RunResult;
 using comparison::Setting;
 
 constexpr const char* kProgram = "controller_comparison";
+constexpr int kBootstrapResamples = 2000;  // the report's bootstrap intervals (means, paired differences)
 
 // ================================================================ specification
 
@@ -580,7 +581,7 @@ ResultsTable comparisons_table(const Outcomes& o) {
           for (const auto& r : task->runs[si * kKinds.size() + ki]) f.push_back(r.failed);
           return f;
         };
-        const auto c = paired_failure_comparison(failed(a), failed(b), 2000, 1 + 7919ull * si + 31 * a + b);
+        const auto c = paired_failure_comparison(failed(a), failed(b), kBootstrapResamples, 1 + 7919ull * si + 31 * a + b);
         t.add_row({task->task, task->settings[si].name, std::string(name_of(kKinds[a])), std::string(name_of(kKinds[b])),
                    (long long)c.seeds, (long long)c.failures_a, (long long)c.failures_b, (long long)c.only_a,
                    (long long)c.only_b, c.difference, c.difference_interval.lo, c.difference_interval.hi, c.p_value});
@@ -594,7 +595,7 @@ Interval finite_mean_interval(const std::vector<double>& values, std::uint64_t s
   for (double x : values)
     if (std::isfinite(x)) v.push_back(x);
   if (v.empty()) return {std::nan(""), std::nan("")};
-  return bootstrap_mean_interval(v, 2000, seed);
+  return bootstrap_mean_interval(v, kBootstrapResamples, seed);
 }
 
 /// summary.csv (circle task): one row per setting and controller.
@@ -778,7 +779,8 @@ void render_intro(const Spec& s, MarkdownReport& report) {
                    "free-energy spike is a step where the free energy F_MC of the real state exceeds the threshold alpha "
                    "(the same alpha that drives the Tube-MPPI reset and the RMPPI candidate choice).");
   report.paragraph("Statistics: failure rates with 95% Wilson score intervals; mean speed and final distance with 95% "
-                   "percentile bootstrap intervals (2000 resamples of the seeds); controllers compared on the same seeds "
+                   "percentile bootstrap intervals (" + std::to_string(kBootstrapResamples) +
+                   " resamples of the seeds); controllers compared on the same seeds "
                    "by the exact McNemar test (two-sided, on the seeds where exactly one of the two failed) and a 95% "
                    "paired bootstrap interval of the difference of the failure rates (comparisons.csv). The intervals are "
                    "per cell, not corrected for the number of comparisons. Per-seed results: runs.csv. The experiment's "

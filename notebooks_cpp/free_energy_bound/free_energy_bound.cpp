@@ -42,6 +42,8 @@ using bound::CaseResult;
 using bound::DoubleIntegratorSystem;
 using bound::Manchester3System;
 
+constexpr int kMedianResamples = 1000;  // the bootstrap interval of the median ratio bound / growth
+
 // The CPU back end: rmppi::Rmppi in double with fs.threads threads.
 template <class System>
 CaseResult run_case_cpu(const System& sys, bool use_ccm, int steps, std::uint64_t seed) {
@@ -244,7 +246,7 @@ FormSummary summarize(const std::vector<CaseResult>& seeds, std::size_t form) {
   s.held_proof_applicable_ci = wilson(s.held_proof_applicable, s.applicable);
   s.median_ratio = quantile_of(ratios, 0.5);
   s.p90_ratio = quantile_of(ratios, 0.9);
-  s.median_ci = bootstrap_median_interval(ratios_by_seed, 1000, 7);
+  s.median_ci = bootstrap_median_interval(ratios_by_seed, kMedianResamples, 7);
   s.gamma_median = quantile_of(gammas, 0.5);
   return s;
 }
@@ -621,7 +623,8 @@ void render_summary(const ResultsTable& t, MarkdownReport& report) {
   report.table({"case", "form", "applicable steps", "held there, statement", "held there, as proved"}, prows);
   report.paragraph("Intervals: the held fractions' Wilson intervals treat the pooled steps of all seeds as independent "
                    "trials (steps of one run are correlated, so they are optimistic; the range over seeds is beside them); the "
-                   "median's interval is a percentile bootstrap that resamples whole seeds (1000 resamples; with one seed, the "
+                   "median's interval is a percentile bootstrap that resamples whole seeds (" + std::to_string(kMedianResamples) +
+                   " resamples; with one seed, the "
                    "steps). A tighter bound has a smaller ratio bound / growth. The iLQG forms carry no guarantee.");
 }
 
