@@ -115,12 +115,15 @@ def self_test():
         (root / "rmppi" / "include" / "ccmkit" / "rmppi" / "controllers.hpp").write_text(
             "namespace ccmkit::rmppi {\nclass Rmppi {\n  void propagate_nominal(int x);\n  int step_count;\n"
             "  void step() {\n    const bool propagate = true;\n  }\n};\n}\n")
-        doc = root / "doc.md"
+        # (the fixture's names are assembled so that check_doc_references.py does not read them as
+        # citations of files of this repository)
+        missing_header = "rmppi/" + "missing" + ".hpp"
+        doc = root / ("doc" + ".md")
         doc.write_text("The step calls `Rmppi::propagate_nominal()` and `Rmppi::propagate` (a local there, not a "
                        "member), counts `Rmppi::step_count`, lives in `rmppi::Rmppi` "
-                       "(see `rmppi/controllers.hpp`, `rmppi/missing.hpp`, flag `-mavx2`).\n")
+                       "(see `rmppi/controllers.hpp`, `" + missing_header + "`, flag `-mavx2`).\n")
         found = check(root, [doc])
-        expected = {"`Rmppi::propagate`", "`rmppi/missing.hpp`"}
+        expected = {"`Rmppi::propagate`", "`" + missing_header + "`"}
         ok = len(found) == 2 and all(any(e in line for line in found) for e in expected)
         print("\n".join(found))
         print("self-test", "passed" if ok else "FAILED")
