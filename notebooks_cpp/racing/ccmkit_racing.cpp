@@ -5,13 +5,19 @@
 // ~175 m track, planning with a deliberately mismatched model: a 6-32-32-4 tanh network trained
 // here on logged plant data (or the simpler analytic model, --model analytic). Friction patches
 // and lateral pushes (seeded) disturb the plant only. For every controller and target speed the
-// program drives warm-up + timed laps and writes
-//   <out>/racing_<ctrl>_<speed>.csv   time series (state, control, free energies, candidate, ...)
-//   <out>/racing_laps.csv             every lap of every run
-//   <out>/racing_summary.csv          Table I columns + crashes per run
-//   <out>/racing_report.md            the markdown report (Table I, settings, model errors)
-//   <out>/racing_track_<speed>.png    the track with the driven lines
-//   <out>/racing_free_energy_<ctrl>_<speed>.png   F_MC at the real and nominal states
+// program runs a campaign over seeds (notebooks_cpp/common/campaign.hpp: --seeds, --seed-range,
+// --shard, --merge, --resume, MPI ranks): each seed draws its own disturbances and sampling noise,
+// the same for every controller, and every controller drives warm-up + timed laps at every speed.
+// It writes
+//   <out>/campaign/*.records          one line per finished seed (resumable, mergeable)
+//   <out>/racing_runs.csv             every run of every seed (failed, laps, crashes, lap time)
+//   <out>/racing_table.csv            Table I with intervals (Wilson, bootstrap)
+//   <out>/racing_comparisons.csv      paired comparisons (exact McNemar, paired bootstrap)
+//   <out>/racing_report.md            the markdown report (every number from settings and records)
+//   <out>/racing_<ctrl>_<speed>.csv   the first seed's time series (state, control, free energies, ...)
+//   <out>/racing_track_<speed>.png    the track with the first seed's driven lines
+//   <out>/racing_free_energy_<ctrl>_<speed>.png   F_MC at the real and nominal states (first seed)
+// --report-only DIR re-renders DIR's report from its records (same settings flags as the run).
 // Crash (counted, then the car is put back on the centre line at 2 m/s): the plant leaves the
 // track (cost map >= 1, i.e. beyond the boundary), |roll| > 1.57 rad, or the car is stranded
 // (slower than 1 m/s for 2 s, or pointing more than 120 degrees away from the driving direction
@@ -19,21 +25,37 @@
 // marshal would reset the car).
 // Back ends (--backend): auto (default) races on the GPU (rmppi::cuda controllers, race_gpu.cu)
 // when the build has CUDA and a device is present at run time, else on the CPU; cpu or gpu force
-// one (gpu fails when no GPU can be used). The sampler sizes default per back end: CPU "fewer
-// samples" (64 samples, 0.8 s horizon: the whole program in under 10 minutes on 2 cores), GPU the
-// paper's settings (2048 samples, 2 s horizon); --samples etc. override either.
+// one (gpu fails when no GPU can be used). The CPU executor (--executor) is the batched SIMD one
+// when the build has xsimd. The sampler sizes default per back end: CPU "fewer samples" (see
+// race.hpp), GPU the paper's settings (2048 samples, 2 s horizon); --samples etc. override either.
 
 #include <CLI/CLI.hpp>
 #include <iostream>
+#include <memory>
 
+#include "campaign_options.hpp"
 #include "ccmkit/racing/race.hpp"
+#include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
+  try {
+    run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
+  } catch (const std::exception& e) {
+    std::cerr << "ccmkit_racing: " << e.what() << "\n";
+    return 2;
+  }
   ccmkit::racing::RacingSettings o;
-  std::string out = "out/racing";
+  std::string out = "out/racing", report_only;
   CLI::App app{"ccmkit_racing: MPPI, Tube-MPPI and RMPPI race an AutoRally-like car (the paper's Table I)"};
   app.add_option("--out", out, "output directory")->capture_default_str();
-  app.add_option("--laps", o.laps, "timed laps per run")->capture_default_str()->check(CLI::PositiveNumber);
+  ccmkit::notebooks::campaign::CampaignOptions campaign_options(app, o.seeds, o.first_seed);
+  app.add_option("--report-only", report_only, "re-render the report of the campaign in this directory (no racing)");
+  app.add_option("--seed-threads", o.seed_threads, "seeds raced in parallel (CPU)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--executor", o.executor, "CPU executor: auto (simd when built), simd or scalar")->capture_default_str()
+      ->check(CLI::IsMember({"auto", "simd", "scalar"}));
+  app.add_option("--traces", o.traces, "time series and plots of the first seed")->capture_default_str();
+  app.add_option("--laps", o.laps, "timed laps per run (per seed)")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--warmup-laps", o.warmup_laps, "laps excluded from the table (the start is rolling)")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--speeds", o.speeds, "target speeds [m/s]")->capture_default_str()->delimiter(',');
   app.add_option("--controllers", o.controllers, "controllers to race (mppi,tube,rmppi)")->capture_default_str()->delimiter(',')
@@ -63,8 +85,8 @@ int main(int argc, char** argv) {
   app.add_option("--steer-std", o.steer_std, "steering noise std")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--throttle-std", o.throttle_std, "throttle noise std")->capture_default_str()->check(CLI::PositiveNumber);
   app.add_option("--slip-limit", o.slip_limit, "slip-angle limit of the cost [rad]")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--threads", o.threads, "CPU threads (CPU back end)")->capture_default_str()->check(CLI::PositiveNumber);
-  app.add_option("--seed", o.seed, "noise and disturbance seed")->capture_default_str();
+  app.add_option("--threads", o.threads, "CPU threads of each controller (CPU back end)")->capture_default_str()->check(CLI::PositiveNumber);
+  app.add_option("--seed", o.seed, "base seed (training data; disturbances and noise of every campaign seed)")->capture_default_str();
   app.add_option("--disturbances", o.disturbances, "friction patches and lateral pushes on/off")->capture_default_str();
   app.add_option("--push-rate", o.push_rate, "lateral pushes per second")->capture_default_str()->check(CLI::NonNegativeNumber);
   app.add_option("--friction-patches", o.friction_patches, "number of friction patches")->capture_default_str()->check(CLI::NonNegativeNumber);
@@ -80,12 +102,17 @@ int main(int argc, char** argv) {
   if (alpha_opt->count()) o.alpha = alpha;
 
   try {
+    campaign_options.apply(o.seeds, o.first_seed, o.run);
+    o.run.comm = &run->communicator();
+    if (!report_only.empty()) {
+      o.report_only = true;
+      out = report_only;
+    }
     const auto summary = ccmkit::racing::run_racing(o, out);
     for (const auto& h : summary.headlines) std::cout << "  " << h << "\n";
     return summary.ok ? 0 : 1;
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_racing: " << e.what() << "\n";
-    return 2;  // as the other notebooks_cpp programs
+    run->abort(2);  // as the other notebooks_cpp programs (every rank ends)
   }
-  return 0;
 }

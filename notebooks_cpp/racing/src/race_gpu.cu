@@ -2,10 +2,11 @@
 // driver (race_loop.hpp) as the CPU back end, with rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi
 // (float) in place of the CPU controllers and GpuLqrTrackingProvider (gains recomputed on the device
 // every step by the CPU provider's own update function) in place of LqrTrackingProvider. The cost
-// map is uploaded once to device memory; the cost the controllers hold points there.
+// map is uploaded once to device memory (held by the Racer); the cost the controllers hold points there.
 #include <cuda_runtime.h>
 
 #include <cstddef>
+#include <memory>
 #include <string>
 #include <vector>
 
@@ -47,25 +48,27 @@ class DeviceCostMap {
 };
 
 template <class Model>
-std::vector<RunResult> run_all_gpu_impl(const Model& model, const RaceEnv& env) {
+Racer gpu_racer_impl(const Model& model, const CostMap& map) {
   using S = typename Model::Scalar;
   using Cost = AutorallyCost<S>;
   using Prov = GpuLqrTrackingProvider<Model>;
-  const DeviceCostMap dmap(env.map);
-  return run_all(model, dmap.view<S>(), env,
-                 [&](const std::string& c, double v, const Cost& cost, const rmppi::Settings<S, 2>& st,
-                     const LqrWeights<7, 2>& w) {
-                   if (c == "mppi") {
-                     rc::GpuMppi<Model, Cost> ctrl(model, cost, st);
-                     return race(ctrl, c, v, env);
-                   }
-                   if (c == "tube") {
-                     rc::GpuTubeMppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
-                     return race(ctrl, c, v, env);
-                   }
-                   rc::GpuRmppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
-                   return race(ctrl, c, v, env);
-                 });
+  auto dmap = std::make_shared<const DeviceCostMap>(map);  // uploaded once, shared by every run
+  return [model, dmap](const std::string& c, double v, const RaceEnv& env) {
+    return race_case(dmap->view<S>(), env, c, v,
+                     [&](const std::string& name, double speed, const Cost& cost, const rmppi::Settings<S, 2>& st,
+                         const LqrWeights<7, 2>& w) {
+                       if (name == "mppi") {
+                         rc::GpuMppi<Model, Cost> ctrl(model, cost, st);
+                         return race(ctrl, name, speed, env);
+                       }
+                       if (name == "tube") {
+                         rc::GpuTubeMppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
+                         return race(ctrl, name, speed, env);
+                       }
+                       rc::GpuRmppi<Model, Cost, Prov> ctrl(model, cost, st, Prov(model, w));
+                       return race(ctrl, name, speed, env);
+                     });
+  };
 }
 
 }  // namespace
@@ -77,11 +80,7 @@ std::size_t gpu_layout_signature() {
 
 notebooks::GpuProbe gpu_backend_probe() { return notebooks::probe_gpu(); }
 
-std::vector<RunResult> run_all_gpu(const NeuralCarModel<float>& model, const RaceEnv& env) {
-  return run_all_gpu_impl(model, env);
-}
-std::vector<RunResult> run_all_gpu(const AutorallyPlant<float>& model, const RaceEnv& env) {
-  return run_all_gpu_impl(model, env);
-}
+Racer gpu_racer(const NeuralCarModel<float>& model, const CostMap& map) { return gpu_racer_impl(model, map); }
+Racer gpu_racer(const AutorallyPlant<float>& model, const CostMap& map) { return gpu_racer_impl(model, map); }
 
 }  // namespace ccmkit::racing::detail

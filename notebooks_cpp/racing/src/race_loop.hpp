@@ -1,14 +1,18 @@
 #pragma once
-// The race loop of ccmkit_racing, shared by the CPU (race.cpp) and GPU (race_gpu.cu) back ends:
-// one loop, templated on the controller type (rmppi::Mppi / TubeMppi / Rmppi or their
-// rmppi::cuda::Gpu* counterparts, which have the same step/report API), and one driver run_all()
-// over speeds and controllers, templated on how a back end builds and races a controller.
+// The race loop of ccmkit_racing, shared by the CPU back ends (race.cpp: scalar executor,
+// race_simd.cpp: batched SIMD executor) and the GPU back end (race_gpu.cu): one loop, templated on
+// the controller type (rmppi::Mppi / TubeMppi / Rmppi with either executor, or their
+// rmppi::cuda::Gpu* counterparts, which have the same step/report API), and race_case(), which
+// sets up the cost and sampler settings of one (controller, speed, seed) and hands them to the back
+// end's controller factory. Each back end exposes a Racer: one run of one controller at one speed.
 // Private to the racing program (not installed); compiled by the host compiler and by nvcc.
 
 #include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <cstddef>
+#include <cstdint>
+#include <functional>
 #include <initializer_list>
 #include <iomanip>
 #include <iostream>
@@ -61,16 +65,34 @@ struct RunResult {
   bool finished = false;
 };
 
+/// When a run counts a crash and puts the car back (the marshal; the report prints these). The
+/// cost map's 1.0 is the track boundary.
+struct MarshalRules {
+  double boundary = 1.0;          // crash: the cost map reads >= this (off the track)
+  double roll_limit = 1.57;       // crash: |roll| above this [rad] (rolled over)
+  double slow_speed = 1.0;        // stranded: slower than this [m/s] ...
+  double slow_time = 2.0;         // ... for longer than this [s]
+  double wrong_way_angle = 2.0944;  // stranded: heading more than this off the driving direction [rad] ...
+  double wrong_way_time = 1.0;    // ... for longer than this [s]
+  double reset_speed = 2.0;       // the car is put back on the centre line at this speed [m/s]
+};
+inline constexpr MarshalRules kMarshal{};
+
 /// What every race of one program run shares: plant, track, map (host), disturbances, settings
 /// and the sampler sizes of the chosen back end.
 struct RaceEnv {
   const Plant& plant;
   const Track& track;
   const CostMap& map;
-  const Disturbances& dist;
+  const Disturbances& dist;  // this seed's
   const RacingSettings& o;
   SamplerSizes sizes;
+  std::uint64_t noise_seed = 1;  // this seed's sampling noise (rmppi::Settings::seed)
+  bool keep_samples = false;     // keep the time series (the first seed's runs)
 };
+
+/// One run of controller c ("mppi", "tube", "rmppi") at target speed v [m/s] in env (one seed).
+using Racer = std::function<RunResult(const std::string& c, double v, const RaceEnv& env)>;
 
 inline std::string label(const std::string& c) {
   if (c == "mppi") return "MPPI";
@@ -141,18 +163,18 @@ RunResult race(Ctrl& ctrl, const std::string& name, double target_speed, const R
     const CarDisturbance<double> d = env.dist.at(t, x.head<2>());
     PState xn = plant.step(x, u, d);
     t += plant.dt;
-    bool crashed = !xn.allFinite() || map(xn(0), xn(1)) >= 1.0 || std::abs(xn(3)) > 1.57;
+    bool crashed = !xn.allFinite() || map(xn(0), xn(1)) >= kMarshal.boundary || std::abs(xn(3)) > kMarshal.roll_limit;
     if (!crashed) {
       const Track::Projection pr = track.project_near(xn.head<2>(), s_hint, 10.0);
       s_hint = pr.s;
-      slow_time = std::hypot(xn(4), xn(5)) < 1.0 ? slow_time + plant.dt : 0.0;
+      slow_time = std::hypot(xn(4), xn(5)) < kMarshal.slow_speed ? slow_time + plant.dt : 0.0;
       const double heading_error = std::abs(std::remainder(xn(2) - track.heading(pr.s), 2.0 * 3.141592653589793));
-      backwards_time = heading_error > 2.0944 ? backwards_time + plant.dt : 0.0;
-      crashed = slow_time > 2.0 || backwards_time > 1.0;
+      backwards_time = heading_error > kMarshal.wrong_way_angle ? backwards_time + plant.dt : 0.0;
+      crashed = slow_time > kMarshal.slow_time || backwards_time > kMarshal.wrong_way_time;
     }
     if (crashed) {
       slow_time = backwards_time = 0.0;
-      xn = reset_after_crash(track, xn.allFinite() ? xn : x, 2.0);
+      xn = reset_after_crash(track, xn.allFinite() ? xn : x, kMarshal.reset_speed);
       s_hint = track.project(xn.head<2>()).s;
       reset_controller(ctrl, MS(xn.cast<MScalar>()));
       ++res.crashes;
@@ -161,8 +183,9 @@ RunResult race(Ctrl& ctrl, const std::string& name, double target_speed, const R
     timer.update(t, xn, crashed, crashed);
     if (rep.nominal_reset) ++res.nominal_resets;
     if (rep.candidate >= 0) ++res.candidate_histogram[rep.candidate];
-    res.samples.push_back({t, xn, u, double(rep.free_energy_real), double(rep.free_energy_nominal), rep.candidate,
-                           rep.nominal_reset, crashed, static_cast<int>(timer.laps().size()) + 1, ms});
+    if (env.keep_samples)
+      res.samples.push_back({t, xn, u, double(rep.free_energy_real), double(rep.free_energy_nominal), rep.candidate,
+                             rep.nominal_reset, crashed, static_cast<int>(timer.laps().size()) + 1, ms});
     solve_sum += ms;
     res.solve_ms_max = std::max(res.solve_ms_max, ms);
     ++steps;
@@ -184,45 +207,41 @@ inline LqrWeights<7, 2> tracking_weights() {
   return w;
 }
 
-/// Every controller at every target speed. `map` is the cost-map view the controllers' cost reads
-/// (host memory on the CPU, device memory on the GPU); race_one(c, v, cost, settings, weights)
-/// builds controller c of the back end and returns race(ctrl, c, v, env).
-template <class Model, class RaceOne>
-std::vector<RunResult> run_all(const Model& /*model*/, const CostMapView<typename Model::Scalar>& map, const RaceEnv& env,
-                               RaceOne&& race_one) {
-  using S = typename Model::Scalar;
+/// The cost of target speed v (reading the cost-map view `map`: host memory on the CPU, device
+/// memory on the GPU) and the sampler settings of env, for model scalar S.
+template <class S>
+AutorallyCost<S> race_cost(const CostMapView<S>& map, const RacingSettings& o, double v) {
+  AutorallyCost<S> cost;
+  cost.map = map;
+  cost.p.target_speed = S(v);
+  cost.p.slip_limit = S(o.slip_limit);
+  cost.robust = o.cost == "robust";
+  return cost;
+}
+template <class S>
+rmppi::Settings<S, 2> race_sampler_settings(const RaceEnv& env) {
   const RacingSettings& o = env.o;
-  std::vector<RunResult> results;
-  for (double v : o.speeds) {
-    AutorallyCost<S> cost;
-    cost.map = map;
-    cost.p.target_speed = S(v);
-    cost.p.slip_limit = S(o.slip_limit);
-    cost.robust = o.cost == "robust";
-    rmppi::Settings<S, 2> st;
-    st.samples = env.sizes.samples;
-    st.horizon = env.sizes.horizon;
-    st.lambda = S(o.lambda);
-    st.alpha = S(env.sizes.alpha);
-    st.sigma = Mat<S, 2, 2>::Zero();
-    st.sigma(0, 0) = S(o.steer_std * o.steer_std);
-    st.sigma(1, 1) = S(o.throttle_std * o.throttle_std);
-    st.candidates = o.candidates;
-    st.candidate_samples = env.sizes.candidate_samples;
-    st.threads = o.threads;
-    st.seed = o.seed;
-    const LqrWeights<7, 2> w = tracking_weights();
-    for (const auto& c : o.controllers) {
-      std::cout << "  racing " << label(c) << " at " << v << " m/s ..." << std::flush;
-      const auto t0 = std::chrono::steady_clock::now();
-      RunResult r = race_one(c, v, cost, st, w);
-      const double wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      std::cout << " " << r.laps.size() << " laps, " << r.crashes << " crashes, " << fmt(r.sim_time, 1) << " s simulated in "
-                << fmt(wall, 1) << " s (" << fmt(r.solve_ms_mean, 2) << " ms/step)\n";
-      results.push_back(std::move(r));
-    }
-  }
-  return results;
+  rmppi::Settings<S, 2> st;
+  st.samples = env.sizes.samples;
+  st.horizon = env.sizes.horizon;
+  st.lambda = S(o.lambda);
+  st.alpha = S(env.sizes.alpha);
+  st.sigma = Mat<S, 2, 2>::Zero();
+  st.sigma(0, 0) = S(o.steer_std * o.steer_std);
+  st.sigma(1, 1) = S(o.throttle_std * o.throttle_std);
+  st.candidates = o.candidates;
+  st.candidate_samples = env.sizes.candidate_samples;
+  st.threads = o.threads;
+  st.seed = env.noise_seed;
+  return st;
+}
+
+/// One run: controller c at speed v, built by make_and_race(c, v, cost, settings, weights) of a
+/// back end (which constructs the controller and returns race(ctrl, c, v, env)).
+template <class S, class MakeAndRace>
+RunResult race_case(const CostMapView<S>& map, const RaceEnv& env, const std::string& c, double v,
+                    MakeAndRace&& make_and_race) {
+  return make_and_race(c, v, race_cost(map, env.o, v), race_sampler_settings<S>(env), tracking_weights());
 }
 
 /// Sizes and alignments of the types that cross from race.cpp (host compiler) to race_gpu.cu (nvcc
@@ -244,10 +263,17 @@ constexpr std::size_t layout_signature() {
 std::size_t gpu_layout_signature();
 /// notebooks::probe_gpu() (gpu_probe.cuh): can a CUDA device be used, and which one.
 notebooks::GpuProbe gpu_backend_probe();
-/// run_all with rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi and GpuLqrTrackingProvider, the cost
-/// map uploaded to device memory.
-std::vector<RunResult> run_all_gpu(const NeuralCarModel<float>& model, const RaceEnv& env);
-std::vector<RunResult> run_all_gpu(const AutorallyPlant<float>& model, const RaceEnv& env);
+/// The GPU Racer: rmppi::cuda::GpuMppi / GpuTubeMppi / GpuRmppi with GpuLqrTrackingProvider, the
+/// cost map uploaded to device memory once (held by the Racer).
+Racer gpu_racer(const NeuralCarModel<float>& model, const CostMap& map);
+Racer gpu_racer(const AutorallyPlant<float>& model, const CostMap& map);
+#endif
+#if defined(CCMKIT_RACING_SIMD)
+// The batched SIMD executor (race_simd.cpp, built when xsimd is found).
+std::size_t simd_layout_signature();
+/// The CPU Racer with rmppi::BatchedMppi / BatchedTubeMppi / BatchedRmppi (float lanes).
+Racer simd_racer(const NeuralCarModel<float>& model, const CostMap& map);
+Racer simd_racer(const AutorallyPlant<float>& model, const CostMap& map);
 #endif
 
 }  // namespace ccmkit::racing::detail

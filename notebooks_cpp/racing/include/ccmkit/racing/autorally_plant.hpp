@@ -30,9 +30,14 @@
 // friction circle factor sqrt(1 - (Fx_r / mu Fz_r)^2).
 // Integration: classical RK4 (or forward Euler) with the control held, `substeps` sub-steps per
 // control period dt.
+// Lane form: S may be a SIMD batch (one sample per lane, the batched CPU executor): every branch on
+// a value of S is a where() (systems/lanes.hpp) and the math goes through lane_math.hpp; for
+// scalars the results are bit-identical to the plain ternaries. cast<To>() gives the model in
+// scalar To (a lane type, float, double).
 
 #include <cmath>
 
+#include "ccmkit/racing/lane_math.hpp"
 #include "ccmkit/systems/config.hpp"
 
 namespace ccmkit {
@@ -103,30 +108,28 @@ struct AutorallyPlant {
     r << S(0.99), S(0.65);
     return r;
   }
-  CCMKIT_HD Control clamp(const Control& u) const {
-    return u.cwiseMax(control_lower()).cwiseMin(control_upper());
-  }
+  CCMKIT_HD Control clamp(const Control& u) const { return racing::car_clamp<S, kNU>(u, control_lower(), control_upper()); }
 
   /// Lateral tyre force [N] for slip angle `alpha` [rad] with peak force `d` [N].
   CCMKIT_HD S lateral_force(S alpha, S b, S d) const {
-    using std::atan;
     using std::sin;
-    if (tyre_law == TyreLaw::kLinearSaturated) {
+    if (tyre_law == TyreLaw::kLinearSaturated) {  // (a parameter: the same branch in every lane)
       // Same cornering stiffness B C D as the magic formula, clipped at the peak force.
       const S f = b * pacejka_c * d * alpha;
-      return f > d ? d : (f < -d ? -d : f);
+      return where<S>(f > d, d, where<S>(f < -d, S(-d), f));
     }
     const S ba = b * alpha;
-    return d * sin(pacejka_c * atan(ba - pacejka_e * (ba - atan(ba))));
+    return d * sin(pacejka_c * racing::car_atan(S(ba - pacejka_e * (ba - racing::car_atan(ba)))));
   }
 
   /// Continuous-time state derivative with the (clamped) control held.
   CCMKIT_HD State derivatives(const State& x, const Control& u_in, const CarDisturbance<S>& dist = {}) const {
-    using std::atan2;
+    using racing::car_atan2;
+    using racing::car_max;
+    using racing::car_tanh;
     using std::cos;
     using std::sin;
     using std::sqrt;
-    using std::tanh;
     const Control u = clamp(u_in);
     const S yaw = x(kYaw), roll = x(kRoll), vx = x(kVx), vy = x(kVy), r = x(kYawRate);
     const S wheelbase = lf + lr;
@@ -134,7 +137,7 @@ struct AutorallyPlant {
 
     // Grip fades as the car tips over (cos(roll), floored at 0).
     const S cr = cos(roll);
-    const S grip = cr > S(0) ? cr : S(0);
+    const S grip = car_max(cr, S(0));
     const S mu_eff = mu * dist.friction_scale;
     const S fz_front = mass * gravity * lr / wheelbase;
     const S fz_rear = mass * gravity * lf / wheelbase;
@@ -143,29 +146,29 @@ struct AutorallyPlant {
 
     // Rear drive / brake force, saturated smoothly at the rear friction capacity.
     const S throttle = u(kThrottle);
-    const S fx_cmd = throttle >= S(0) ? throttle * drive_force : throttle * brake_force * tanh(vx / brake_speed);
-    const S cap_rear_safe = cap_rear > S(1e-6) ? cap_rear : S(1e-6);
-    const S fx_rear = cap_rear_safe * tanh(fx_cmd / cap_rear_safe);
+    const S fx_cmd = where<S>(throttle >= S(0), S(throttle * drive_force), S(throttle * brake_force * car_tanh(S(vx / brake_speed))));
+    const S cap_rear_safe = car_max(cap_rear, S(1e-6));
+    const S fx_rear = cap_rear_safe * car_tanh(S(fx_cmd / cap_rear_safe));
     const S ratio = fx_rear / cap_rear_safe;
-    const S circle = sqrt(S(1) - ratio * ratio > S(0) ? S(1) - ratio * ratio : S(0));
+    const S circle = sqrt(car_max(S(S(1) - ratio * ratio), S(0)));
 
     const S vx_eff = sqrt(vx * vx + slip_speed_eps * slip_speed_eps);
-    const S alpha_f = delta - atan2(vy + lf * r, vx_eff);
-    const S alpha_r = -atan2(vy - lr * r, vx_eff);
+    const S alpha_f = delta - car_atan2(S(vy + lf * r), vx_eff);
+    const S alpha_r = -car_atan2(S(vy - lr * r), vx_eff);
     const S fy_front = lateral_force(alpha_f, pacejka_b_front, cap_front);
     const S fy_rear = lateral_force(alpha_r, pacejka_b_rear, cap_rear * circle);
 
     // Resistances: aerodynamic drag, rolling resistance, body sliding friction when tipped.
     const S speed = sqrt(vx * vx + vy * vy);
-    const S resist_x = drag_coeff * vx * (vx >= S(0) ? vx : -vx) + rolling_coeff * mass * gravity * grip * tanh(vx / S(0.1));
+    const S resist_x = drag_coeff * vx * racing::car_abs(vx) + rolling_coeff * mass * gravity * grip * car_tanh(S(vx / S(0.1)));
     const S slide = body_friction * mass * gravity * (S(1) - grip);
-    const S speed_safe = speed > S(0.05) ? speed : S(0.05);
+    const S speed_safe = car_max(speed, S(0.05));
     const S slide_x = slide * vx / speed_safe;
     const S slide_y = slide * vy / speed_safe;
 
     const S fy_body = fy_front * cos(delta) + fy_rear;
     const S a_y = fy_body / mass;
-    const S susp = roll_moment_max * tanh(roll_stiffness * roll / roll_moment_max);
+    const S susp = roll_moment_max * car_tanh(S(roll_stiffness * roll / roll_moment_max));
 
     State xd;
     xd(kPx) = vx * cos(yaw) - vy * sin(yaw);
@@ -200,9 +203,41 @@ struct AutorallyPlant {
 
   /// Slip angle atan(vy / |vx|) [rad] of a state (|vx| floored at 0.1 m/s).
   CCMKIT_HD static S slip_angle(const State& x) {
-    using std::atan;
-    const S avx = x(kVx) >= S(0) ? x(kVx) : -x(kVx);
-    return atan(x(kVy) / (avx > S(0.1) ? avx : S(0.1)));
+    const S avx = racing::car_abs(x(kVx));
+    return racing::car_atan(S(x(kVy) / racing::car_max(avx, S(0.1))));
+  }
+
+  /// The same model in scalar To (float, double, or a lane type); every field is copied.
+  template <class To>
+  AutorallyPlant<To> cast() const {
+    AutorallyPlant<To> m;
+    m.dt = To(dt);
+    m.substeps = substeps;
+    m.forward_euler = forward_euler;
+    m.mass = To(mass);
+    m.yaw_inertia = To(yaw_inertia);
+    m.lf = To(lf);
+    m.lr = To(lr);
+    m.cg_height = To(cg_height);
+    m.gravity = To(gravity);
+    m.max_steer_angle = To(max_steer_angle);
+    m.tyre_law = tyre_law;
+    m.mu = To(mu);
+    m.pacejka_b_front = To(pacejka_b_front);
+    m.pacejka_b_rear = To(pacejka_b_rear);
+    m.pacejka_c = To(pacejka_c);
+    m.pacejka_e = To(pacejka_e);
+    m.slip_speed_eps = To(slip_speed_eps);
+    m.drive_force = To(drive_force);
+    m.brake_force = To(brake_force);
+    m.brake_speed = To(brake_speed);
+    m.drag_coeff = To(drag_coeff);
+    m.rolling_coeff = To(rolling_coeff);
+    m.body_friction = To(body_friction);
+    m.roll_stiffness = To(roll_stiffness);
+    m.roll_moment_max = To(roll_moment_max);
+    m.roll_damping = To(roll_damping);
+    return m;
   }
 };
 

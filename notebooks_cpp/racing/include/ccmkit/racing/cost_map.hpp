@@ -11,11 +11,15 @@
 // segment, so costs can tell the driving direction (the distance channel alone is symmetric and a
 // slow car could turn round at no cost); nodes farther than cap * half_width from the centre line
 // hold a zero tangent.
+// Lane form: CostMapView<L> with L a SIMD batch (one sample per lane) clamps with where() and reads
+// the four nodes with lane_gather (systems/lanes.hpp); for scalars it computes what the plain
+// branches did, bit for bit. cast<To>() gives the view in scalar To (the same grid).
 
 #include <vector>
 
 #include "ccmkit/racing/track.hpp"
 #include "ccmkit/systems/config.hpp"
+#include "ccmkit/systems/lanes.hpp"
 
 namespace ccmkit::racing {
 
@@ -45,16 +49,41 @@ struct CostMapView {
     S gx = (x - x0) * inv_resolution;
     S gy = (y - y0) * inv_resolution;
     const S gx_max = S(nx - 1), gy_max = S(ny - 1);
-    gx = gx < S(0) ? S(0) : (gx > gx_max ? gx_max : gx);
-    gy = gy < S(0) ? S(0) : (gy > gy_max ? gy_max : gy);
-    int i = static_cast<int>(floor(gx));
-    int j = static_cast<int>(floor(gy));
-    i = i > nx - 2 ? nx - 2 : i;
-    j = j > ny - 2 ? ny - 2 : j;
-    const S fx = gx - S(i), fy = gy - S(j);
-    const S v00 = S(grid[j * nx + i]), v10 = S(grid[j * nx + i + 1]);
-    const S v01 = S(grid[(j + 1) * nx + i]), v11 = S(grid[(j + 1) * nx + i + 1]);
+    gx = where<S>(gx < S(0), S(0), where<S>(gx > gx_max, gx_max, gx));
+    gy = where<S>(gy < S(0), S(0), where<S>(gy > gy_max, gy_max, gy));
+    // The cell's corner, clamped to the last full cell (integers, exact in S).
+    S fi = floor(gx), fj = floor(gy);
+    fi = where<S>(fi > S(nx - 2), S(nx - 2), fi);
+    fj = where<S>(fj > S(ny - 2), S(ny - 2), fj);
+    const S fx = gx - fi, fy = gy - fj;
+    const S v00 = node(grid, fi, fj, 0, 0), v10 = node(grid, fi, fj, 1, 0);
+    const S v01 = node(grid, fi, fj, 0, 1), v11 = node(grid, fi, fj, 1, 1);
     return (S(1) - fy) * ((S(1) - fx) * v00 + fx * v10) + fy * ((S(1) - fx) * v01 + fx * v11);
+  }
+
+  /// grid at node (i + di, j + dj), i and j integer-valued S.
+  CCMKIT_HD S node(const float* grid, const S& i, const S& j, int di, int dj) const {
+    if constexpr (lane_width<S> > 1) {
+      return lane_gather<S>(grid, lane_index(S((j + S(dj)) * S(nx) + i + S(di))));
+    } else {
+      const int ii = static_cast<int>(i), jj = static_cast<int>(j);
+      return S(grid[(jj + dj) * nx + ii + di]);
+    }
+  }
+
+  /// The same view in scalar To (the same grid).
+  template <class To>
+  CostMapView<To> cast() const {
+    CostMapView<To> v;
+    v.data = data;
+    v.tangent_x = tangent_x;
+    v.tangent_y = tangent_y;
+    v.nx = nx;
+    v.ny = ny;
+    v.x0 = To(x0);
+    v.y0 = To(y0);
+    v.inv_resolution = To(inv_resolution);
+    return v;
   }
 };
 

@@ -17,19 +17,23 @@
 #include <cmath>
 #include <stdexcept>
 #include <string>
+#include <type_traits>
 #include <vector>
 
 #include "ccmkit/ilqg/tracking_gains.hpp"
 #include "ccmkit/systems/config.hpp"
 #include "ccmkit/systems/discrete_model.hpp"
+#include "ccmkit/systems/lanes.hpp"
 #include "ccmkit/systems/small_linalg.hpp"
 
 namespace ccmkit::racing {
 
-/// The trivially copyable feedback the rollouts evaluate (non-owning view of the gains).
+/// The trivially copyable feedback the rollouts evaluate (non-owning view of the gains). S may be a
+/// SIMD batch (one rollout per lane, the batched CPU executor): the gains stay matrices of its
+/// element type and are broadcast (cast<To>() gives that view of the same gains).
 template <class S, int NX, int NU>
 struct GainScheduleView {
-  const Mat<S, NU, NX>* gains = nullptr;
+  const Mat<lane_scalar_t<S>, NU, NX>* gains = nullptr;
   int horizon = 0;
   int heading_index = 2;  // state entry wrapped to [-pi, pi) in the error (-1: none)
 
@@ -39,10 +43,20 @@ struct GainScheduleView {
     if (heading_index >= 0) {
       using std::floor;
       const S two_pi = S(6.283185307179586);
-      e(heading_index) -= two_pi * floor((e(heading_index) + S(0.5) * two_pi) / two_pi);
+      e(heading_index) -= two_pi * floor(S((e(heading_index) + S(0.5) * two_pi) / two_pi));
     }
     const int i = t < 0 ? 0 : (t < horizon ? t : horizon - 1);
-    return gains[i] * e;
+    if constexpr (lane_width<S> > 1) {
+      return gains[i].template cast<S>() * e;
+    } else {
+      return gains[i] * e;
+    }
+  }
+
+  template <class To>
+    requires std::is_same_v<lane_scalar_t<To>, lane_scalar_t<S>>
+  GainScheduleView<To, NX, NU> cast() const {
+    return {gains, horizon, heading_index};
   }
 };
 

@@ -9,6 +9,7 @@
 #include <string>
 #include <vector>
 
+#include "campaign.hpp"
 #include "program_summary.hpp"
 
 namespace ccmkit::racing {
@@ -29,9 +30,20 @@ inline constexpr SamplerSizes kCpuSamplerDefaults{64, 40, 8, 12000.0};
 /// free energies median ~6600, max ~9200, so 30000 stays above normal driving as 12000 does at T = 40.
 inline constexpr SamplerSizes kGpuSamplerDefaults{2048, 100, 64, 30000.0};
 
-/// Settings of the race.
+/// Settings of the race: the experiment specification of the campaign (every constant the report
+/// prints comes from here or from the records). A campaign races every controller at every target
+/// speed once per seed: seed i fixes the disturbances (friction patches, lateral pushes) and the
+/// controllers' sampling noise, the same for every controller, so the controllers are compared on
+/// the same seeds (paired). A run is `warmup_laps` + `laps` laps from a rolling start.
 struct RacingSettings {
-  int laps = 15;                    // timed laps per run
+  int seeds = 12;                   // seeds first_seed .. first_seed + seeds - 1 (per controller and speed)
+  long long first_seed = 0;
+  int seed_threads = 2;             // seeds raced in parallel (CPU; each controller uses `threads`)
+  notebooks::campaign::RunControl run;  // --shard / --merge / --resume / -q; MPI ranks (campaign.hpp)
+  /// Re-render the report from the records in <out>/campaign (a finished or merged campaign): no
+  /// training (the neural model is read from <out>/network.json) and no racing.
+  bool report_only = false;
+  int laps = 1;                     // timed laps per run (per seed)
   int warmup_laps = 0;              // laps not counted in the table (the start is rolling)
   std::vector<double> speeds{7.0, 9.0};
   std::vector<std::string> controllers{"mppi", "tube", "rmppi"};
@@ -49,8 +61,11 @@ struct RacingSettings {
   double lambda = 8.0;
   double steer_std = 0.275, throttle_std = 0.3;  // the paper's noise (both back ends)
   double slip_limit = 0.5;
-  int threads = 2;                  // CPU back end only
-  std::uint64_t seed = 1;
+  int threads = 1;                  // CPU back end: threads of each controller
+  /// CPU executor: simd (rmppi's batched SIMD executor, 16 rollouts per lane block), scalar (one
+  /// rollout at a time), or auto (simd when this build has it: xsimd found).
+  std::string executor = "auto";
+  std::uint64_t seed = 1;           // base seed (network training data, disturbances and noise of seed i)
   bool disturbances = true;
   double push_rate = 0.15;          // per second
   int friction_patches = 4;
@@ -58,11 +73,15 @@ struct RacingSettings {
   int epochs = 30;
   std::string network;              // load this network instead of training (written to <out>/network.json)
   double max_time_factor = 4.0;     // give up a run after factor * (laps + warmup) * L / v seconds
+  bool traces = true;               // time series CSV and plots of the first seed's runs
   bool plots = true;                // render the PNGs with gnuplot
 };
 
 /// The sampler sizes a run uses: the settings where set, else the back end's defaults.
 SamplerSizes sampler_sizes(const RacingSettings& settings, bool gpu);
+
+/// True when this build has the batched SIMD executor for the CPU back end (xsimd).
+bool racing_simd_available();
 
 /// True when run_racing can use the GPU back end: this build has it (CCMKIT_ENABLE_CUDA) and a
 /// CUDA device is present; otherwise `why` (if given) says why not.
@@ -70,8 +89,10 @@ bool racing_gpu_available(std::string* why = nullptr);
 
 /// Validates the settings (std::invalid_argument naming the bad value), chooses the back end
 /// (std::runtime_error when "gpu" is asked for and none can be used), trains or loads the network,
-/// races every controller at every target speed and writes CSV, PNG and racing_report.md (which
-/// names the back end and the settings that ran) into out_dir. Headlines: one line per run.
+/// runs the campaign (records in out_dir/campaign, one line per seed) and writes the tables
+/// (racing_runs.csv, racing_table.csv, racing_comparisons.csv), the first seed's traces and plots
+/// and racing_report.md (Table I with intervals, paired comparisons; every number from the settings
+/// and the records) into out_dir. Headlines: one line per controller and speed.
 notebooks::ProgramSummary run_racing(const RacingSettings& settings, const std::filesystem::path& out_dir);
 
 }  // namespace ccmkit::racing
