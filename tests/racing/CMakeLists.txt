@@ -2,6 +2,12 @@
 # on ccmkit::systems: their tests build in every configuration.
 ccmkit_add_test(test_racing_models SOURCES test_car_models.cpp LIBS ccmkit::systems LABELS racing)
 target_include_directories(test_racing_models PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/include)
+# The lane forms of the models and costs against their scalar forms (rmppi's batched lanes: xsimd).
+if(TARGET ccmkit_xsimd AND TARGET ccmkit::rmppi)
+  target_link_libraries(test_racing_models PRIVATE ccmkit::rmppi ccmkit_xsimd)
+  target_compile_definitions(test_racing_models PRIVATE CCMKIT_RACING_TEST_LANES=1)
+  ccmkit_simd_target(test_racing_models)
+endif()
 # The racing support library lives in notebooks_cpp/ (absent with CCMKIT_BUILD_NOTEBOOKS=OFF or
 # CCMKIT_GPU_ONLY).
 if(TARGET ccmkit_racing_lib)
@@ -10,6 +16,7 @@ if(TARGET ccmkit_racing_lib)
 endif()
 if(TARGET ccmkit_racing_run)
   ccmkit_add_test(test_racing_program SOURCES test_race.cpp LIBS ccmkit_racing_run LABELS racing)
+  target_include_directories(test_racing_program PRIVATE ${PROJECT_SOURCE_DIR}/notebooks_cpp/racing/src)
 endif()
 if(CCMKIT_ENABLE_CUDA)
   # Header-only racing pieces (costs, cost-map view) are used directly from notebooks_cpp/racing/include.

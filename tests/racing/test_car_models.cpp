@@ -179,3 +179,142 @@ TEST_CASE("neural model: forward pass, normalisation and kinematics match a hand
   const Vec<float, 7> xf = netf.step(x.cast<float>(), u.cast<float>());
   CHECK((xf.cast<double>() - xn).cwiseAbs().maxCoeff() < 1e-4);
 }
+
+#if defined(CCMKIT_RACING_TEST_LANES)
+// The lane forms (one sample per SIMD lane, rmppi's batched executor) against the scalar float
+// models, cost, cost map and gain view, sample by sample. xsimd's atan/tanh/sin/cos differ from
+// libm's by a few ulp, so the tolerances are float rounding amplified by the 4 RK4 sub-steps.
+#include "ccmkit/racing/costs.hpp"
+#include "ccmkit/racing/lqr_feedback.hpp"
+#include "ccmkit/rmppi/batched.hpp"
+
+namespace {
+using L = rmppi::FloatLanes;
+constexpr int kW = lane_width<L>;
+
+template <int N>
+struct LaneBatch {
+  std::array<Vec<float, N>, kW> samples;
+  Vec<L, N> lanes() const {
+    Vec<L, N> v;
+    alignas(64) float buf[kW];
+    for (int i = 0; i < N; ++i) {
+      for (int j = 0; j < kW; ++j) buf[j] = samples[static_cast<std::size_t>(j)](i);
+      v(i) = L::load_aligned(buf);
+    }
+    return v;
+  }
+};
+template <int N>
+Vec<float, N> lane_of(const Vec<L, N>& v, int j) {
+  Vec<float, N> r;
+  alignas(64) float buf[kW];
+  for (int i = 0; i < N; ++i) {
+    v(i).store_aligned(buf);
+    r(i) = buf[j];
+  }
+  return r;
+}
+float lane_of(const L& v, int j) {
+  alignas(64) float buf[kW];
+  v.store_aligned(buf);
+  return buf[j];
+}
+
+// Racing-like states (speeds up to 12 m/s, slip, roll, yaw rates) and controls beyond the box.
+LaneBatch<7> random_states(std::mt19937_64& rng) {
+  std::uniform_real_distribution<float> U(-1.f, 1.f);
+  LaneBatch<7> b;
+  for (auto& x : b.samples) x << 20 * U(rng), 20 * U(rng), 3.f * U(rng), 0.3f * U(rng), 6.f + 6.f * U(rng), 2.f * U(rng), 3.f * U(rng);
+  return b;
+}
+LaneBatch<2> random_controls(std::mt19937_64& rng) {
+  std::uniform_real_distribution<float> U(-1.2f, 1.2f);
+  LaneBatch<2> b;
+  for (auto& u : b.samples) u << U(rng), U(rng);
+  return b;
+}
+
+template <class Model>
+void check_model_lanes(const Model& model, std::mt19937_64& rng, double tol) {
+  const auto lanes = model.template cast<L>();
+  for (int rep = 0; rep < 8; ++rep) {
+    const LaneBatch<7> x = random_states(rng);
+    const LaneBatch<2> u = random_controls(rng);
+    const Vec<L, 7> xl = lanes.step(x.lanes(), u.lanes());
+    for (int j = 0; j < kW; ++j) {
+      const Vec<float, 7> ref = model.step(x.samples[static_cast<std::size_t>(j)], u.samples[static_cast<std::size_t>(j)]);
+      const Vec<float, 7> got = lane_of(xl, j);
+      for (int i = 0; i < 7; ++i) CHECK(std::abs(got(i) - ref(i)) <= tol * (1 + std::abs(ref(i))));
+    }
+  }
+}
+}  // namespace
+
+TEST_CASE("lane forms: plant, analytic model and network step as the scalar float models, lane by lane", "[racing]") {
+  std::mt19937_64 rng(11);
+  check_model_lanes(AutorallyPlant<float>{}, rng, 2e-5);
+  check_model_lanes(autorally_mismatched_model<float>(), rng, 2e-5);
+  NeuralCarModel<double> net;
+  std::normal_distribution<double> N(0.0, 0.4);
+  auto fill = [&](auto& m) {
+    for (int i = 0; i < m.rows(); ++i)
+      for (int j = 0; j < m.cols(); ++j) m(i, j) = N(rng);
+  };
+  fill(net.W1), fill(net.b1), fill(net.W2), fill(net.b2), fill(net.W3), fill(net.b3), fill(net.input_mean), fill(net.output_mean);
+  net.input_scale << 0.1, 5, 1, 2, 0.5, 0.4;
+  net.output_scale << 1, 3, 2, 4;
+  check_model_lanes(net.cast<float>(), rng, 2e-5);
+  // The lane network keeps float weights (not 16 broadcast copies).
+  static_assert(std::is_same_v<decltype(net.cast<float>().cast<L>().W2), Mat<float, 32, 32>>);
+}
+
+TEST_CASE("lane forms: AutoRally costs, cost map and LQR gain view as the scalar float ones, lane by lane", "[racing]") {
+  // A 40 x 30 grid of 0.5 m: distance-like values and a rotating tangent, some nodes beyond 1.
+  const int nx = 40, ny = 30;
+  std::vector<float> d(nx * ny), tx(nx * ny), ty(nx * ny);
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      d[j * nx + i] = 0.05f * float((i * 7 + j * 3) % 25);
+      tx[j * nx + i] = std::cos(0.2f * float(i));
+      ty[j * nx + i] = std::sin(0.2f * float(j));
+    }
+  racing::CostMapView<float> map{d.data(), tx.data(), ty.data(), nx, ny, -10.f, -8.f, 2.f};
+  std::mt19937_64 rng(5);
+  for (bool robust : {true, false}) {
+    racing::AutorallyCost<float> cost;
+    cost.map = map;
+    cost.robust = robust;
+    cost.p.target_speed = 7.f;
+    const auto cost_l = cost.cast<L>();
+    for (int rep = 0; rep < 16; ++rep) {
+      const LaneBatch<7> x = random_states(rng);  // positions beyond the grid too (clamped reads)
+      const Vec<L, 7> xl = x.lanes();
+      const L c = cost_l.running(xl, rep);
+      const auto crashed = cost_l.crashed(xl);
+      const L m = cost_l.map(xl(0), xl(1));
+      for (int j = 0; j < kW; ++j) {
+        const Vec<float, 7>& xs = x.samples[static_cast<std::size_t>(j)];
+        const float ref = cost.running(xs, rep);
+        CHECK(std::abs(lane_of(c, j) - ref) <= 1e-4f * (1 + std::abs(ref)));
+        CHECK(lane_of(m, j) == Approx(map(xs(0), xs(1))).margin(1e-6));
+        alignas(64) float mask[kW];
+        where<L>(crashed, L(1.f), L(0.f)).store_aligned(mask);
+        CHECK((mask[j] == 1.f) == cost.crashed(xs));
+      }
+    }
+  }
+  std::vector<Mat<float, 2, 7>> gains(5);
+  for (auto& g : gains) g = Mat<double, 2, 7>::Random().cast<float>();
+  const racing::GainScheduleView<float, 7, 2> view{gains.data(), 5, 2};
+  const auto view_l = view.cast<L>();
+  for (int t : {0, 3, 9}) {
+    const LaneBatch<7> x = random_states(rng), xn = random_states(rng);
+    const Vec<L, 2> k = view_l(t, x.lanes(), xn.lanes(), Vec<L, 2>::Zero());
+    for (int j = 0; j < kW; ++j) {
+      const Vec<float, 2> ref = view(t, x.samples[static_cast<std::size_t>(j)], xn.samples[static_cast<std::size_t>(j)], Vec<float, 2>::Zero());
+      CHECK((lane_of(k, j) - ref).cwiseAbs().maxCoeff() <= 1e-4f * (1 + ref.cwiseAbs().maxCoeff()));
+    }
+  }
+}
+#endif

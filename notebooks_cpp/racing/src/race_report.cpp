@@ -360,9 +360,10 @@ std::string render_report(const RacingSettings& o, const ReportContext& ctx, con
 }
 
 std::string headline(const TableRow& r, const ReportContext& ctx) {
+  const std::string lap = r.laps > 0 ? "mean lap " + fmt(r.lap_mean) + " s" : std::string("no timed laps");
   return label(r.cell.controller) + " at " + fmt(r.cell.speed, 0) + " m/s: " + std::to_string(r.failures) + " of " +
          std::to_string(r.runs) + " runs failed (" + pct(double(r.failures) / double(r.runs)) + ", 95% CI [" +
-         pct(r.failure_interval.lo) + ", " + pct(r.failure_interval.hi) + "]), mean lap " + fmt(r.lap_mean) + " s (" +
+         pct(r.failure_interval.lo) + ", " + pct(r.failure_interval.hi) + "]), " + lap + " (" +
          ctx.executor_note + ", " + std::to_string(ctx.sizes.samples) + " samples, horizon " + std::to_string(ctx.sizes.horizon) +
          ")";
 }
