@@ -6,6 +6,7 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <numeric>
 #include <vector>
 
 #include "ccmkit/racing/lqr_feedback.hpp"
@@ -108,17 +109,64 @@ TEST_CASE("LQR provider: a non-finite nominal trajectory gives zero gains for th
   CHECK(norm > 0.01);  // finite trajectory: gains
   // The shared update function (also the GPU provider's) reports the same gains.
   std::vector<Mat<double, 2, 7>> work(T);
+  std::vector<LqrJacobians<7, 2>> jac(T);
   std::vector<LqrTrackingProvider<Car>::Gain> gains(T);
-  CHECK(lqr_tracking_gains(car, w, xs.data(), us.data(), T, work.data(), gains.data()));
+  CHECK(lqr_tracking_gains(car, w, xs.data(), us.data(), T, jac.data(), work.data(), gains.data()));
   for (int t = 0; t < T; ++t) CHECK(gains[t] == prov.gains()[t]);
   xs[7](5) = std::numeric_limits<float>::quiet_NaN();
   prov.update(xs.data(), us.data(), T);
   REQUIRE(prov.gains().size() == static_cast<std::size_t>(T));
   for (const auto& g : prov.gains()) CHECK(g.isZero(0.0f));
-  CHECK_FALSE(lqr_tracking_gains(car, w, xs.data(), us.data(), T, work.data(), gains.data()));
+  CHECK_FALSE(lqr_tracking_gains(car, w, xs.data(), us.data(), T, jac.data(), work.data(), gains.data()));
   for (const auto& g : gains) CHECK(g.isZero(0.0f));
   xs[7](5) = 0.0f;
   us[3](1) = std::numeric_limits<float>::infinity();
   prov.update(xs.data(), us.data(), T);
   for (const auto& g : prov.gains()) CHECK(g.isZero(0.0f));
+}
+
+TEST_CASE("LQR update in phases: Jacobian items in any order, then the recursion, give the gains of the one-pass recursion", "[racing]") {
+  // The GPU's parallel update computes phase 1 (one item per nominal point and Jacobian column) in
+  // threads of unknown order; the reference is ilqg::tracking_gain_recursion linearising inside its
+  // own backward loop (FiniteDifferenceModel), the provider update before the phases existed.
+  using Car = AutorallyPlant<float>;
+  const Car car = autorally_mismatched_model<float>();
+  const int T = 30;
+  std::vector<Car::State> xs(T + 1, Car::State::Zero());
+  std::vector<Car::Control> us(T);
+  xs[0](4) = 7.0f;
+  for (int t = 0; t < T; ++t) {
+    us[static_cast<std::size_t>(t)] = Car::Control(0.4f * std::sin(0.3f * float(t)), 0.3f);
+    xs[static_cast<std::size_t>(t + 1)] = car.step(xs[static_cast<std::size_t>(t)], us[static_cast<std::size_t>(t)]);
+  }
+  LqrWeights<7, 2> w;
+  w.Q.diagonal() << 2, 2, 4, 0, 1, 0.5, 0.2;
+  w.R *= 20;
+  const FiniteDifferenceModel<Car> fd{&car, w.state_step, w.control_step};
+  std::vector<Mat<double, 2, 7>> K_ref(T), K_work(T);
+  REQUIRE(ilqg::tracking_gain_recursion(fd, xs.data(), us.data(), T, w.Q, w.R, w.Qf, K_ref.data()));
+  // Phase 1 items in a scrambled order (i -> i * 37 mod n visits every item once: 37 and n coprime).
+  const int n = T * 9;
+  REQUIRE(std::gcd(37, n) == 1);
+  std::vector<LqrJacobians<7, 2>> jac(T);
+  for (auto& J : jac) J.A.setConstant(-1), J.B.setConstant(-1);
+  for (int k = 0; k < n; ++k) lqr_linearise_item(car, w, xs.data(), us.data(), (k * 37) % n, jac.data());
+  for (int t = 0; t < T; t += 7) {
+    Mat<double, 7, 7> A;
+    Mat<double, 7, 2> B;
+    finite_difference_jacobians(car, xs[static_cast<std::size_t>(t)], us[static_cast<std::size_t>(t)], w.state_step, w.control_step, A, B);
+    CHECK(jac[static_cast<std::size_t>(t)].A == A);
+    CHECK(jac[static_cast<std::size_t>(t)].B == B);
+  }
+  std::vector<Mat<float, 2, 7>> gains(T);
+  REQUIRE(lqr_inputs_finite<Car>(w, xs.data(), us.data(), T));
+  REQUIRE(lqr_gains_from_jacobians(car, w, xs.data(), us.data(), T, jac.data(), K_work.data(), gains.data()));
+  for (int t = 0; t < T; ++t) {
+    CHECK(K_work[static_cast<std::size_t>(t)] == K_ref[static_cast<std::size_t>(t)]);  // bit for bit
+    CHECK(gains[static_cast<std::size_t>(t)] == K_ref[static_cast<std::size_t>(t)].cast<float>());
+  }
+  // A Jacobian left non-finite (an item not computed) is a breakdown: zero gains.
+  jac[5].A(2, 3) = std::numeric_limits<double>::quiet_NaN();
+  CHECK_FALSE(lqr_gains_from_jacobians(car, w, xs.data(), us.data(), T, jac.data(), K_work.data(), gains.data()));
+  for (const auto& g : gains) CHECK(g.isZero(0.0f));
 }

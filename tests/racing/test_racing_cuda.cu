@@ -414,3 +414,74 @@ TEST_CASE("GPU Tube-MPPI and RMPPI race steps with the GPU LQR provider stay fin
   CHECK(norm > 0.01);
   CHECK(rmppi_ctrl.iteration() == 5);
 }
+
+namespace {
+template <class View, class X, class U>
+__global__ void single_thread_update_kernel(View view, const X* xs, const U* us, int T, int* ok) {
+  if (threadIdx.x == 0 && blockIdx.x == 0) *ok = view.update(xs, us, T) ? 1 : 0;
+}
+template <class View, class X, class U>
+__global__ void block_update_kernel(View view, const X* xs, const U* us, int T, int* ok) {
+  const bool r = view.update_block(xs, us, T);  // every thread of the block
+  if (threadIdx.x == 0) *ok = r ? 1 : 0;
+}
+}  // namespace
+
+TEST_CASE("GPU LQR provider: the update parallel over the horizon gives the single-thread gains; its time", "[racing][gpu]") {
+  // Phase 1 (T x 9 Jacobian columns) in parallel threads, the recursion in one (update_async:
+  // two kernels; update_block: one block), against the one-thread update the controllers call.
+  using M = NeuralCarModel<float>;
+  const M m = test_network().cast<float>();
+  const int T = 100;
+  std::vector<M::State> xs;
+  std::vector<M::Control> us;
+  nominal_trajectory(m, T, xs, us);
+  LqrTrackingProvider<M> cpu(m, program_weights());
+  cpu.update(xs.data(), us.data(), T);
+  auto gpu = GpuLqrTrackingProvider<M>::like(cpu);
+  gpu.allocate(T);
+  DeviceArray<M::State> d_xs(xs);
+  DeviceArray<M::Control> d_us(us);
+  DeviceArray<int> d_ok(std::vector<int>{-1});
+  double schedule = 0, per_step = 0;
+  single_thread_update_kernel<<<1, 1>>>(gpu.view(), d_xs.data(), d_us.data(), T, d_ok.data());
+  REQUIRE(cudaDeviceSynchronize() == cudaSuccess);
+  REQUIRE(d_ok.download()[0] == 1);
+  const auto single = gpu.gains();
+  gpu.update_async(d_xs.data(), d_us.data(), T);
+  REQUIRE(cudaDeviceSynchronize() == cudaSuccess);
+  gain_errors(gpu.gains(), single, schedule, per_step);
+  CHECK(schedule <= 1e-6);
+  block_update_kernel<<<1, 128>>>(gpu.view(), d_xs.data(), d_us.data(), T, d_ok.data());
+  REQUIRE(cudaDeviceSynchronize() == cudaSuccess);
+  CHECK(d_ok.download()[0] == 1);
+  gain_errors(gpu.gains(), single, schedule, per_step);
+  CHECK(schedule <= 1e-6);
+  gain_errors(single, cpu.gains(), schedule, per_step);
+  CHECK(schedule <= 2e-2);  // float rounding noise of the differences (the float test above)
+  // Times per update (medians of 15 after a warm-up), reported, not checked (a test is no benchmark).
+  cudaEvent_t e0, e1;
+  REQUIRE(cudaEventCreate(&e0) == cudaSuccess);
+  REQUIRE(cudaEventCreate(&e1) == cudaSuccess);
+  auto median_ms = [&](auto&& launch) {
+    std::vector<float> ms;
+    for (int rep = 0; rep < 16; ++rep) {
+      cudaEventRecord(e0);
+      launch();
+      cudaEventRecord(e1);
+      cudaEventSynchronize(e1);
+      float t = 0;
+      cudaEventElapsedTime(&t, e0, e1);
+      if (rep > 0) ms.push_back(t);
+    }
+    std::sort(ms.begin(), ms.end());
+    return ms[ms.size() / 2];
+  };
+  const float t_single = median_ms([&] { single_thread_update_kernel<<<1, 1>>>(gpu.view(), d_xs.data(), d_us.data(), T, d_ok.data()); });
+  const float t_block = median_ms([&] { block_update_kernel<<<1, 256>>>(gpu.view(), d_xs.data(), d_us.data(), T, d_ok.data()); });
+  const float t_async = median_ms([&] { gpu.update_async(d_xs.data(), d_us.data(), T); });
+  WARN("LQR update, network model, T = " << T << ": one thread " << t_single << " ms, one block of 256 " << t_block
+                                         << " ms, update_async (900 threads + recursion) " << t_async << " ms");
+  cudaEventDestroy(e0);
+  cudaEventDestroy(e1);
+}

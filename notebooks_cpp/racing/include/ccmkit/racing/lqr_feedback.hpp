@@ -11,10 +11,13 @@
 // The feedback is k(t, x, x*, u*) = K_t (x - x*) ADDED to u* (systems/feedback.hpp; K contains the
 // minus sign): the local-linearisation (iLQG) tracking controller of the paper (Williams et al.
 // 2019). Unlike ilqg::GainScheduleFeedback the view below wraps the heading error into [-pi, pi).
-// The linearisation and the update (finite_difference_jacobians, lqr_tracking_gains) are CCMKIT_HD
-// functions shared with the GPU provider (gpu_lqr_feedback.cuh): one implementation.
+// The linearisation and the update are CCMKIT_HD functions shared with the GPU provider
+// (gpu_lqr_feedback.cuh): one implementation, in phases: 0 (inputs finite), 1 (the Jacobians, one
+// independent item per nominal point and column: parallel over the horizon on the GPU), 2 (the
+// Riccati recursion over them, sequential in time). lqr_tracking_gains runs them in one thread.
 
 #include <cmath>
+#include <cstddef>
 #include <stdexcept>
 #include <string>
 #include <type_traits>
@@ -89,34 +92,44 @@ void validate_lqr_weights(const LqrWeights<NX, NU>& w, const std::string& who) {
                                 std::to_string(w.control_step));
 }
 
-/// Central-difference Jacobians of model.step at (x, u), in double: column j of A is
+/// Column j of the central-difference Jacobians of model.step at (x, u), in double (j < NX: column
+/// j of A, NX <= j < NX + NU: column j - NX of B). Column j of A is
 /// (step(x + h e_j, u) - step(x - h e_j, u)) / (x_j + h - (x_j - h)) with h = state_step max(1, |x_j|)
 /// (the denominator is the difference actually represented in M's scalar), B likewise with
-/// control_step. The model is evaluated in its own scalar. The one linearisation of the CPU and GPU
-/// providers (CCMKIT_HD).
+/// control_step. The model is evaluated in its own scalar. Each column is independent of the others
+/// (the GPU update computes them in parallel threads).
 template <class M>
-CCMKIT_HD void finite_difference_jacobians(const M& model, const typename M::State& x, const typename M::Control& u,
-                                           double state_step, double control_step, Mat<double, M::kNX, M::kNX>& A,
-                                           Mat<double, M::kNX, M::kNU>& B) {
+CCMKIT_HD void finite_difference_column(const M& model, const typename M::State& x, const typename M::Control& u,
+                                        double state_step, double control_step, int j, Mat<double, M::kNX, M::kNX>& A,
+                                        Mat<double, M::kNX, M::kNU>& B) {
   using S = typename M::Scalar;
   using State = typename M::State;
   using Control = typename M::Control;
-  for (int j = 0; j < M::kNX; ++j) {
+  if (j < M::kNX) {
     const double a = double(x(j)) >= 0.0 ? double(x(j)) : -double(x(j));
     const double h = state_step * (a > 1.0 ? a : 1.0);
     State xp = x, xm = x;
     xp(j) += S(h);
     xm(j) -= S(h);
     A.col(j) = (model.step(xp, u) - model.step(xm, u)).template cast<double>() / (double(xp(j)) - double(xm(j)));
+    return;
   }
-  for (int j = 0; j < M::kNU; ++j) {
-    const double a = double(u(j)) >= 0.0 ? double(u(j)) : -double(u(j));
-    const double h = control_step * (a > 1.0 ? a : 1.0);
-    Control up = u, um = u;
-    up(j) += S(h);
-    um(j) -= S(h);
-    B.col(j) = (model.step(x, up) - model.step(x, um)).template cast<double>() / (double(up(j)) - double(um(j)));
-  }
+  const int k = j - M::kNX;
+  const double a = double(u(k)) >= 0.0 ? double(u(k)) : -double(u(k));
+  const double h = control_step * (a > 1.0 ? a : 1.0);
+  Control up = u, um = u;
+  up(k) += S(h);
+  um(k) -= S(h);
+  B.col(k) = (model.step(x, up) - model.step(x, um)).template cast<double>() / (double(up(k)) - double(um(k)));
+}
+
+/// Central-difference Jacobians of model.step at (x, u), in double: every column of
+/// finite_difference_column. The one linearisation of the CPU and GPU providers (CCMKIT_HD).
+template <class M>
+CCMKIT_HD void finite_difference_jacobians(const M& model, const typename M::State& x, const typename M::Control& u,
+                                           double state_step, double control_step, Mat<double, M::kNX, M::kNX>& A,
+                                           Mat<double, M::kNX, M::kNU>& B) {
+  for (int j = 0; j < M::kNX + M::kNU; ++j) finite_difference_column(model, x, u, state_step, control_step, j, A, B);
 }
 
 /// The model ilqg::tracking_gain_recursion sees (a small CCMKIT_HD adapter): the step of M and its
@@ -141,28 +154,82 @@ struct FiniteDifferenceModel {
   }
 };
 
-/// The provider update shared by the CPU and GPU providers (CCMKIT_HD, no allocation): the LQR
-/// tracking gains along the nominal trajectory xs (T + 1 states), us (T controls) into gains[0..T-1]
-/// (M's scalar), with K_work (T double matrices) as scratch for the recursion. Returns false with
-/// all T gains zero when the trajectory or the weights are not finite or the recursion breaks down
-/// (non-finite Jacobians, Quu not positive definite): the provider then runs this pass without feedback.
+/// The Jacobians of one nominal point (phase 1's output).
+template <int NX, int NU>
+struct LqrJacobians {
+  Mat<double, NX, NX> A;
+  Mat<double, NX, NU> B;
+};
+
+/// The model ilqg::tracking_gain_recursion sees in phase 2: the Jacobians precomputed by phase 1
+/// along the nominal trajectory xs. tracking_gain_recursion asks for jacobians(xs[t], us[t]) with
+/// the very element xs[t], so its index is &x - xs (an x outside xs gives NaN Jacobians, which the
+/// recursion reports as a breakdown). step() is never called by the recursion.
 template <class M>
-CCMKIT_HD bool lqr_tracking_gains(const M& model, const LqrWeights<M::kNX, M::kNU>& w, const typename M::State* xs,
-                                  const typename M::Control* us, int T, Mat<double, M::kNU, M::kNX>* K_work,
-                                  Mat<typename M::Scalar, M::kNU, M::kNX>* gains) {
-  using S = typename M::Scalar;
-  using Gain = Mat<S, M::kNU, M::kNX>;
-  for (int t = 0; t < T; ++t) gains[t] = Gain::Zero();
+struct PrecomputedJacobianModel {
+  using Scalar = double;
+  static constexpr int kNX = M::kNX;
+  static constexpr int kNU = M::kNU;
+  using State = typename M::State;
+  using Control = typename M::Control;
+  const M* model = nullptr;
+  const State* xs = nullptr;
+  const LqrJacobians<kNX, kNU>* jacobians_of = nullptr;
+  int horizon = 0;
+
+  CCMKIT_HD State step(const State& x, const Control& u) const { return model->step(x, u); }
+  CCMKIT_HD StepJacobians<PrecomputedJacobianModel> jacobians(const State& x, const Control& /*u*/) const {
+    const long t = static_cast<long>(&x - xs);
+    StepJacobians<PrecomputedJacobianModel> J;
+    if (t < 0 || t >= horizon) {
+      J.A.setConstant(NAN);
+      J.B.setConstant(NAN);
+      return J;
+    }
+    J.A = jacobians_of[t].A;
+    J.B = jacobians_of[t].B;
+    return J;
+  }
+};
+
+/// Phase 0 of the update: the nominal trajectory xs (T + 1 states), us (T controls) and the
+/// weights are finite and T >= 1.
+template <class M>
+CCMKIT_HD bool lqr_inputs_finite(const LqrWeights<M::kNX, M::kNU>& w, const typename M::State* xs, const typename M::Control* us,
+                                 int T) {
   if (T <= 0) return false;
   for (int t = 0; t <= T; ++t)
     if (!linalg::all_finite(xs[t])) return false;
   for (int t = 0; t < T; ++t)
     if (!linalg::all_finite(us[t])) return false;
-  if (!linalg::all_finite(w.Q) || !linalg::all_finite(w.R) || !linalg::all_finite(w.Qf)) return false;
-  const FiniteDifferenceModel<M> fd{&model, w.state_step, w.control_step};
-  if (!ilqg::tracking_gain_recursion(fd, xs, us, T, w.Q, w.R, w.Qf, K_work)) return false;
+  return linalg::all_finite(w.Q) && linalg::all_finite(w.R) && linalg::all_finite(w.Qf);
+}
+
+/// Phase 1, parallel over the horizon: item i < T (NX + NU) of the linearisation, column
+/// i % (NX + NU) of the Jacobians at nominal point t = i / (NX + NU), into J[t]. The items are
+/// independent (one GPU thread each); every item must be done before phase 2.
+template <class M>
+CCMKIT_HD void lqr_linearise_item(const M& model, const LqrWeights<M::kNX, M::kNU>& w, const typename M::State* xs,
+                                  const typename M::Control* us, int i, LqrJacobians<M::kNX, M::kNU>* J) {
+  constexpr int kCols = M::kNX + M::kNU;
+  const int t = i / kCols;
+  finite_difference_column(model, xs[t], us[t], w.state_step, w.control_step, i % kCols, J[t].A, J[t].B);
+}
+
+/// Phase 2, sequential in time: the Riccati recursion (ilqg::tracking_gain_recursion, the project's
+/// one backward pass) over the Jacobians J[0..T-1], K_work (T double matrices) as scratch, the gains
+/// cast to M's scalar into gains[0..T-1]. Returns false with all T gains zero when the recursion
+/// breaks down (non-finite Jacobians, Quu not positive definite) or a gain is beyond M's range.
+template <class M>
+CCMKIT_HD bool lqr_gains_from_jacobians(const M& model, const LqrWeights<M::kNX, M::kNU>& w, const typename M::State* xs,
+                                        const typename M::Control* us, int T, const LqrJacobians<M::kNX, M::kNU>* J,
+                                        Mat<double, M::kNU, M::kNX>* K_work, Mat<typename M::Scalar, M::kNU, M::kNX>* gains) {
+  using Gain = Mat<typename M::Scalar, M::kNU, M::kNX>;
+  for (int t = 0; t < T; ++t) gains[t] = Gain::Zero();
+  const PrecomputedJacobianModel<M> pre{&model, xs, J, T};
+  if (!ilqg::tracking_gain_recursion(pre, xs, us, T, w.Q, w.R, w.Qf, K_work)) return false;
   for (int t = 0; t < T; ++t) {
-    const Gain K = K_work[t].template cast<S>();
+    const Gain K = K_work[t].template cast<typename M::Scalar>();
     if (!linalg::all_finite(K)) {  // a finite double gain beyond M's scalar range
       for (int i = 0; i < T; ++i) gains[i] = Gain::Zero();
       return false;
@@ -170,6 +237,26 @@ CCMKIT_HD bool lqr_tracking_gains(const M& model, const LqrWeights<M::kNX, M::kN
     gains[t] = K;
   }
   return true;
+}
+
+/// The provider update shared by the CPU and GPU providers (CCMKIT_HD, no allocation): the LQR
+/// tracking gains along the nominal trajectory xs (T + 1 states), us (T controls) into gains[0..T-1]
+/// (M's scalar): phases 0, 1 (every item, in order) and 2 in one thread, with J_work (T Jacobian
+/// pairs) and K_work (T double matrices) as scratch. Returns false with all T gains zero when the
+/// trajectory or the weights are not finite or the recursion breaks down: the provider then runs
+/// this pass without feedback. The GPU provider's parallel update runs the same phases, phase 1 in
+/// T (NX + NU) threads (gpu_lqr_feedback.cuh).
+template <class M>
+CCMKIT_HD bool lqr_tracking_gains(const M& model, const LqrWeights<M::kNX, M::kNU>& w, const typename M::State* xs,
+                                  const typename M::Control* us, int T, LqrJacobians<M::kNX, M::kNU>* J_work,
+                                  Mat<double, M::kNU, M::kNX>* K_work, Mat<typename M::Scalar, M::kNU, M::kNX>* gains) {
+  using Gain = Mat<typename M::Scalar, M::kNU, M::kNX>;
+  if (!lqr_inputs_finite<M>(w, xs, us, T)) {
+    for (int t = 0; t < T; ++t) gains[t] = Gain::Zero();
+    return false;
+  }
+  for (int i = 0; i < T * (M::kNX + M::kNU); ++i) lqr_linearise_item(model, w, xs, us, i, J_work);
+  return lqr_gains_from_jacobians(model, w, xs, us, T, J_work, K_work, gains);
 }
 
 /// A FeedbackProvider (rmppi/controllers.hpp) for any RolloutModel M.
@@ -198,7 +285,8 @@ class LqrTrackingProvider {
     gains_.assign(static_cast<std::size_t>(T > 0 ? T : 0), Gain::Zero());
     if (!valid_ || T <= 0) return;
     work_.resize(static_cast<std::size_t>(T));
-    lqr_tracking_gains(model_, w_, xs, us, T, work_.data(), gains_.data());
+    jac_.resize(static_cast<std::size_t>(T));
+    lqr_tracking_gains(model_, w_, xs, us, T, jac_.data(), work_.data(), gains_.data());
   }
 
   GainScheduleView<S, NX, NU> feedback() const {
@@ -225,6 +313,7 @@ class LqrTrackingProvider {
   bool valid_ = false;
   std::vector<Gain> gains_;
   std::vector<Mat<double, NU, NX>> work_;
+  std::vector<LqrJacobians<NX, NU>> jac_;
 };
 
 }  // namespace ccmkit::racing
