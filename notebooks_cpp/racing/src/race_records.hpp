@@ -73,7 +73,8 @@ struct TableRow {
   double clean_lap_mean = 0;         // laps without a crash
   double speed_mean = 0, speed_std = 0, top_speed = 0, max_slip = 0;
   double solve_ms_mean = 0, solve_ms_max = 0;
-  long nominal_resets = 0;
+  long nominal_resets = 0;  // steps where Tube-MPPI / RMPPI put the nominal state on the real one
+  double sim_time = 0;      // simulated seconds of every run [s]
 };
 
 /// Two controllers at one speed on the same seeds.

@@ -146,6 +146,7 @@ TableRow tabulate_row(const RaceCase& cell, const std::vector<const RunRecord*>&
     row.unfinished += r->finished ? 0 : 1;
     row.crashes += r->crashes_timed;
     row.nominal_resets += r->nominal_resets;
+    row.sim_time += r->sim_time;
     for (std::size_t k = 0; k < r->lap_times.size(); ++k) {
       laps.push_back(r->lap_times[k]);
       row.laps_with_crash += r->lap_crashes[k] > 0 ? 1 : 0;
@@ -294,12 +295,13 @@ std::string settings_paragraph(const RacingSettings& o, const ReportContext& ctx
   return md.str();
 }
 
-std::string table_one(const RaceTable& t) {
+std::string table_one(const RaceTable& t, double dt) {
   std::ostringstream md;
   const int level = static_cast<int>(std::lround(100 * kLevel));
   md << "| Controller | Target (m/s) | Runs | Failed runs (" << level << "% Wilson) | Laps with a crash / laps | Mean lap time (s, "
-     << level << "% CI) | Clean laps: mean (s) | Fastest (s) | Mean speed (m/s) | Top speed | Max slip (rad) | Solve (ms, mean / max) |\n";
-  md << "|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+     << level << "% CI) | Clean laps: mean (s) | Fastest (s) | Mean speed (m/s) | Top speed | Max slip (rad) | Nominal = real state "
+     << "(% of steps) | Solve (ms, mean / max) |\n";
+  md << "|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const auto& r : t.rows) {
     md << "| " << label(r.cell.controller) << " | " << fmt(r.cell.speed, 0) << " | " << r.runs << " | " << r.failures << " ("
        << pct(double(r.failures) / double(r.runs)) << ", " << "[" << pct(r.failure_interval.lo) << ", " << pct(r.failure_interval.hi)
@@ -310,7 +312,8 @@ std::string table_one(const RaceTable& t) {
          << fmt(r.top_speed) << " | " << fmt(r.max_slip);
     else
       md << "- | - | - | - | - | -";
-    md << " | " << fmt(r.solve_ms_mean) << " / " << fmt(r.solve_ms_max, 1) << " |\n";
+    md << " | " << (r.cell.controller == "mppi" ? std::string("-") : pct(double(r.nominal_resets) * dt / std::max(r.sim_time, dt)))
+       << " | " << fmt(r.solve_ms_mean) << " / " << fmt(r.solve_ms_max, 1) << " |\n";
   }
   return md.str();
 }
@@ -339,14 +342,16 @@ std::string render_report(const RacingSettings& o, const ReportContext& ctx, con
   std::ostringstream md;
   md << "# AutoRally-style racing (the paper's Table I in simulation) as a campaign\n\n";
   md << settings_paragraph(o, ctx);
-  md << "## Table I\n\n" << table_one(t) << "\n";
+  md << "## Table I\n\n" << table_one(t, ctx.dt) << "\n";
   const int level = static_cast<int>(std::lround(100 * kLevel));
   md << "Failed runs: runs with a crash in a timed lap or unfinished, with " << level
      << "% Wilson score intervals. Mean lap time over every timed lap (crash laps included: their time contains the reset), "
         "with a "
      << level << "% percentile bootstrap interval (" << kResamples
      << " resamples of the seeds' mean lap times); clean laps are the laps without a crash. Mean speed and its std over all "
-        "timed samples (as in the paper).\n\n";
+        "timed samples (as in the paper). Nominal = real state: the share of steps in which Tube-MPPI reset its nominal "
+        "state to the measured one, or RMPPI chose the real-state candidate (free energy at the real state within alpha = "
+     << fmt(ctx.sizes.alpha, 0) << "); in those steps the controller samples as MPPI does.\n\n";
   md << "## Paired comparisons (the same seeds)\n\n" << comparison_table(t) << "\n";
   md << "Exact McNemar test (two-sided) on the seeds where exactly one of the two controllers failed; the difference of the "
         "failure rates with a "
