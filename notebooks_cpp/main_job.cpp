@@ -7,6 +7,7 @@
 #include <iostream>
 #include <string>
 
+#include "ccmkit/systems/interrupt.hpp"
 #include "contraction_validation/contraction_validation.hpp"
 #include "controller_comparison/controller_comparison.hpp"
 #include "free_energy_bound/free_energy_bound.hpp"
@@ -15,6 +16,7 @@
 #include "report.hpp"
 
 int main(int argc, char** argv) {
+  ccmkit::install_signal_interrupt();  // Ctrl-C: the running program stops at its next poll, exit 130
   std::string out = "out";
   CLI::App app{"ccmkit main job: all comparison programs with default settings"};
   app.add_option("--out", out, "output folder")->capture_default_str();
@@ -45,6 +47,9 @@ int main(int argc, char** argv) {
     ccmkit::racing::RacingSettings racing;
     racing.backend = backend;
     results.push_back(ccmkit::racing::run_racing(racing, std::filesystem::path(out) / "racing"));
+  } catch (const ccmkit::Interrupted& e) {
+    std::cerr << "ccmkit_main_job: " << e.what() << " (signal); the reports written so far are complete\n";
+    return ccmkit::kExitInterrupted;
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_main_job: " << e.what() << "\n";
     return 2;

@@ -1,3 +1,4 @@
+#include "ccmkit/systems/interrupt.hpp"
 #include "campaign.hpp"
 
 #include <fcntl.h>
@@ -339,6 +340,7 @@ void run_seeds(const std::vector<long long>& todo, int threads, const std::funct
     pool.emplace_back([&, th] {
       try {
         for (std::size_t i = next++; i < todo.size() && !stop; i = next++) {
+          throw_if_interrupted("campaign");  // between seeds (the controllers also poll within a step)
           const long long seed = todo[i];
           std::string text = work(seed);
           check_record_text(seed, text);

@@ -3,11 +3,15 @@
 #include <iostream>
 #include <memory>
 
+#include "ccmkit/systems/interrupt.hpp"
 #include "campaign_options.hpp"
 #include "contraction_validation/contraction_validation.hpp"
 #include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  // Ctrl-C / SIGTERM: the run stops at its next poll and exits 130; the finished seeds' records stay
+  // (records are appended atomically), so --resume continues the campaign.
+  ccmkit::install_signal_interrupt();
   std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
   try {
     run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
@@ -41,6 +45,9 @@ int main(int argc, char** argv) {
     for (const auto& line : summary.headlines) std::cout << line << "\n";
     if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
+  } catch (const ccmkit::Interrupted& e) {
+    std::cerr << "ccmkit_contraction_validation: " << e.what() << " (signal); the finished seeds' records are kept: rerun with --resume\n";
+    run->abort(ccmkit::kExitInterrupted);
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_contraction_validation: " << e.what() << "\n";
     run->abort(2);

@@ -8,6 +8,7 @@
 #include <optional>
 #include <string>
 
+#include "ccmkit/systems/interrupt.hpp"
 #include "campaign_options.hpp"
 #include "controller_comparison/controller_comparison.hpp"
 #include "process_communicator.hpp"
@@ -83,6 +84,9 @@ void add_manchester_options(CLI::App& app, nb::ControllerComparisonSettings& s, 
 }  // namespace
 
 int main(int argc, char** argv) {
+  // Ctrl-C / SIGTERM: the run stops at its next poll and exits 130; the finished seeds' records stay
+  // (records are appended atomically), so --resume continues the campaign.
+  ccmkit::install_signal_interrupt();
   std::unique_ptr<nb::campaign::ProcessRun> run;
   try {
     run = std::make_unique<nb::campaign::ProcessRun>(argc, argv);
@@ -119,6 +123,9 @@ int main(int argc, char** argv) {
     for (const auto& line : summary.headlines) std::cout << line << "\n";
     if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
+  } catch (const ccmkit::Interrupted& e) {
+    std::cerr << "ccmkit_controller_comparison: " << e.what() << " (signal); the finished seeds' records are kept: rerun with --resume\n";
+    run->abort(ccmkit::kExitInterrupted);
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_controller_comparison: " << e.what() << "\n";
     run->abort(2);

@@ -8,11 +8,15 @@
 #include <memory>
 #include <string>
 
+#include "ccmkit/systems/interrupt.hpp"
 #include "campaign_options.hpp"
 #include "free_energy_bound/free_energy_bound.hpp"
 #include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  // Ctrl-C / SIGTERM: the run stops at its next poll and exits 130; the finished seeds' records stay
+  // (records are appended atomically), so --resume continues the campaign.
+  ccmkit::install_signal_interrupt();
   std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
   try {
     run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
@@ -58,6 +62,9 @@ int main(int argc, char** argv) {
     for (const auto& line : summary.headlines) std::cout << line << "\n";
     if (summary.report.extension() == ".md") std::cout << "report: " << summary.report.string() << "\n";
     return summary.ok ? 0 : 1;
+  } catch (const ccmkit::Interrupted& e) {
+    std::cerr << "ccmkit_free_energy_bound: " << e.what() << " (signal); the finished seeds' records are kept: rerun with --resume\n";
+    run->abort(ccmkit::kExitInterrupted);
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_free_energy_bound: " << e.what() << "\n";
     run->abort(2);

@@ -4,7 +4,7 @@
 #     one process vs `mpirun -np 2 --oversubscribe`: the merged CSV files and report.md byte for byte
 #     (exit 77, ctest's "skipped", with the reason when the program was built without MPI);
 #   campaign_test.sh resume <program> <workdir> -- <program args>
-#     a run killed with SIGKILL after some seeds were recorded, plus a truncated line appended to its
+#     a run interrupted with SIGINT (exit 130) after some seeds were recorded, plus a truncated line appended to its
 #     record file (a write in flight), then --resume: the same outputs as an uninterrupted run; and
 #     --shard 0/2 + 1/2 + --merge: the same outputs again; and --report-only on the finished run: the
 #     same outputs re-rendered from its spec.txt and records.
@@ -54,7 +54,7 @@ if [ "$mode" = mpi ]; then
   exit 0
 fi
 
-# resume: kill -9 once at least 3 seeds are recorded.
+# resume: SIGINT once at least 3 seeds are recorded (a crash's half-written line is simulated below).
 total=$(records one)
 # --report-only re-renders the finished campaign from spec.txt and its records alone: the same bytes.
 mkdir -p rendered && cp one/*.csv one/report.md rendered/ || fail "no outputs to copy"
@@ -68,10 +68,16 @@ for _ in $(seq 1 600); do
   kill -0 "$pid" 2>/dev/null || break
   sleep 0.05
 done
-kill -9 "$pid" 2>/dev/null
-wait "$pid" 2>/dev/null
+# Ctrl-C (SIGINT): the program stops at its next poll and exits 130 (install_signal_interrupt).
+kill -INT "$pid" 2>/dev/null
+for _ in $(seq 1 600); do kill -0 "$pid" 2>/dev/null || break; sleep 0.05; done
+if kill -0 "$pid" 2>/dev/null; then kill -9 "$pid"; fail "the run ignored SIGINT for 30 s"; fi
+wait "$pid"
+rc=$?
+[ "$rc" -eq 130 ] || { cat killed.log; fail "exit status $rc after SIGINT, expected 130"; }
+grep -q "interrupted" killed.log || { cat killed.log; fail "no 'interrupted' message after SIGINT"; }
 done_before=$(records killed)
-echo "  killed after $done_before of $total seeds"
+echo "  interrupted (SIGINT, exit 130) after $done_before of $total seeds"
 [ "$done_before" -lt "$total" ] || fail "the run finished before the kill (make the test's runs longer)"
 [ ! -f killed/report.md ] || fail "a killed run left a report"
 # A write in flight when the process died: a truncated last line, which --resume must cut off.
