@@ -53,6 +53,9 @@ void synthesis_preset(const Pvtol<double>&, SynthesisSettings& s) {
   s.lambda_max = 1.2;
   s.bisection_steps = 4;
   s.initial_grid = 5;
+  // Mirror symmetry (px, phi, vx, phidot) -> -(px, phi, vx, phidot), u1 <-> u2: f(Sx) = S f(x),
+  // S B = B P. It halves the LMI problem (SynthesisSettings::symmetry) without changing its optimum.
+  s.symmetry = {-1, 1, -1, -1, 1, -1};
 }
 
 void synthesis_preset(const FlexibleLink<double>&, SynthesisSettings& s) {

@@ -253,6 +253,116 @@ std::vector<ScoredPoint> corner_copies(const std::vector<ScoredPoint>& pts, cons
   return out;
 }
 
+// ---- Reflection symmetry (SynthesisSettings::symmetry) ----------------------------------------
+
+// Throws std::invalid_argument unless `sign` (one +-1 per state) is a symmetry of the model and
+// the box: f(S x) = S f(x), A(S x) = S A(x) S, B(S x) has the range of S B(x), lo = -hi where flipped.
+void check_symmetry(const SystemModel& model, const std::vector<int>& sign, const Eigen::VectorXd& lo,
+                    const Eigen::VectorXd& hi) {
+  const int n = model.nx;
+  if (static_cast<int>(sign.size()) != n)
+    throw std::invalid_argument("synthesize: symmetry has " + std::to_string(sign.size()) + " signs, expected nx = " +
+                                std::to_string(n));
+  Eigen::VectorXd sv(n);
+  for (int i = 0; i < n; ++i) {
+    if (sign[static_cast<std::size_t>(i)] != 1 && sign[static_cast<std::size_t>(i)] != -1)
+      throw std::invalid_argument("synthesize: symmetry sign " + std::to_string(i) + " is " +
+                                  std::to_string(sign[static_cast<std::size_t>(i)]) + ", expected +1 or -1");
+    sv(i) = sign[static_cast<std::size_t>(i)];
+    if (sv(i) < 0 && std::abs(lo(i) + hi(i)) > 1e-12 * std::max(1.0, hi(i) - lo(i)))
+      throw std::invalid_argument("synthesize: symmetry flips state " + std::to_string(i) + " but its box [" +
+                                  std::to_string(lo(i)) + ", " + std::to_string(hi(i)) + "] is not symmetric about 0");
+  }
+  const Eigen::MatrixXd S = sv.asDiagonal();
+  std::mt19937 rng(777);
+  std::uniform_real_distribution<double> u01(0.0, 1.0);
+  for (int t = 0; t < 8; ++t) {
+    Eigen::VectorXd x(n);
+    for (int i = 0; i < n; ++i) x(i) = lo(i) + (hi(i) - lo(i)) * u01(rng);
+    const Eigen::VectorXd sx = S * x;
+    const Eigen::VectorXd f = model.f(x);
+    const Eigen::MatrixXd A = model.A(x);
+    const double fs = 1.0 + f.cwiseAbs().maxCoeff(), as = 1.0 + A.cwiseAbs().maxCoeff();
+    const Eigen::MatrixXd Bx = model.input_matrix(x);
+    const double range_err = (model.annihilator(sx).transpose() * S * Bx).cwiseAbs().maxCoeff() /
+                             (1.0 + Bx.cwiseAbs().maxCoeff());
+    if ((model.f(sx) - S * f).cwiseAbs().maxCoeff() > 1e-9 * fs ||
+        (model.A(sx) - S * A * S).cwiseAbs().maxCoeff() > 1e-7 * as || range_err > 1e-9)
+      throw std::invalid_argument("synthesize: the symmetry " + vec_str(sv) + " is not a symmetry of system '" +
+                                  model.name + "' at " + vec_str(x) +
+                                  " (expected f(Sx) = S f(x), A(Sx) = S A(x) S, range B(Sx) = S range B(x))");
+  }
+}
+
+// +1 or -1: m_i(S x) = parity * m_i(x) for monomial i under the sign flips.
+int monomial_parity(const MonomialBasis& basis, int i, const std::vector<int>& sign) {
+  int p = 1;
+  const auto& e = basis.exponents()[static_cast<std::size_t>(i)];
+  for (std::size_t v = 0; v < basis.vars().size(); ++v)
+    if (sign[static_cast<std::size_t>(basis.vars()[v])] < 0 && (e[v] % 2) == 1) p = -p;
+  return p;
+}
+
+// Rows E with E [c; rho] = 0 exactly for the symmetric metrics W(S x) = S W(x) S, rho(S x) = rho(x):
+// one row per coefficient that must vanish.
+Eigen::MatrixXd symmetry_rows(const MonomialBasis& basis, const MonomialBasis* rho_basis, const std::vector<int>& sign,
+                              int nx) {
+  const int tn = tri_size(nx);
+  const int n_rho = rho_basis != nullptr ? rho_basis->size() : 0;
+  const int n_lin = basis.size() * tn + n_rho;
+  std::vector<int> zero;
+  for (int i = 0; i < basis.size(); ++i) {
+    const int p = monomial_parity(basis, i, sign);
+    for (int a = 0; a < nx; ++a)
+      for (int b = 0; b <= a; ++b)
+        if (p * sign[static_cast<std::size_t>(a)] * sign[static_cast<std::size_t>(b)] < 0) zero.push_back(i * tn + tri_index(a, b));
+  }
+  for (int j = 0; j < n_rho; ++j)
+    if (monomial_parity(*rho_basis, j, sign) < 0) zero.push_back(basis.size() * tn + j);
+  Eigen::MatrixXd E = Eigen::MatrixXd::Zero(static_cast<Eigen::Index>(zero.size()), n_lin);
+  for (std::size_t r = 0; r < zero.size(); ++r) E(static_cast<Eigen::Index>(r), zero[r]) = 1.0;
+  return E;
+}
+
+// The representative of {x, S x} kept as a sample: the one whose first flipped state that is not
+// (numerically) zero is positive. Only states in `dims` (those the conditions depend on) count.
+Eigen::VectorXd canonical_sample(const Eigen::VectorXd& x, const std::vector<int>& sign, const std::vector<int>& dims,
+                                 const Eigen::VectorXd& lo, const Eigen::VectorXd& hi) {
+  for (int j : dims) {
+    if (sign[static_cast<std::size_t>(j)] > 0) continue;
+    const double tol = 1e-12 * (hi(j) - lo(j));
+    if (x(j) > tol) return x;
+    if (x(j) < -tol) {
+      Eigen::VectorXd y = x;
+      for (std::size_t i = 0; i < sign.size(); ++i)
+        if (sign[i] < 0) y(static_cast<Eigen::Index>(i)) = -y(static_cast<Eigen::Index>(i));
+      return y;
+    }
+  }
+  return x;
+}
+
+// Canonical representatives, duplicates (within 1e-9 of the box, on `dims`) dropped.
+std::vector<Eigen::VectorXd> canonical_samples(const std::vector<Eigen::VectorXd>& pts, const std::vector<int>& sign,
+                                               const std::vector<int>& dims, const Eigen::VectorXd& lo,
+                                               const Eigen::VectorXd& hi) {
+  std::vector<Eigen::VectorXd> out;
+  for (const auto& p : pts) {
+    const Eigen::VectorXd c = canonical_sample(p, sign, dims, lo, hi);
+    bool dup = false;
+    for (const auto& q : out) {
+      double d = 0.0;
+      for (int j : dims) d = std::max(d, std::abs(q(j) - c(j)) / (hi(j) - lo(j)));
+      if (d < 1e-9) {
+        dup = true;
+        break;
+      }
+    }
+    if (!dup) out.push_back(c);
+  }
+  return out;
+}
+
 void validate(const SystemModel& model, const SynthesisSettings& s) {
   const int n = model.nx;
   if (s.degree < 0 || s.degree > 8)
@@ -417,6 +527,22 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       os << ": sampled at their box ends only";
     });
   std::vector<Eigen::VectorXd> bound_samples = tensor_grid(lo, hi, s.metric_states, s.bound_grid);
+  // The reflection symmetry (sdp back ends): half the coefficients and half the samples.
+  const bool symmetric = sdp && !s.symmetry.empty();
+  if (!s.symmetry.empty()) check_symmetry(model, s.symmetry, lo, hi);
+  if (symmetric) {
+    const std::size_t c1_before = c1_samples.size(), b_before = bound_samples.size();
+    c1_samples = canonical_samples(c1_samples, s.symmetry, rel, lo, hi);
+    bound_samples = canonical_samples(bound_samples, s.symmetry, s.metric_states, lo, hi);
+    if (s.verbosity >= 1)
+      progress_line(s, [&](std::ostream& os) {
+        os << "[synthesize] reflection symmetry " << vec_str(Eigen::Map<const Eigen::VectorXi>(s.symmetry.data(), n).cast<double>())
+           << ": initial samples " << c1_before << " -> " << c1_samples.size() << " C1, " << b_before << " -> "
+           << bound_samples.size() << " bound";
+      });
+  } else if (!s.symmetry.empty() && s.verbosity >= 1) {
+    progress_line(s, [&](std::ostream& os) { os << "[synthesize] solver ipopt: the symmetry setting is not used"; });
+  }
   CertifySettings cert = s.certify;
   cert.local_search_starts = std::max(cert.local_search_starts, s.local_search_starts);
   cert.grid_dims = rel;
@@ -445,6 +571,18 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
              << " linear equalities on " << n_coef + n_rho << " coefficients)";
         });
     }
+  }
+  if (symmetric) {
+    const Eigen::MatrixXd sym = symmetry_rows(basis, rho_basis, s.symmetry, n);
+    Eigen::MatrixXd all(killing_rows.rows() + sym.rows(), n_coef + n_rho);
+    if (killing_rows.rows() > 0) all.topRows(killing_rows.rows()) = killing_rows;
+    all.bottomRows(sym.rows()) = sym;
+    killing_rows = all;
+    if (s.verbosity >= 1)
+      progress_line(s, [&](std::ostream& os) {
+        os << "[synthesize] symmetric W(Sx) = S W(x) S: " << sym.rows() << " of " << n_coef + n_rho
+           << " coefficients fixed at 0";
+      });
   }
 
   // Initial guess: W = 2 w_lower I (constant monomial first in the basis).
@@ -542,8 +680,13 @@ SynthesisResult synthesize(const SystemModel& model, const SynthesisSettings& s)
       }
       const std::size_t before_c1 = c1_samples.size(), before_b = bound_samples.size();
       // A violator's affine states are moved to their ends (where the maximum over them lies).
-      add_violators(corner_copies(c.worst_condition, ends, lo, hi), s.violators_per_round, 0.02, lo, hi, rel, c1_samples);
-      add_violators(c.worst_bounds, s.violators_per_round, 0.02, lo, hi, s.metric_states, bound_samples);
+      std::vector<ScoredPoint> c1_new = corner_copies(c.worst_condition, ends, lo, hi), b_new = c.worst_bounds;
+      if (symmetric) {
+        for (auto& p : c1_new) p.x = canonical_sample(p.x, s.symmetry, rel, lo, hi);
+        for (auto& p : b_new) p.x = canonical_sample(p.x, s.symmetry, s.metric_states, lo, hi);
+      }
+      add_violators(c1_new, s.violators_per_round, 0.02, lo, hi, rel, c1_samples);
+      add_violators(b_new, s.violators_per_round, 0.02, lo, hi, s.metric_states, bound_samples);
       if (c1_samples.size() == before_c1 && bound_samples.size() == before_b) {
         out.message = "dense check fails at " + vec_str(c.worst_point) + " (margin " + std::to_string(c.worst_margin) +
                       ") and no new sample could be added";

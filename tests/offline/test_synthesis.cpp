@@ -409,3 +409,64 @@ TEST_CASE("Bisection reports every newly certified metric; a time limit keeps th
   CHECK_THAT(none.message, Catch::Contains("time limit"));
   CHECK(reported.empty());
 }
+
+TEST_CASE("Reflection symmetry: same optimum with half the LMI problem, W(Sx) = S W(x) S, a wrong symmetry refused",
+          "[offline][synthesis][sdp]") {
+  // Double integrator x = (p1, p2, v1, v2): S = diag(-1, 1, -1, 1) (mirror p1 -> -p1) maps f to S f
+  // and range B = span(e_v1, e_v2) onto itself. W polynomial in v1 (actuated: C2 imposed as well).
+  const SystemModel model = system_model_by_name("double_integrator");
+  SynthesisSettings s = default_synthesis_settings("double_integrator");
+  s.solver = "sdp";
+  s.metric_states = {2};
+  s.degree = 2;
+  s.lambda = 0.8;
+  s.region_lower = Eigen::VectorXd::Constant(4, -2.0);
+  s.region_upper = Eigen::VectorXd::Constant(4, 2.0);
+  s.verbosity = 0;
+  s.certify.quasi_random_points = 5000;
+  const SynthesisResult full = synthesize(model, s);
+  SynthesisSettings t = s;
+  t.symmetry = {-1, 1, -1, 1};
+  std::vector<std::string> lines;
+  t.verbosity = 1;
+  t.progress = [&](const std::string& l) { lines.push_back(l); };
+  const SynthesisResult sym = synthesize(model, t);
+  REQUIRE(full.certified);
+  REQUIRE(sym.certified);
+  // The sampled problem is S-invariant, so restricting W loses nothing: same condition number
+  // (to the interior point's tolerance and the 1e-4 outward rounding of both bounds).
+  CHECK(sym.w_upper / sym.w_lower == Approx(full.w_upper / full.w_lower).epsilon(1e-3));
+  CHECK(sym.bound_samples < full.bound_samples);
+  bool reported = false;
+  for (const auto& l : lines)
+    if (l.find("coefficients fixed at 0") != std::string::npos) reported = true;
+  CHECK(reported);
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-2.0, 2.0);
+  const Eigen::Vector4d sv(-1, 1, -1, 1);
+  for (int k = 0; k < 10; ++k) {
+    const Eigen::Vector4d x(u(rng), u(rng), u(rng), u(rng));
+    const Eigen::MatrixXd lhs = sym.metric.W(sv.asDiagonal() * x);
+    const Eigen::MatrixXd rhs = sv.asDiagonal() * sym.metric.W(x) * sv.asDiagonal();
+    CHECK((lhs - rhs).cwiseAbs().maxCoeff() <= 1e-12 * (1.0 + lhs.cwiseAbs().maxCoeff()));
+  }
+  // Manchester-3 is not mirror symmetric in (x1, x3): refused with a message naming the system.
+  SynthesisSettings m3 = default_synthesis_settings("manchester3");
+  m3.symmetry = {-1, 1, -1};
+  m3.verbosity = 0;
+  CHECK_THROWS_WITH(synthesize(system_model_by_name("manchester3"), m3), Catch::Contains("not a symmetry of system 'manchester3'"));
+  m3.symmetry = {-1, 1};
+  CHECK_THROWS_WITH(synthesize(system_model_by_name("manchester3"), m3), Catch::Contains("expected nx = 3"));
+  // The PVTOL preset's mirror symmetry holds for the model: it is checked before any solve, so a run
+  // stopped by its time limit before the first solve gets past the check without throwing.
+  SynthesisSettings pv = default_synthesis_settings("pvtol");
+  REQUIRE(pv.symmetry.size() == 6);
+  pv.lambda = 0.83;
+  pv.verbosity = 0;
+  pv.time_limit_s = 1e-9;
+  SynthesisResult pr;
+  CHECK_NOTHROW(pr = synthesize(system_model_by_name("pvtol"), pv));
+  CHECK_THAT(pr.message, Catch::Contains("time limit"));
+  pv.symmetry = {1, 1, -1, 1, 1, 1};  // phi alone is not a symmetry (f_vx = vz phidot - g sin phi)
+  CHECK_THROWS_WITH(synthesize(system_model_by_name("pvtol"), pv), Catch::Contains("not a symmetry"));
+}

@@ -47,6 +47,9 @@ struct SynthOptions {
   std::string solver = "sdp", dump_sdp;
   double time_limit = 0.0;
   double sample_eps_factor = -1, sample_w_lower_factor = -1;
+  std::vector<int> symmetry;
+  bool no_symmetry = false;
+  int violators_per_round = -1;
 };
 
 std::string join_args(const std::vector<std::string>& args) {
@@ -90,6 +93,9 @@ int run_synthesize(const SynthOptions& o, const std::string& command, std::ostre
   s.sdp_dump_path = o.dump_sdp;
   if (o.sample_eps_factor > 0) s.nlp_eps_factor = o.sample_eps_factor;
   if (o.sample_w_lower_factor > 0) s.nlp_w_lower_factor = o.sample_w_lower_factor;
+  if (!o.symmetry.empty()) s.symmetry = o.symmetry;
+  if (o.no_symmetry) s.symmetry.clear();
+  if (o.violators_per_round > 0) s.violators_per_round = o.violators_per_round;
   // Fail fast on an unwritable output (missing or read-only directory) before hours of synthesis.
   { ccmkit::AtomicOutputFile probe(o.output); }
 
@@ -237,6 +243,14 @@ int run_cli(const std::vector<std::string>& args, std::ostream& out, std::ostrea
   syn->add_option("--initial-grid", so.initial_grid, "Initial C1 samples per relevant state");
   syn->add_option("--bound-grid", so.bound_grid, "W-bound samples per metric state");
   syn->add_option("--max-rounds", so.max_rounds, "Exchange rounds (NLP solves) per lambda");
+  syn->add_option("--symmetry", so.symmetry,
+                  "Reflection symmetry of the model, one sign (+1/-1) per state (comma separated; checked): halves the "
+                  "LMI problem (the pvtol preset has one)")
+      ->delimiter(',');
+  syn->add_flag("--no-symmetry", so.no_symmetry, "Do not use the preset's reflection symmetry");
+  syn->add_option("--violators-per-round", so.violators_per_round,
+                  "Worst dense-check violators added as samples per exchange round (default 40)")
+      ->check(CLI::Range(1, 100000));
   syn->add_option("--slack-delta", so.slack_delta, "Lower bound on the diagonal of the Cholesky slacks (default 0.1)");
   syn->add_option("--points", so.points, "Halton points of the dense check (>= 1e5 for a certificate)");
   syn->add_option("--threads", so.threads, "Threads of the dense check")->check(CLI::Range(1, 64));

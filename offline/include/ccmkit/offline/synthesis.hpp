@@ -51,6 +51,15 @@ struct SynthesisSettings {
   int violators_per_round = 40;     // worst dense violators (of each kind) added after a failed check
   int ipopt_max_iterations = 400;  // also DSDP's iteration limit per solve
   int killing_samples = 0;          // points where C2 is imposed (sdp, W on actuated states); 0 = automatic
+  // A reflection symmetry of the model, one sign per state (empty: none): with S = diag(symmetry),
+  // f(S x) = S f(x), A(S x) = S A(x) S, B(S x) spans S range(B(x)) and the box is symmetric (checked
+  // at random points; a mismatch throws). Then S W(S x) S is a CCM whenever W is, so the sampled
+  // problem (with an S-invariant sample set) has a symmetric optimum and W may be restricted to
+  // W(S x) = S W(x) S without loss: a coefficient of monomial m_i at entry (a, b) is kept only where
+  // m_i(S x) s_a s_b = m_i(x) (about half of them), and of every sample pair {x, S x} one is kept
+  // (the conditions at S x are congruent to those at x). sdp/dsdp only (ipopt ignores it). The
+  // certificate still checks the whole box, so a wrong symmetry cannot certify a bad metric.
+  std::vector<int> symmetry;
   double time_limit_s = 0.0;        // > 0: no new solve starts after this many seconds (best certified result kept)
   std::string sdp_dump_path;        // non-empty: each LMI problem is written there (SDPA sparse format, last one stays)
   CertifySettings certify;          // the dense check used inside the exchange loop
