@@ -22,14 +22,16 @@ runs=(
   "quadrotor10 sdpa --system quadrotor10 --lambda 1.25"
   "quadrotor10 dsdp --system quadrotor10 --lambda 1.25 --time-limit 300"
   "pvtol dsdp $pvtol_args --time-limit 400"
+  "pvtol(no-symmetry) sdpa $pvtol_args --no-symmetry --time-limit 600"
 )
 
 echo "| system | solver | wall [s] | CPU [s] | solves | iterations | lambda | condition | certificate margin (points) | local-search margin |"
 echo "|---|---|---|---|---|---|---|---|---|---|"
 for r in "${runs[@]}"; do
   read -r system solver args <<< "$r"
-  file="$out/${system}_${solver}.json"
-  log="$out/${system}_${solver}.log"
+  tag=${system//[()]/_}
+  file="$out/${tag}_${solver}.json"
+  log="$out/${tag}_${solver}.log"
   # shellcheck disable=SC2086
   /usr/bin/time -f "%e %U" -o "$out/time.txt" "$ccmkit" synthesize $args --solver "$solver" -o "$file" > "$log" 2> "$log.err"
   read -r wall cpu < <(tail -1 "$out/time.txt")  # GNU time puts "Command exited ..." first on failure

@@ -10,15 +10,15 @@
 namespace ccmkit::offline {
 namespace {
 
-template <ConstantInputSystem Sys>
+template <AnnihilatedSystem Sys>
 CertificateResult verify_for(const Sys& sys, const ccm::MetricFileData& data, const CertifySettings& settings) {
   using State = typename Sys::State;
   const auto metric = ccm::to_polynomial_metric<double, Sys::kNX, kVerifyMaxTerms>(data);
   const double eps = data.eps;
-  // C2 (ccm's killing_violation, B constant) wherever it does not hold by structure: W depends on a
-  // state that B acts on.
-  bool check_killing = false;
-  const typename Sys::InputMatrix B = sys.B(State::Zero());
+  // C2 (ccm's killing_violation) wherever it does not hold by structure: B depends on the state,
+  // or W depends on a state that B acts on.
+  bool check_killing = !Sys::kConstantInputMatrix;
+  const typename Sys::InputMatrix B = sys.B(State(0.5 * (data.region_lower + data.region_upper)));
   for (int v : data.depends_on)
     if (B.row(v).cwiseAbs().maxCoeff() > 0.0) check_killing = true;
   // margin = -eps - condition_max_eig reproduces ccm's margin min(-eps - c1, -rho_max).

@@ -92,6 +92,20 @@ void synthesis_preset(const Quadrotor10<double>&, SynthesisSettings& s) {
   s.bound_grid = 4;
 }
 
+void synthesis_preset(const CartPendulum<double>&, SynthesisSettings& s) {
+  // B(x) = (0, -cos(theta) / l): W polynomial in (theta, omega). omega is actuated, so C2 is
+  // imposed (solver sdp): it keeps W_11 = B_perp^T W B_perp independent of omega.
+  s.metric_states = {0, 1};
+  s.degree = 2;
+  s.condition_cap = 100.0;
+  s.lambda_min = 0.5;
+  s.lambda_max = 3.0;
+  s.bisection_steps = 4;
+  s.initial_grid = 7;
+  // Mirror symmetry (theta, omega) -> -(theta, omega), a -> -a.
+  s.symmetry = {-1, -1};
+}
+
 }  // namespace
 
 SynthesisSettings default_synthesis_settings(const std::string& name) {

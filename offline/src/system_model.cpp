@@ -42,6 +42,7 @@ std::vector<Eigen::MatrixXd> SystemModel::input_column_jacobians(const Eigen::Ve
 std::vector<std::string> known_system_names() {
   std::vector<std::string> names = builtin_system_names();
   names.emplace_back(Quadrotor10<double>::name());
+  names.emplace_back(CartPendulum<double>::name());
   return names;
 }
 

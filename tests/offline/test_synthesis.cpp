@@ -470,3 +470,66 @@ TEST_CASE("Reflection symmetry: same optimum with half the LMI problem, W(Sx) = 
   pv.symmetry = {1, 1, -1, 1, 1, 1};  // phi alone is not a symmetry (f_vx = vz phidot - g sin phi)
   CHECK_THROWS_WITH(synthesize(system_model_by_name("pvtol"), pv), Catch::Contains("not a symmetry"));
 }
+
+TEST_CASE("cart_pendulum (state-dependent B): C2 imposed and certified, degree 0 reproduces the closed-form optimum",
+          "[offline][synthesis][killing]") {
+  const SystemModel model = system_model_by_name("cart_pendulum");
+  REQUIRE_FALSE(model.constant_input());
+  std::mt19937 rng(11);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int t = 0; t < 20; ++t) {
+    const Eigen::Vector2d x(model.lower(0) + (model.upper(0) - model.lower(0)) * u(rng),
+                            model.lower(1) + (model.upper(1) - model.lower(1)) * u(rng));
+    CHECK(model.input_matrix(x)(1) == Approx(-std::cos(x(0)) / 0.5));
+    CHECK((model.annihilator(x).transpose() * model.input_matrix(x)).cwiseAbs().maxCoeff() < 1e-14);
+    // d b / dx by central differences in the model: only d b_2 / d theta = sin(theta) / l.
+    const Eigen::MatrixXd D = model.input_column_jacobians(x)[0];
+    CHECK(D(1, 0) == Approx(std::sin(x(0)) / 0.5).margin(1e-8));
+    CHECK(std::abs(D(0, 0)) + std::abs(D(0, 1)) + std::abs(D(1, 1)) < 1e-12);
+  }
+  // B_perp = (1, 0): for a constant W, B_perp^T C B_perp = 2 W_12 + 2 lambda W_11 does not see the
+  // pendulum's nonlinearity, so the optimal constant metric is the 1-D double integrator's:
+  // kappa* = (sqrt(1 + lambda^2) + lambda)^2 for vanishing margins (independent 1-D search above).
+  for (double lambda : {0.8, 1.5}) {
+    INFO("lambda " << lambda);
+    SynthesisSettings s = default_synthesis_settings("cart_pendulum");
+    s.metric_states = {};
+    s.degree = 0;
+    s.symmetry.clear();
+    s.lambda = lambda;
+    s.eps = 1e-6;
+    s.nlp_eps_factor = 2.0;
+    s.nlp_w_lower_factor = 1.0 + 1e-6;
+    s.verbosity = 0;
+    s.certify.quasi_random_points = 2000;
+    const SynthesisResult r = synthesize(model, s);
+    REQUIRE(r.certified);
+    CHECK(r.w_upper / r.w_lower == Approx(di_min_condition(lambda, 2e-6, 1.0 + 1e-6)).epsilon(5e-4));
+  }
+  // The preset: W quadratic in (theta, omega); omega is actuated, so C2 keeps W_11 free of omega.
+  SynthesisSettings s = default_synthesis_settings("cart_pendulum");
+  s.lambda = 1.5;
+  s.verbosity = 0;
+  s.certify.quasi_random_points = 5000;
+  const SynthesisResult r = synthesize(model, s);
+  REQUIRE(r.certified);
+  CHECK(r.certificate.worst_killing_violation <= 1e-7 * r.w_upper);
+  // Certified by the file path too (ccm's conditions with B_perp(x) and killing_violation with
+  // d b / dx from the model's dBu_dx); a W_11 that depends on omega is refused by C2 alone.
+  ccm::MetricFileData data = to_metric_file_data(r, model);
+  CertifySettings fcs;
+  fcs.quasi_random_points = 5000;
+  const CertificateResult fc = certify_file_data(data, fcs, "test");
+  CHECK(fc.passed());
+  ccm::MetricFileData broken = data;
+  const auto& ex = broken.exponents;
+  std::size_t omega2 = ex.size();
+  for (std::size_t i = 0; i < ex.size(); ++i)
+    if (ex[i] == std::vector<int>{0, 2}) omega2 = i;  // monomial omega^2 (depends_on = {theta, omega})
+  REQUIRE(omega2 < ex.size());
+  broken.coefficients[omega2](0, 0) += 1e-4;  // d_b W_11 = -cos(theta)/l * 2e-4 omega != 0 (up to 1.2e-3)
+  const CertificateResult bc = verify_metric(broken, fcs);
+  CHECK_FALSE(bc.passed());
+  CHECK(bc.worst_killing_violation > 1e-3);
+  CHECK(bc.worst_condition_margin > 0.0);  // C1 still holds (it moves by <= 2e-4 omega g / l): the refusal is C2's
+}

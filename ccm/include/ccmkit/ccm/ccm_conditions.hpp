@@ -9,8 +9,11 @@
 //   bounds              w_lower I <= W(x) <= w_upper I.
 // The matrix builders are CCMKIT_HD; the eigenvalue wrappers at the bottom are host-only (Eigen's
 // SelfAdjointEigenSolver) and are what the certifier calls.
-// The Killing condition C2 holds by structure when B is constant and W does not depend on the
-// actuated states; killing_violation() measures it for the constant-B case.
+// The Killing condition C2: for every column b_j of B,
+//   K_j(x) = B_perp^T (d_{b_j} W - (db_j/dx) W - W (db_j/dx)^T) B_perp = 0,
+// with db_j/dx = d(B(x) e_j)/dx (the system's dBu_dx at u = e_j; zero when B is constant). It holds
+// by structure when B is constant and W does not depend on the actuated states; killing_violation()
+// measures it for constant and state-dependent B (StateInputSystem: B_perp(x)).
 
 #include <Eigen/Eigenvalues>
 #include <algorithm>
@@ -45,11 +48,11 @@ CCMKIT_HD inline Mat<S, NP, NP> c1_matrix(const Sys& sys, const PolynomialDualMe
   return B_perp.transpose() * C * B_perp;
 }
 
-/// B_perp^T C(x) B_perp for systems with a constant input matrix (their B_perp()).
-template <ConstantInputSystem Sys, class S, int MaxTerms>
+/// B_perp^T C(x) B_perp with the system's own annihilator (B_perp(), or B_perp(x) for a state-dependent B).
+template <AnnihilatedSystem Sys, class S, int MaxTerms>
 CCMKIT_HD inline Mat<S, Sys::kNX - Sys::kNU, Sys::kNX - Sys::kNU> c1_matrix(
     const Sys& sys, const PolynomialDualMetric<S, Sys::kNX, MaxTerms>& metric, const typename Sys::State& x, S lambda) {
-  return c1_matrix(sys, metric, x, lambda, sys.B_perp());
+  return c1_matrix(sys, metric, x, lambda, annihilator_at(sys, x));
 }
 
 /// C(x) - rho(x) B(x) B(x)^T (rho-form condition: must be negative semidefinite).
@@ -62,9 +65,10 @@ CCMKIT_HD inline typename Sys::StateMatrix rho_form_matrix(const Sys& sys,
   return S(0.5) * (R + R.transpose());
 }
 
-/// Killing condition C2 for constant B: max over columns b_j of the largest |entry| of
-/// B_perp^T (d_{b_j} W) B_perp (db_j/dx = 0). Zero when W does not depend on actuated states.
-template <ConstantInputSystem Sys, class S, int MaxTerms>
+/// Killing condition C2: max over columns b_j of the largest |entry| of
+/// K_j = B_perp^T (d_{b_j} W - (db_j/dx) W - W (db_j/dx)^T) B_perp (db_j/dx = 0 for constant B).
+/// Zero when B is constant and W does not depend on actuated states.
+template <AnnihilatedSystem Sys, class S, int MaxTerms>
 CCMKIT_HD inline S killing_violation(const Sys& sys, const PolynomialDualMetric<S, Sys::kNX, MaxTerms>& metric,
                                      const typename Sys::State& x) {
   constexpr int NX = Sys::kNX;
@@ -72,11 +76,17 @@ CCMKIT_HD inline S killing_violation(const Sys& sys, const PolynomialDualMetric<
   Mat<S, NX, NX> dW[NX];
   metric.W_and_gradient(x, W, dW);
   const typename Sys::InputMatrix B = sys.B(x);
-  const auto Bp = sys.B_perp();
+  const auto Bp = annihilator_at(sys, x);
   S worst = S(0);
   for (int c = 0; c < Sys::kNU; ++c) {
     Mat<S, NX, NX> dbW = Mat<S, NX, NX>::Zero();
     for (int j = 0; j < NX; ++j) dbW += dW[j] * B(j, c);
+    if constexpr (!Sys::kConstantInputMatrix) {
+      typename Sys::Control e = Sys::Control::Zero();
+      e(c) = S(1);
+      const typename Sys::StateMatrix D = sys.dBu_dx(x, e);  // d b_c / dx
+      dbW -= D * W + W * D.transpose();
+    }
     const auto K = (Bp.transpose() * dbW * Bp).eval();
     for (int i = 0; i < K.rows(); ++i)
       for (int j = 0; j < K.cols(); ++j) {
@@ -133,10 +143,10 @@ inline CcmPointCheck check_ccm_at(const Sys& sys, const PolynomialDualMetric<S, 
   return r;
 }
 
-template <ConstantInputSystem Sys, class S, int MaxTerms>
+template <AnnihilatedSystem Sys, class S, int MaxTerms>
 inline CcmPointCheck check_ccm_at(const Sys& sys, const PolynomialDualMetric<S, Sys::kNX, MaxTerms>& metric,
                                   const typename Sys::State& x) {
-  return check_ccm_at(sys, metric, x, sys.B_perp());
+  return check_ccm_at(sys, metric, x, annihilator_at(sys, x));
 }
 
 }  // namespace ccmkit::ccm

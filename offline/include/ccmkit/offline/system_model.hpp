@@ -1,7 +1,7 @@
 #pragma once
-// Run-time view of a ccmkit control-affine system with a constant input matrix, as the offline
-// synthesiser needs it: dynamic sizes (the NLP is assembled at run time), f(x), A(x) = df/dx, B and
-// an annihilator B_perp. One implementation of each model: the adapter forwards to the fixed-size
+// Run-time view of a ccmkit control-affine system, as the offline synthesiser needs it: dynamic
+// sizes (the NLP is assembled at run time), f(x), A(x) = df/dx, B (constant, or B(x)) and an
+// annihilator B_perp. One implementation of each model: the adapter forwards to the fixed-size
 // models of ccmkit::systems, it never re-implements them.
 
 #include <Eigen/Core>
@@ -10,6 +10,7 @@
 #include <vector>
 
 #include "ccmkit/systems/builtin_systems.hpp"  // the registry behind system_model_by_name
+#include "ccmkit/systems/cart_pendulum.hpp"
 #include "ccmkit/systems/quadrotor10.hpp"
 #include "ccmkit/systems/system.hpp"
 
@@ -64,12 +65,41 @@ SystemModel make_system_model(const Sys& sys) {
   return m;
 }
 
+/// A system with a state-dependent input matrix: B_of_x forwards to the model's B(x) (B at the box
+/// centre for actuated_states), B_perp is left empty (annihilator() factors B(x)).
+template <StateInputSystem Sys>
+SystemModel make_system_model(const Sys& sys) {
+  using State = typename Sys::State;
+  SystemModel m;
+  m.name = Sys::name();
+  m.nx = Sys::kNX;
+  m.nu = Sys::kNU;
+  m.f = [sys](const Eigen::VectorXd& x) -> Eigen::VectorXd {
+    const State xs = x;
+    return sys.f(xs);
+  };
+  m.A = [sys](const Eigen::VectorXd& x) -> Eigen::MatrixXd {
+    const State xs = x;
+    return sys.A(xs);
+  };
+  m.B_of_x = [sys](const Eigen::VectorXd& x) -> Eigen::MatrixXd {
+    const State xs = x;
+    return sys.B(xs);
+  };
+  m.lower = sys.state_lower();
+  m.upper = sys.state_upper();
+  m.B = sys.B(State(0.5 * (m.lower + m.upper)));
+  return m;
+}
+
 /// Systems the offline tools know beyond the runtime registry (synthesis and certification only:
-/// no controllers are instantiated for them): "quadrotor10" (ccmkit/systems/quadrotor10.hpp).
+/// no run-time controllers are instantiated for them): "quadrotor10" (ccmkit/systems/quadrotor10.hpp)
+/// and "cart_pendulum" (ccmkit/systems/cart_pendulum.hpp, a state-dependent B).
 /// visit_offline_system(name, f) calls f(Sys{}) like visit_builtin_system, for those too.
 template <class F>
 auto visit_offline_system(const std::string& name, F&& f) {
   if (name == Quadrotor10<double>::name()) return f(Quadrotor10<double>{});
+  if (name == CartPendulum<double>::name()) return f(CartPendulum<double>{});
   return visit_builtin_system(name, f);
 }
 

@@ -29,7 +29,7 @@ struct SystemTypes {
 ///  - f(x): drift; B(x): input matrix; A(x) = df/dx;
 ///  - dBu_dx(x, u) = d(B(x) u)/dx (zero when B is constant);
 ///  - B_perp(): an annihilator of B, B_perp^T B = 0, columns orthonormal (only where B is constant,
-///    signalled by kConstantInputMatrix);
+///    signalled by kConstantInputMatrix; a state-dependent B provides B_perp(x), StateInputSystem);
 ///  - state_lower/upper(): the box on which the model is meant to be used (and sampled in tests);
 ///  - control_lower/upper(): actuator limits.
 template <class Sys>
@@ -55,6 +55,29 @@ concept ConstantInputSystem = ControlAffineSystem<Sys> && Sys::kConstantInputMat
                               requires(const Sys& sys) {
                                 { sys.B_perp() } -> std::convertible_to<typename Sys::Annihilator>;
                               };
+
+/// A system whose input matrix depends on the state and that provides its annihilator B_perp(x)
+/// (B_perp(x)^T B(x) = 0, orthonormal columns): what the CCM conditions and the certificate need.
+template <class Sys>
+concept StateInputSystem = ControlAffineSystem<Sys> && !Sys::kConstantInputMatrix &&
+                           requires(const Sys& sys, const typename Sys::State& x) {
+                             { sys.B_perp(x) } -> std::convertible_to<typename Sys::Annihilator>;
+                           };
+
+/// Systems with an annihilator of B at every state: constant B (B_perp()) or B(x) with B_perp(x).
+template <class Sys>
+concept AnnihilatedSystem = ConstantInputSystem<Sys> || StateInputSystem<Sys>;
+
+/// B_perp at x for either kind.
+template <AnnihilatedSystem Sys>
+CCMKIT_HD inline typename Sys::Annihilator annihilator_at(const Sys& sys, const typename Sys::State& x) {
+  if constexpr (ConstantInputSystem<Sys>) {
+    (void)x;
+    return sys.B_perp();
+  } else {
+    return sys.B_perp(x);
+  }
+}
 
 /// xdot = f(x) + B(x) u.
 template <ControlAffineSystem Sys>

@@ -1,5 +1,6 @@
 #pragma once
 // Umbrella header for ccmkit::systems.
+#include "ccmkit/systems/cart_pendulum.hpp"
 #include "ccmkit/systems/config.hpp"
 #include "ccmkit/systems/discrete_model.hpp"
 #include "ccmkit/systems/discretization.hpp"
