@@ -15,6 +15,7 @@
 #include "ccmkit/ccm/ccm_feedback.hpp"
 #include "ccmkit/ccm/metric_file.hpp"
 #include "ccmkit/ccm/published_metrics.hpp"
+#include "ccmkit/systems/cart_pendulum.hpp"
 #include "ccmkit/systems/double_integrator.hpp"
 #include "ccmkit/systems/manchester3.hpp"
 #include "metric_fixtures.hpp"
@@ -262,4 +263,68 @@ TEST_CASE("closed loop, Manchester-3, integral law with rho certified on a dense
   REQUIRE(s.worst_error_ratio <= std::sqrt(1 + tol));
   WARN("Manchester-3 integral: kept " << s.kept << ", tol " << tol << ", worst E ratio " << s.worst_energy_ratio
                                       << ", worst error ratio " << s.worst_error_ratio);
+}
+
+namespace {
+// The cart pendulum with its input matrix frozen at the upright, B(x) = B(0): what a law that
+// assumed a constant B would use. Only the feedback sees it; the simulated plant is the true one.
+struct FrozenInputCartPendulum : CartPendulum<double> {
+  InputMatrix B(const State& /*x*/) const { return CartPendulum<double>::B(State::Zero()); }
+  StateMatrix dBu_dx(const State& /*x*/, const Control& /*u*/) const { return StateMatrix::Zero(); }
+};
+}  // namespace
+
+TEST_CASE("closed loop, cart pendulum (state-dependent B), certified metric (offline/metrics/cart_pendulum.json)",
+          "[ccm][closed_loop]") {
+  // x' = f(x) + B(x)(u_nom + k), B(theta) = (0, -cos(theta) / l): the min-norm law uses B at the
+  // actual and nominal states, which gives E(t) <= E(0) exp(-2 lambda t) (the metric's certified
+  // lambda, the independent truth). The same law with B frozen at the upright misses the rate.
+  using Sys = CartPendulum<double>;
+  const Sys sys;
+  const auto data = ccm::load_metric_file(std::string(CCMKIT_SOURCE_DIR) + "/offline/metrics/cart_pendulum.json",
+                                          ccm::signature_of<Sys>());
+  REQUIRE(data.certificate.worst_margin >= 0.0);
+  const auto metric = ccm::to_polynomial_metric<double, 2, 8>(data);
+  const double lambda = data.lambda;
+  ccm::CcmFeedbackSettings fs;
+  fs.saturate = false;  // the guarantee is for the loop without input limits
+  const ccm::CcmFeedback<Sys, 8> fb(sys, metric, {}, fs);
+  const auto reference = reference_feedback(sys, metric, fs);
+  const ccm::CcmFeedback<FrozenInputCartPendulum, 8> frozen(FrozenInputCartPendulum{}, metric, {}, fs);
+  // Nominal: theta_nom = 0.4 sin t, from inverting the dynamics, u_nom = (g sin theta + l theta'') / cos theta.
+  auto u_nom = [&](double t) {
+    const double th = 0.4 * std::sin(t);
+    return Eigen::Matrix<double, 1, 1>((sys.gravity * std::sin(th) + sys.length * 0.4 * std::sin(t)) / std::cos(th));
+  };
+  const Eigen::Vector2d xn0(0.0, 0.4);
+  const double T = 2.0;
+  std::mt19937_64 rng(7);
+  Summary s, sf;
+  Accuracy acc;
+  int rejected = 0;
+  for (int trial = 0; s.kept < 100 && trial < 300; ++trial) {
+    const Eigen::Vector2d e0 = test::uniform_in_box(rng, Eigen::Vector2d(-0.3, -0.6), Eigen::Vector2d(0.3, 0.6));
+    const auto tr = simulate(sys, fb, Eigen::Vector2d(xn0 + e0), xn0, u_nom, T, 0.005, metric.region_lower,
+                             metric.region_upper, 40);
+    if (!tr.inside) {
+      ++rejected;
+      continue;
+    }
+    REQUIRE(tr.all_valid);
+    accumulate(s, tr, lambda, data.w_upper / data.w_lower);
+    for (std::size_t i = 0; i < tr.x.size(); ++i)
+      geodesic_accuracy(fb, reference, Eigen::Vector2d(tr.x[i]), Eigen::Vector2d(tr.xn[i]), u_nom(tr.ts[i]), acc);
+    const auto trf = simulate(sys, frozen, Eigen::Vector2d(xn0 + e0), xn0, u_nom, T, 0.005, metric.region_lower,
+                              metric.region_upper, 1000000);
+    if (trf.inside) accumulate(sf, trf, lambda, data.w_upper / data.w_lower);
+  }
+  const double tol = acc.tolerance(lambda, T);
+  INFO("kept " << s.kept << " rejected " << rejected << " tol " << tol << " worst E ratio " << s.worst_energy_ratio
+               << " (frozen B: " << sf.worst_energy_ratio << " over " << sf.kept << ")");
+  REQUIRE(s.kept >= 100);
+  REQUIRE(tol <= 0.02);
+  REQUIRE(s.worst_energy_ratio <= 1 + tol);
+  REQUIRE(s.worst_error_ratio <= std::sqrt(1 + tol));
+  REQUIRE(sf.kept >= 50);
+  CHECK(sf.worst_energy_ratio > 1 + 10 * tol);
 }

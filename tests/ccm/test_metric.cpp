@@ -188,3 +188,56 @@ TEST_CASE("contraction matrix uses d_f W (finite-difference check on Manchester-
   bad.basis.dep[1] = 2;
   REQUIRE(ccm::killing_violation(sys, bad, Eigen::Vector3d(0.3, -0.2, 0.5)) > 1e-3);
 }
+
+namespace {
+// The 1-D double integrator z1' = z2, z2' = u in the coordinates x = (z1 + z2^2 / 2, z2):
+// x1' = x2 + x2 u, x2' = u, so B(x) = (x2, 1), d b / dx = [[0, 1], [0, 0]], B_perp(x) = (1, -x2) / |.|.
+// Killing's condition is coordinate-free: W(x) = D W0 D^T with D = dx/dz = [[1, x2], [0, 1]] and a
+// constant W0 satisfies C2 exactly; the constant W0 itself does not (in x coordinates).
+struct ShearedDoubleIntegrator : SystemTypes<double, 2, 1> {
+  static constexpr bool kConstantInputMatrix = false;
+  static constexpr const char* name() { return "sheared_double_integrator"; }
+  State f(const State& x) const { return State(x(1), 0.0); }
+  InputMatrix B(const State& x) const { return InputMatrix(x(1), 1.0); }
+  StateMatrix A(const State&) const { return (StateMatrix() << 0, 1, 0, 0).finished(); }
+  StateMatrix dBu_dx(const State&, const Control& u) const { return (StateMatrix() << 0, u(0), 0, 0).finished(); }
+  Annihilator B_perp(const State& x) const { return Annihilator(1.0, -x(1)) / std::sqrt(1.0 + x(1) * x(1)); }
+  State state_lower() const { return State(-2, -1); }
+  State state_upper() const { return State(2, 1); }
+  Control control_lower() const { return Control::Constant(-5); }
+  Control control_upper() const { return Control::Constant(5); }
+};
+}  // namespace
+
+TEST_CASE("Killing condition with a state-dependent B: d b / dx terms (transported metric passes, constant fails)",
+          "[ccm][conditions]") {
+  static_assert(StateInputSystem<ShearedDoubleIntegrator>);
+  const ShearedDoubleIntegrator sys;
+  const double a = 1.674, b = -1.359, c = 3.855;
+  ccm::PolynomialDualMetric<double, 2, 8> transported;  // W = D W0 D^T in the basis (1, x2, x2^2)
+  transported.basis.n_terms = 3;
+  transported.basis.n_dep = 1;
+  transported.basis.dep[0] = 1;
+  for (int i = 0; i < 3; ++i) transported.basis.exponent[i][0] = i;
+  transported.coefficient[0] << a, b, b, c;
+  transported.coefficient[1] << 2 * b, c, c, 0;
+  transported.coefficient[2] << c, 0, 0, 0;
+  const auto constant = ccm::PolynomialDualMetric<double, 2, 8>::constant((Eigen::Matrix2d() << a, b, b, c).finished(), 0.8);
+  std::mt19937_64 rng(9);
+  double worst_constant = 0;
+  for (int k = 0; k < 50; ++k) {
+    const Eigen::Vector2d x = test::uniform_in_box(rng, sys.state_lower(), sys.state_upper());
+    CHECK(std::abs(sys.B_perp(x).dot(sys.B(x))) < 1e-15);
+    CHECK(ccm::killing_violation(sys, transported, x) < 1e-12);
+    // Constant W0 (d_b W0 = 0), db/dx = e1 e2^T, p = B_perp(x):
+    // K = p^T (-(db/dx) W0 - W0 (db/dx)^T) p = -2 p1 (W0 p)_2 (closed form).
+    const Eigen::Vector2d p = sys.B_perp(x);
+    const double expected = std::abs(2.0 * p(0) * (b * p(0) + c * p(1)));
+    CHECK(ccm::killing_violation(sys, constant, x) == Approx(expected).epsilon(1e-12));
+    worst_constant = std::max(worst_constant, expected);
+    // C1 with B_perp(x): B_perp^T C B_perp.
+    const Eigen::Matrix2d C = ccm::contraction_matrix(sys, transported, x, 0.8);
+    CHECK(ccm::c1_matrix(sys, transported, x, 0.8)(0, 0) == Approx(p.dot(C * p)).epsilon(1e-12));
+  }
+  CHECK(worst_constant > 0.1);
+}

@@ -113,3 +113,33 @@ TEST_CASE("control clamping respects the actuator box", "[systems]") {
   CHECK(u(0) == Approx(0.1 * 0.486 * 9.81));
   CHECK(u(1) == Approx(2.0 * 0.486 * 9.81));
 }
+
+TEST_CASE("cart pendulum (state-dependent B): Jacobians, d(Bu)/dx, B_perp(x) and hand-computed values", "[systems]") {
+  using Sys = CartPendulum<double>;
+  static_assert(StateInputSystem<Sys> && !ConstantInputSystem<Sys>);
+  const Sys sys;
+  std::mt19937_64 rng(43);
+  double worst_A = 0, worst_Bu = 0;
+  for (int k = 0; k < 1000; ++k) {
+    const Sys::State x = test::uniform_in_box(rng, sys.state_lower(), sys.state_upper());
+    const Sys::Control u = test::uniform_in_box(rng, sys.control_lower(), sys.control_upper());
+    worst_A = std::max(worst_A, test::relative_error(sys.A(x), test::central_difference([&](const Sys::State& y) { return sys.f(y); }, x)));
+    worst_Bu = std::max(worst_Bu, test::relative_error(sys.dBu_dx(x, u), test::central_difference(
+                                                                           [&](const Sys::State& y) { return Sys::State(sys.B(y) * u); }, x)));
+    const auto P = annihilator_at(sys, x);
+    CHECK(std::abs((P.transpose() * sys.B(x))(0, 0)) < 1e-15);
+    CHECK(P.norm() == Approx(1.0));
+  }
+  CHECK(worst_A < 1e-6);
+  CHECK(worst_Bu < 1e-6);
+  // theta = pi/6, omega = 2: f = (2, g sin(pi/6) / l) = (2, 9.81), B = (0, -cos(pi/6) / 0.5).
+  const Sys::State x(std::asin(0.5), 2.0);
+  CHECK(sys.f(x)(0) == Approx(2.0));
+  CHECK(sys.f(x)(1) == Approx(9.81));
+  CHECK(sys.B(x)(0) == 0.0);
+  CHECK(sys.B(x)(1) == Approx(-std::sqrt(3.0)));
+  // Upright with a = 0 is an equilibrium; theta = atan(a / g) is one for a constant a.
+  CHECK(sys.f(Sys::State::Zero()).norm() == 0.0);
+  const Sys::State lean(std::atan(3.0 / 9.81), 0.0);
+  CHECK(dynamics(sys, lean, Sys::Control::Constant(3.0)).norm() < 1e-14);
+}
