@@ -4,6 +4,8 @@ ccmkit_add_test(test_rmppi
 # CCM feedback plug-in (needs the ccm module's CcmFeedback).
 if(EXISTS ${PROJECT_SOURCE_DIR}/ccm/include/ccmkit/ccm/ccm_feedback.hpp)
   ccmkit_add_test(test_rmppi_ccm SOURCES test_ccm_feedback.cpp test_exception_safety.cpp LIBS ccmkit::rmppi ccmkit::ccm LABELS rmppi)
+  # The cart pendulum's certified metric is read from the source tree.
+  target_compile_definitions(test_rmppi_ccm PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   # Lemma 3 in the contraction metric (the committed Manchester-3 metric is read from the source tree).
   ccmkit_add_test(test_rmppi_lemma3 SOURCES test_lemma3_metric.cpp LIBS ccmkit::rmppi ccmkit::ccm LABELS rmppi)
   target_compile_definitions(test_rmppi_lemma3 PRIVATE CCMKIT_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
