@@ -9,6 +9,9 @@
 //  - integral (Manchester): k = int_0^1 -1/2 rho(gamma) B(gamma)^T M(gamma) gamma_s ds, evaluated
 //    with the geodesic's Clenshaw-Curtis quadrature (needs the rho-form metric).
 // Both give E(t) <= E(0) exp(-2 lambda t) for the continuous-time closed loop without input limits.
+// B may depend on the state (B(x), B(x_nom), B(gamma) are evaluated where they appear); d(B u)/dx is
+// not needed: the first variation of E uses only the velocities at the geodesic's ends, and the
+// Killing condition C2 (ccm_conditions.hpp), which the metric's certificate checks, carries it.
 //
 // CcmFeedback satisfies the TrackingFeedback concept (systems/feedback.hpp): its const,
 // CCMKIT_HD, allocation-free operator() returns the correction k (cold-start geodesic; never

@@ -7,8 +7,10 @@
 //
 // visit_builtin_system(name, f) calls f(Sys{}) with a default-constructed model of that name
 // (double scalar) and returns what f returns; an unknown name throws std::invalid_argument listing
-// the known ones. Only systems with a constant input matrix are listed (the synthesiser and the
-// CCM feedback of this toolkit need B constant).
+// the known ones. Only systems with a constant input matrix are listed: the run-time controllers
+// and the GPU layers instantiate every entry for constant B. Systems with a state-dependent B
+// (cart_pendulum.hpp) work with the synthesiser, the certificate, the CCM feedback and the CPU
+// controllers and are known to the offline tools (offline/system_model.hpp: visit_offline_system).
 
 #include <stdexcept>
 #include <string>
