@@ -74,6 +74,14 @@ TEST_CASE("ccmkit: bad input gives exit code 2 and a message naming the problem"
     CHECK(r.code == 2);
     CHECK_THAT(r.err, Catch::Contains("degree = 12"));
   }
+  SECTION("a symmetry the model does not have") {
+    const Run r = run_cli("synthesize --system manchester3 --symmetry=-1,1,-1 -o /dev/null");
+    CHECK(r.code == 2);
+    CHECK_THAT(r.err, Catch::Contains("not a symmetry of system 'manchester3'"));
+    const Run w = run_cli("synthesize --system pvtol --symmetry=2,1,1,1,1,1 -o /dev/null");
+    CHECK(w.code == 2);
+    CHECK_THAT(w.err, Catch::Contains("expected +1 or -1"));
+  }
   SECTION("unknown option") {
     const Run r = run_cli("synthesize --system manchester3 --frobnicate -o /dev/null");
     CHECK(r.code == 2);
