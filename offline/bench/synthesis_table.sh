@@ -3,11 +3,13 @@
 # side in one run, and prints the markdown table of docs/benchmarks.md (solver x system -> wall
 # and CPU time, solves, iterations, lambda, condition number, certificate margin, and the margin
 # of `ccmkit verify --local-search 16`).
-# Usage: offline/bench/synthesis_table.sh <ccmkit binary> <output dir>
+# Usage: offline/bench/synthesis_table.sh <ccmkit binary> <output dir> [system regex]
+# (the optional regex keeps only the rows whose system matches, e.g. 'cart_pendulum')
 # The metric files written by the sdpa rows are the committed ones (copy them to offline/metrics/).
 set -uo pipefail
 ccmkit=${1:?usage: synthesis_table.sh <ccmkit binary> <output dir>}
 out=${2:?usage: synthesis_table.sh <ccmkit binary> <output dir>}
+only=${3:-}
 mkdir -p "$out"
 
 pvtol_args="--system pvtol --lambda 0.83 --degree 4 --bound-grid 11 --sample-eps-factor 1.5 --sample-w-lower-factor 1.005 --max-rounds 25"
@@ -20,6 +22,7 @@ runs=(
   "manchester3 ipopt --system manchester3 --lambda 0.5"
   "pvtol sdpa $pvtol_args"
   "quadrotor10 sdpa --system quadrotor10 --lambda 1.25"
+  "cart_pendulum sdpa --system cart_pendulum --lambda 1.5"
   "quadrotor10 dsdp --system quadrotor10 --lambda 1.25 --time-limit 300"
   "pvtol dsdp $pvtol_args --time-limit 400"
   "pvtol(no-symmetry) sdpa $pvtol_args --no-symmetry --time-limit 600"
@@ -29,6 +32,7 @@ echo "| system | solver | wall [s] | CPU [s] | solves | iterations | lambda | co
 echo "|---|---|---|---|---|---|---|---|---|---|"
 for r in "${runs[@]}"; do
   read -r system solver args <<< "$r"
+  if [ -n "$only" ] && ! [[ "$system" =~ $only ]]; then continue; fi
   tag=${system//[()]/_}
   file="$out/${tag}_${solver}.json"
   log="$out/${tag}_${solver}.log"

@@ -93,4 +93,5 @@ TEST_CASE("GPU model evaluation matches the CPU", "[systems][gpu]") {
   compare_gpu_cpu<Pvtol>();
   compare_gpu_cpu<FlexibleLink>();
   compare_gpu_cpu<KinematicCar>();
+  compare_gpu_cpu<CartPendulum>();  // state-dependent B(x)
 }
