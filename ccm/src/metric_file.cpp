@@ -343,8 +343,10 @@ MetricFileData parse_metric_json(const json& j, const std::optional<SystemSignat
     const json& pts = member(fj, "points", "system.fingerprint");
     const json& fs = member(fj, "f", "system.fingerprint");
     const json& Bs = member(fj, "B", "system.fingerprint");
-    if (!pts.is_array() || !fs.is_array() || !Bs.is_array() || pts.size() != fs.size() || pts.size() != Bs.size() ||
-        pts.empty() || pts.size() > 64)
+    if (!pts.is_array()) fail(p + ".points", "expected an array of probe states");
+    if (!fs.is_array()) fail(p + ".f", "expected an array of drift vectors f(points[k])");
+    if (!Bs.is_array()) fail(p + ".B", "expected an array of input matrices B(points[k])");
+    if (pts.size() != fs.size() || pts.size() != Bs.size() || pts.empty() || pts.size() > 64)
       fail(p, "points, f and B must be arrays of the same length (1..64)");
     for (std::size_t k = 0; k < pts.size(); ++k) {
       const std::string i = "[" + std::to_string(k) + "]";

@@ -113,7 +113,8 @@ TEST_CASE("metric file with a wrong field at every position is refused naming th
       visit(edited, "", [&](json& v, const std::string& p) {
         if (p == parent && v.is_object()) v.erase(key);
       });
-      if (target == "rho") {
+      INFO(name << ": key " << target << " removed");
+      if (target == "rho" || target == "system.fingerprint" || target == "certificate.digest") {  // optional (older files have none)
         CHECK_NOTHROW(ccm::parse_metric_json(edited));
         continue;
       }
