@@ -101,7 +101,7 @@ fi
 
 if ((race)); then
   if [[ -x "$build/notebooks_cpp/racing/ccmkit_racing" ]]; then
-    timeout 300 "$build/notebooks_cpp/racing/ccmkit_racing" --backend gpu --model analytic --laps 1 --speeds 7 \
+    timeout 300 "$build/notebooks_cpp/racing/ccmkit_racing" --backend gpu --model analytic --seeds 1 --laps 1 --speeds 7 \
       --plots false --out "$out/racing" > "$out/racing.log" 2>&1
     row "ccmkit_racing --backend gpu (1 lap)" "rc=$? (racing.log, racing/racing_report.md)"
   else

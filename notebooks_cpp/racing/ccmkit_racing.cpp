@@ -34,10 +34,12 @@
 #include <memory>
 
 #include "campaign_options.hpp"
+#include "ccmkit/systems/interrupt.hpp"
 #include "ccmkit/racing/race.hpp"
 #include "process_communicator.hpp"
 
 int main(int argc, char** argv) {
+  ccmkit::install_signal_interrupt();  // Ctrl-C: stops at the next poll, exit 130; finished seeds stay (--resume)
   std::unique_ptr<ccmkit::notebooks::campaign::ProcessRun> run;
   try {
     run = std::make_unique<ccmkit::notebooks::campaign::ProcessRun>(argc, argv);
@@ -111,6 +113,9 @@ int main(int argc, char** argv) {
     const auto summary = ccmkit::racing::run_racing(o, out);
     for (const auto& h : summary.headlines) std::cout << "  " << h << "\n";
     return summary.ok ? 0 : 1;
+  } catch (const ccmkit::Interrupted& e) {
+    std::cerr << "ccmkit_racing: " << e.what() << " (signal); the finished seeds' records are kept: rerun with --resume\n";
+    run->abort(ccmkit::kExitInterrupted);
   } catch (const std::exception& e) {
     std::cerr << "ccmkit_racing: " << e.what() << "\n";
     run->abort(2);  // as the other notebooks_cpp programs (every rank ends)

@@ -147,6 +147,8 @@ class SynthesisSettings:
     time_limit_s: float
     killing_samples: int
     local_search_starts: int
+    symmetry: list[int]
+    violators_per_round: int
     metric_states: list[int]
     degree: int
     rho_form: bool

@@ -772,6 +772,11 @@ PYBIND11_MODULE(_ccmkit, m) {
                      "> 0: no new solve starts after this many seconds, the best certified result is kept [s]; 0: none")
       .def_readwrite("killing_samples", &offline::SynthesisSettings::killing_samples,
                      "points where the Killing condition C2 is imposed (SDP back ends, W on actuated states); 0 automatic")
+      .def_readwrite("symmetry", &offline::SynthesisSettings::symmetry,
+                     "a reflection symmetry of the model, one sign +1/-1 per state (list of int; empty: none): W is "
+                     "kept mirror-symmetric and mirrored samples are dropped (SDP back ends); checked against the model")
+      .def_readwrite("violators_per_round", &offline::SynthesisSettings::violators_per_round,
+                     "worst dense violators (of each kind) added to the samples after a failed check")
       .def_readwrite("local_search_starts", &offline::SynthesisSettings::local_search_starts,
                      "the certificate's local maximisation of the violation starts from this many worst points")
       .def_readwrite("metric_states", &offline::SynthesisSettings::metric_states,
