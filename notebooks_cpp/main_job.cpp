@@ -43,7 +43,7 @@ int main(int argc, char** argv) {
     nb::FreeEnergyBoundSettings bound;
     bound.backend = backend;
     results.push_back(nb::run_free_energy_bound(bound, std::filesystem::path(out) / "free_energy_bound"));
-    std::cerr << "[main job] 5/5 racing (the longest: about 5-10 minutes on 2 cores)\n";
+    std::cerr << "[main job] 5/5 racing (a 12-seed campaign: about a minute on 2 cores)\n";
     ccmkit::racing::RacingSettings racing;
     racing.backend = backend;
     results.push_back(ccmkit::racing::run_racing(racing, std::filesystem::path(out) / "racing"));
