@@ -408,6 +408,12 @@ void validate(const SystemModel& model, const SynthesisSettings& s) {
     throw std::invalid_argument("synthesize: condition_cap = " + std::to_string(s.condition_cap) + ", expected > 1");
   if (s.initial_grid < 1 || s.bound_grid < 1)
     throw std::invalid_argument("synthesize: initial_grid/bound_grid must be >= 1");
+  auto require_non_negative = [](int v, const char* name) {
+    if (v < 0) throw std::invalid_argument(std::string("synthesize: ") + name + " = " + std::to_string(v) + ", expected >= 0");
+  };
+  require_non_negative(s.violators_per_round, "violators_per_round");
+  require_non_negative(s.killing_samples, "killing_samples");
+  require_non_negative(s.local_search_starts, "local_search_starts");
 }
 
 }  // namespace

@@ -122,6 +122,15 @@ TEST_CASE("Synthesis rejects bad settings with a message naming the value", "[of
   t.degree = 9;
   expect_throw(t, "degree = 9");
   t = s;
+  t.violators_per_round = -5;
+  expect_throw(t, "violators_per_round = -5");
+  t = s;
+  t.killing_samples = -1;
+  expect_throw(t, "killing_samples = -1");
+  t = s;
+  t.local_search_starts = -3;
+  expect_throw(t, "local_search_starts = -3");
+  t = s;
   t.metric_states = {0, 2};
   t.solver = "ipopt";  // the sdp back end imposes C2 instead
   expect_throw(t, "metric state 2 is actuated");
